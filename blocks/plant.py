@@ -1,0 +1,66 @@
+"""The quadrotor rigid-body model (1)-(2) of the paper, as a block."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadform import Block, Param
+
+STATE_NAMES = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
+
+
+def thrust_direction(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R(q) of (1): the body z axis in the inertial frame (ZYX Euler angles)."""
+    sph, cph = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    sps, cps = math.sin(psi), math.cos(psi)
+    return np.array([sps * sph + cps * sth * cph, sps * sth * cph - cps * sph, cth * cph])
+
+
+def coriolis(dq: np.ndarray, J: np.ndarray, form: str = "physical") -> np.ndarray:
+    """C(q') of (2). ``form="as_printed"`` uses the paper's first entry (Jx - Jz) th' psi';
+    ``"physical"`` uses (Jy - Jz) th' psi' (ERRATA 6), the only choice for which the torque-free
+    motion conserves the kinetic energy 1/2 q'^T J q' (see tests/test_blocks_physics.py)."""
+    Jx, Jy, Jz = J
+    dphi, dth, dpsi = dq
+    c1 = ((Jy - Jz) if form == "physical" else (Jx - Jz)) * dth * dpsi
+    return np.array([c1, (Jz - Jx) * dphi * dpsi, (Jx - Jy) * dphi * dth])
+
+
+class QuadrotorPlant(Block):
+    """Quadrotor (1)-(2): m p'' = R(q) u + d - m G,  J q'' = C(q') + tau + tau_d."""
+
+    type_name = "quadrotor"
+    summary = "quadrotor rigid body (1)-(2); input is the already saturated thrust u(F)"
+    params = (
+        Param("m", "float", 4.34, "total mass [31]", unit="kg", positive=True),
+        Param("J", "vector", [0.082, 0.0845, 0.1377], "diagonal inertia Jx, Jy, Jz [31]", unit="kg*m^2", shape=(3,), positive=True),
+        Param("g", "float", 9.8, "gravitational acceleration", unit="m/s^2", low=0.0),
+        Param("p0", "vector", [0.0, 0.0, 0.0], "initial position", unit="m", shape=(3,)),
+        Param("v0", "vector", [0.0, 0.0, 0.0], "initial velocity", unit="m/s", shape=(3,)),
+        Param("q0", "vector", [0.0, 0.0, 0.0], "initial Euler angles phi, theta, psi", unit="rad", shape=(3,)),
+        Param("dq0", "vector", [0.0, 0.0, 0.0], "initial Euler-angle rates", unit="rad/s", shape=(3,)),
+        Param("coriolis", "str", "physical", "first entry of C in (2): 'physical' (Jy-Jz, ERRATA 6) or 'as_printed' (Jx-Jz)", choices=("physical", "as_printed")),
+    )
+
+    def setup(self, p) -> None:
+        self.add_input("u", (), "N", "saturated total thrust u(F) of (3)")
+        self.add_input("tau", 3, "N*m", "control torque tau")
+        self.add_input("d", 3, "N", "force disturbance d")
+        self.add_input("tau_d", 3, "N*m", "torque disturbance tau_d")
+        self.add_output("p", 3, "m", "position of the centre of mass", depends=())
+        self.add_output("v", 3, "m/s", "velocity", depends=())
+        self.add_output("q", 3, "rad", "Euler angles phi, theta, psi", depends=())
+        self.add_output("dq", 3, "rad/s", "Euler-angle rates", depends=())
+        self.declare_state(np.concatenate([p.p0, p.v0, p.q0, p.dq0]), STATE_NAMES)
+
+    def output(self, t, x, u, p):
+        return x[0:3], x[3:6], x[6:9], x[9:12]
+
+    def derivatives(self, t, x, u, p):
+        thrust, tau, d, tau_d = u
+        acc = thrust_direction(x[6], x[7], x[8]) * (float(thrust) / p.m) + d / p.m
+        acc[2] -= p.g
+        ddq = (coriolis(x[9:12], p.J, p.coriolis) + tau + tau_d) / p.J
+        return np.concatenate((x[3:6], acc, x[9:12], ddq))

@@ -1,0 +1,26 @@
+"""quadform: typed-port block diagrams and FMU co-simulation for quadrotor formation control."""
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .block import Block, CoSimBlock
+from .diagram import BuiltDiagram, Diagram
+from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError, SimulationError
+from .params import Param
+from .ports import Port
+from .result import Result
+from .simulator import Simulator, SolverOptions
+
+__all__ = [
+    "Block", "CoSimBlock", "Diagram", "BuiltDiagram", "Param", "Port", "Result", "Simulator",
+    "SolverOptions", "QuadformError", "ScenarioError", "BuildError", "ParamError", "PortError",
+    "SimulationError", "run", "load_scenario",
+]
+
+
+def __getattr__(name: str):  # lazy: keep `import quadform` light
+    if name in ("run", "load_scenario"):
+        from . import scenario
+
+        return getattr(scenario, name)
+    raise AttributeError(name)

@@ -1,0 +1,157 @@
+"""The Block: declared ports, parameters and state, computed by pure functions.
+
+A block is written like python-control's ``nlsys``: its behaviour is ``output(t, x, u, p)``
+and, if it has continuous state, ``derivatives(t, x, u, p)``; a discrete block has
+``update(t, x, u, p)`` called at its sample hits (outputs are held in between). ``u`` is a
+tuple of the input values in declaration order (a float-like 0-d array for a scalar port, a 1-d
+array for a vector port), ``p`` the namedtuple of resolved parameters. Blocks know nothing of
+YAML, logging or FMI; ports and state are declared once, in ``setup``, as in Drake.
+"""
+from __future__ import annotations
+
+from typing import Any, ClassVar, Iterable, Sequence
+
+import numpy as np
+
+from .errors import ParamError, PortError
+from .params import Param, params_type, resolve_params
+from .ports import Port
+
+ALL_INPUTS = None  # marker: output depends directly on every input (the safe default)
+
+
+class Block:
+    """Base class of every leaf block (see module docstring)."""
+
+    #: short name under which the block library registers the class (e.g. ``"quadrotor"``)
+    type_name: ClassVar[str] = ""
+    #: parameter declarations, in the order of the ``p`` namedtuple
+    params: ClassVar[tuple[Param, ...]] = ()
+    #: one-line description shown by ``quadform blocks`` and in diagrams
+    summary: ClassVar[str] = ""
+    _ptype_cache: ClassVar[dict[type, type]] = {}
+
+    def __init__(self, name: str, **params: Any) -> None:
+        self.name = name
+        self.inputs: list[Port] = []
+        self.outputs: list[Port] = []
+        self.feedthrough: dict[str, tuple[str, ...]] = {}
+        self.x0 = np.zeros(0)
+        self.state_names: list[str] = []
+        #: None for continuous time; a period in s for a discrete block
+        self.sample_time: float | None = None
+        ptype = Block._ptype_cache.setdefault(type(self), params_type(self._kind_name(), self.params))
+        self.p = resolve_params(self.params, params, f"block {name!r} ({self._kind_name()})", ptype)
+        self.setup(self.p)
+
+    # -- declaration (called from setup) -------------------------------------------------
+    def setup(self, p: Any) -> None:
+        """Declare ports and state from the resolved parameters. Override."""
+
+    def add_input(self, name: str, shape: Sequence[int] | int, unit: str, description: str = "") -> Port:
+        port = Port(name, _shape(shape), unit, description)
+        if any(q.name == name for q in self.inputs):
+            raise PortError(f"block {self.name!r}: duplicate input port {name!r}")
+        self.inputs.append(port)
+        return port
+
+    def add_output(
+        self,
+        name: str,
+        shape: Sequence[int] | int,
+        unit: str,
+        description: str = "",
+        depends: Iterable[str] | None = ALL_INPUTS,
+    ) -> Port:
+        """Declare an output; ``depends`` lists the inputs it reads directly (feedthrough)."""
+        port = Port(name, _shape(shape), unit, description)
+        if any(q.name == name for q in self.outputs):
+            raise PortError(f"block {self.name!r}: duplicate output port {name!r}")
+        self.outputs.append(port)
+        self.feedthrough[name] = tuple(depends) if depends is not None else ALL_INPUTS  # type: ignore[assignment]
+        return port
+
+    def declare_state(self, x0: Any, names: Sequence[str] | None = None, sample_time: float | None = None) -> None:
+        """Declare the state vector and its initial value; ``sample_time`` makes it discrete."""
+        x0 = np.array(x0, dtype=float).reshape(-1)
+        self.x0 = x0
+        self.state_names = list(names) if names is not None else [f"x{i}" for i in range(x0.size)]
+        if len(self.state_names) != x0.size:
+            raise ParamError(f"block {self.name!r}: {len(self.state_names)} state names for {x0.size} states")
+        if sample_time is not None and not sample_time > 0:
+            raise ParamError(f"block {self.name!r}: sample_time must be > 0, got {sample_time}")
+        self.sample_time = sample_time
+
+    # -- behaviour (pure) ----------------------------------------------------------------
+    def output(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple:
+        """Values of all outputs, in declaration order."""
+        raise NotImplementedError(f"{type(self).__name__}.output")
+
+    def derivatives(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
+        """dx/dt of the continuous state."""
+        raise NotImplementedError(f"{type(self).__name__}.derivatives")
+
+    def update(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
+        """Next discrete state at a sample hit ``t``."""
+        raise NotImplementedError(f"{type(self).__name__}.update")
+
+    # -- lifecycle (for blocks wrapping external resources, e.g. FMUs) ---------------------
+    def start(self, t0: float) -> None:
+        """Called once before the run (allocate, instantiate)."""
+
+    def stop(self) -> None:
+        """Called once after the run, also when it failed."""
+
+    # -- introspection -------------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return self.x0.size
+
+    @property
+    def is_discrete(self) -> bool:
+        return self.sample_time is not None
+
+    def input(self, name: str) -> Port:
+        for q in self.inputs:
+            if q.name == name:
+                return q
+        raise PortError(_unknown("input", self.name, name, [q.name for q in self.inputs]))
+
+    def output_port(self, name: str) -> Port:
+        for q in self.outputs:
+            if q.name == name:
+                return q
+        raise PortError(_unknown("output", self.name, name, [q.name for q in self.outputs]))
+
+    def depends_on(self, output: str) -> tuple[str, ...]:
+        dep = self.feedthrough[output]
+        return tuple(q.name for q in self.inputs) if dep is ALL_INPUTS else dep
+
+    @classmethod
+    def _kind_name(cls) -> str:
+        return cls.type_name or cls.__name__
+
+    def __repr__(self) -> str:
+        return f"<{self._kind_name()} {self.name!r}>"
+
+
+class CoSimBlock(Block):
+    """A block that advances itself over a communication step (e.g. an FMU for Co-Simulation).
+
+    The engine calls ``do_step(t, h, u)`` at every communication point with the inputs held
+    over ``[t, t+h)``; ``output`` then reads the block's own internal state. Such a block has no
+    state in the engine's vectors and, being impure, is the one documented exception to purity.
+    """
+
+    def do_step(self, t: float, h: float, u: tuple) -> None:
+        raise NotImplementedError(f"{type(self).__name__}.do_step")
+
+
+def _shape(shape: Sequence[int] | int) -> tuple[int, ...]:
+    if isinstance(shape, int):
+        return () if shape == 0 else (shape,)
+    return tuple(int(s) for s in shape)
+
+
+def _unknown(kind: str, block: str, name: str, known: list[str]) -> str:
+    return f"block {block!r} has no {kind} port {name!r}; its {kind}s are: {', '.join(known) or '(none)'}"

@@ -1,0 +1,41 @@
+"""Error types. Each maps to a CLI exit code: bad input -> 2, failure while running -> 1."""
+from __future__ import annotations
+
+
+class QuadformError(Exception):
+    """Base of every error quadform raises on purpose."""
+
+    exit_code = 2
+
+
+class ParamError(QuadformError):
+    """A block parameter has the wrong type, shape or value."""
+
+
+class PortError(QuadformError):
+    """A port is unknown, or two connected ports disagree in shape or unit."""
+
+
+class BuildError(QuadformError):
+    """A diagram cannot be built: unconnected input, algebraic loop, duplicate name, ..."""
+
+
+class ScenarioError(QuadformError):
+    """A scenario file is malformed. The message names the file and, where known, the line."""
+
+    def __init__(self, message: str, file: str | None = None, line: int | None = None):
+        self.file, self.line, self.reason = file, line, message
+        where = file or "<scenario>"
+        if line is not None:
+            where += f":{line}"
+        super().__init__(f"{where}: {message}")
+
+
+class SimulationError(QuadformError):
+    """A run failed while running (non-finite state, FMU error, leader lost, ...)."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, t: float | None = None):
+        self.t = t
+        super().__init__(message if t is None else f"t={t:.6g} s: {message}")
