@@ -18,6 +18,7 @@ REGISTRY: dict[str, str] = {
     "leader_iv_a": "quadform_blocks.leader:LeaderIVA",
     "leader_iv_b": "quadform_blocks.leader:LeaderIVB",
     "leader_expr": "quadform_blocks.leader:LeaderExpression",
+    "leader_harmonic": "quadform_blocks.leader:HarmonicLeader",
     # follower parts
     "quadrotor": "quadform_blocks.plant:QuadrotorPlant",
     "thrust_saturation": "quadform_blocks.saturation:ThrustSaturation",

@@ -95,6 +95,14 @@ class Block:
         """Next discrete state at a sample hit ``t``."""
         raise NotImplementedError(f"{type(self).__name__}.update")
 
+    def initialize(self, t0: float, x0: np.ndarray, u: tuple, p: Any) -> np.ndarray:
+        """Initial state given the inputs at t0 (default: the declared ``x0``).
+
+        Called once, just before the block's first output, when its direct-feedthrough inputs
+        are known (e.g. to start a command filter at the virtual control it filters).
+        """
+        return x0
+
     # -- lifecycle (for blocks wrapping external resources, e.g. FMUs) ---------------------
     def start(self, t0: float) -> None:
         """Called once before the run (allocate, instantiate)."""

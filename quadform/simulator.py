@@ -125,13 +125,19 @@ class Simulator:
         return k
 
     # -- hot loop -------------------------------------------------------------------------
-    def _eval(self, t: float, hit: bool, step: int) -> None:
-        """Compute every output at time t from Xe (held blocks only at their hits)."""
+    def _eval(self, t: float, hit: bool, step: int, init: bool = False) -> None:
+        """Compute every output at time t from Xe (held blocks only at their hits).
+
+        With ``init`` (the first evaluation of a run) each block's ``initialize`` sets its
+        initial state from its inputs, in evaluation order, just before its first output.
+        """
         S = self.S
         for s in self.slots:
             if s.period and not (hit and step % s.period == 0):
                 continue
             try:
+                if init and s.block.n_states:
+                    s.x_view[:] = s.block.initialize(t, s.x_view.copy(), s.u, s.block.p)
                 y = s.block.output(t, s.x_view, s.u, s.block.p)
                 for sl, v in zip(s.out, y):
                     S[sl] = v
@@ -139,6 +145,12 @@ class Simulator:
                 raise
             except Exception as e:  # a block bug or a numerical failure inside a block
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.output) failed: {type(e).__name__}: {e}", t) from e
+
+    def _initialize(self, X: np.ndarray) -> None:
+        """Let blocks set their initial state from their inputs at t_start (see Block.initialize)."""
+        self.Xe[:] = X
+        self._eval(self.opt.t_start, True, 0, init=True)
+        X[:] = self.Xe
 
     def _derivs(self, t: float, k: np.ndarray) -> None:
         for s in self.cont:
@@ -246,6 +258,7 @@ class Simulator:
         X = self.X0.copy()
         n = opt.n_steps
         tick = max(1, n // 200)
+        self._initialize(X)
         for k in range(n):
             t = opt.t_start + k * h
             self._t = t
@@ -293,6 +306,7 @@ class Simulator:
         n = opt.n_steps
         X = self.X0.copy()
         kbuf = np.zeros_like(X)
+        self._initialize(X)
         # With held blocks the run is cut into segments of one step (their hits lie on the
         # grid); otherwise one segment covers the whole run and the solver picks its steps.
         seg = 1 if self.held else n

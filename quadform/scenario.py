@@ -1,0 +1,621 @@
+"""Scenario files: one YAML document describes a run (blocks, wiring, time, solver, logging).
+
+Format (see ``quadform/schema/scenario.schema.json``)::
+
+    name: paper_iv_a
+    time: {stop: 20, step: 0.001}
+    solver: {method: rk4}                 # or solve_ivp with rtol/atol/ivp_method/max_step
+    subsystems:                           # reusable diagrams, used as block types below
+      follower:
+        inputs:  {p_leader: [ctrl.p_leader, sensor.p_leader]}
+        outputs: {p: plant.p}
+        blocks:  {plant: {type: quadrotor}, ...}
+        connections: ["ctrl.F -> sat.F", ...]
+    blocks:
+      leader: {type: leader_iv_a}
+      f1: {type: follower, params: {plant.p0: [15, 5, 0], ctrl.alpha_d: pi/3}}
+    connections: ["leader.p -> f1.p_leader"]
+    log: {every: 0.01, ports: ["*"]}
+    formation: [{name: R1, leader: leader, plant: f1.plant, sensor: f1.sensor, ...}]
+
+Every error names the file, the line where it is known, the block/port/parameter at fault
+and what was expected.
+"""
+from __future__ import annotations
+
+import copy
+import fnmatch
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+import yaml
+
+from .block import Block
+from .diagram import BuiltDiagram, Diagram
+from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError, SimulationError
+from .params import Param
+from .result import Result
+from .simulator import Sink, Simulator, SolverOptions
+from .yamlio import LDict, LList, eval_number, load_yaml
+
+TOP_KEYS = ("name", "description", "time", "solver", "blocks", "connections", "subsystems", "log", "formation", "summary")
+BLOCK_KEYS = ("type", "params", "sample_time", "description")
+SUBSYSTEM_KEYS = ("inputs", "outputs", "blocks", "connections", "description")
+TIME_KEYS = ("stop", "step", "start")
+SOLVER_KEYS = ("method", "ivp_method", "rtol", "atol", "max_step", "check_finite")
+LOG_KEYS = ("every", "rate", "ports")
+FORMATION_KEYS = ("name", "leader", "plant", "sensor", "controller", "saturation", "r_a", "r_c")
+SUMMARY_KEYS = ("t_ss",)
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+@dataclass
+class Scenario:
+    """A loaded, checked scenario: the diagram plus how to run and log it."""
+
+    name: str
+    file: str
+    text: str
+    doc: dict
+    diagram: Diagram
+    built: BuiltDiagram
+    options: SolverOptions
+    log_ports: list[str]
+    formation: list[dict]
+    t_ss: float
+    meta: dict = field(default_factory=dict)
+
+    def simulator(self, sinks: Sequence[Sink] = ()) -> Simulator:
+        return Simulator(self.built, self.options, sinks)
+
+
+# ----------------------------------------------------------------------------------------
+# loading
+# ----------------------------------------------------------------------------------------
+def load_scenario(source: str | Path | dict, overrides: Iterable[str] | dict = (), *, base_dir: str | Path | None = None) -> Scenario:
+    """Load a scenario from a file path, YAML text (containing a newline) or a dict.
+
+    ``overrides`` are ``"path=value"`` strings as given to ``--set`` (or a dict path -> value).
+    """
+    if isinstance(source, dict):
+        file, text, doc = "<dict>", yaml.safe_dump(_plain(source), sort_keys=False), copy.deepcopy(source)
+        base = Path(base_dir) if base_dir else Path.cwd()
+    elif isinstance(source, str) and "\n" in source:
+        file, text = "<text>", source
+        doc = load_yaml(text, file)
+        base = Path(base_dir) if base_dir else Path.cwd()
+    else:
+        path = Path(source)
+        file = str(path)
+        if not path.is_file():
+            raise ScenarioError("no such scenario file" if not path.exists() else "not a file", file)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise ScenarioError(f"cannot read: {e}", file) from None
+        doc = load_yaml(text, file)
+        base = Path(base_dir) if base_dir else path.resolve().parent
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"a scenario must be a mapping with keys {', '.join(TOP_KEYS)}; got {type(doc).__name__}", file, getattr(doc, "line", 1))
+    ov = dict(parse_override(o, file) for o in overrides) if not isinstance(overrides, dict) else dict(overrides)
+    ctx = _Ctx(file, base)
+    for key, value in ov.items():
+        _apply_override(doc, key, value, ctx)
+    return _build_scenario(doc, ctx, text)
+
+
+def parse_override(item: str, file: str = "--set") -> tuple[str, Any]:
+    """``"ctrl1.k1=5"`` -> ("ctrl1.k1", 5); the value is parsed as YAML."""
+    if "=" not in item:
+        raise ScenarioError(f"--set {item!r}: expected KEY=VALUE, e.g. f1.ctrl.k1_bar=5", "--set")
+    key, _, raw = item.partition("=")
+    key = key.strip()
+    if not key or not all(_NAME_RE.fullmatch(part) or "*" in part or "?" in part for part in key.split(".")):
+        raise ScenarioError(f"--set {item!r}: {key!r} is not a dotted path like block.param", "--set")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        raise ScenarioError(f"--set {item!r}: cannot parse the value {raw!r}", "--set") from None
+    return key, value
+
+
+@dataclass
+class _Ctx:
+    file: str
+    base: Path
+
+    def err(self, msg: str, node: Any = None, key: Any = None) -> ScenarioError:
+        line = None
+        if isinstance(node, LDict):
+            line = node.line_of(key) if key is not None else node.line
+        elif isinstance(node, LList):
+            line = node.line_of(key) if isinstance(key, int) else node.line
+        elif isinstance(node, int):
+            line = node
+        return ScenarioError(msg, self.file, line)
+
+    def where(self, node: Any, key: Any = None) -> str:
+        if isinstance(node, (LDict, LList)):
+            line = node.line_of(key) if key is not None else node.line
+            return f"{self.file}:{line}"
+        return self.file
+
+
+def _apply_override(doc: dict, key: str, value: Any, ctx: _Ctx) -> None:
+    head, _, rest = key.partition(".")
+    if head in ("time", "solver", "log", "summary"):
+        section = doc.setdefault(head, LDict())
+        if not isinstance(section, dict) or not rest or "." in rest:
+            raise ScenarioError(f"--set {key}: expected {head}.<key>", "--set")
+        section[rest] = value
+        return
+    blocks = doc.get("blocks")
+    if not isinstance(blocks, dict):
+        raise ScenarioError(f"--set {key}: the scenario has no blocks", "--set")
+    if not rest:
+        raise ScenarioError(f"--set {key}: expected block.param (e.g. f1.ctrl.k1_bar=5)", "--set")
+    matched = [name for name in blocks if fnmatch.fnmatchcase(str(name), head)]
+    if not matched:
+        raise ScenarioError(f"--set {key}: no block matches {head!r}; blocks are: {', '.join(map(str, blocks))}", "--set")
+    for name in matched:
+        spec = blocks[name]
+        if not isinstance(spec, dict):
+            raise ctx.err(f"block {name!r}: expected a mapping with 'type' and 'params'", blocks, name)
+        params = spec.get("params")
+        if params is None:
+            params = spec["params"] = LDict()
+        if not isinstance(params, dict):
+            raise ctx.err(f"block {name!r}: 'params' must be a mapping", spec, "params")
+        params[rest] = value
+
+
+def _build_scenario(doc: dict, ctx: _Ctx, text: str) -> Scenario:
+    for key in doc:
+        if key not in TOP_KEYS:
+            raise ctx.err(f"unknown top-level key {key!r}; expected one of: {', '.join(TOP_KEYS)}", doc, key)
+    name = doc.get("name", Path(ctx.file).stem if ctx.file[0] != "<" else "scenario")
+    if not isinstance(name, str) or not name:
+        raise ctx.err("'name' must be a non-empty string", doc, "name")
+    options = _solver_options(doc, ctx)
+    templates = doc.get("subsystems") or LDict()
+    if not isinstance(templates, dict):
+        raise ctx.err("'subsystems' must be a mapping of name -> diagram", doc, "subsystems")
+    for tname, tspec in templates.items():
+        if not isinstance(tname, str) or not _NAME_RE.fullmatch(tname):
+            raise ctx.err(f"subsystem name {tname!r} must be an identifier", templates, tname)
+        if not isinstance(tspec, dict):
+            raise ctx.err(f"subsystem {tname!r}: expected a mapping with {', '.join(SUBSYSTEM_KEYS)}", templates, tname)
+    if "blocks" not in doc:
+        raise ctx.err("missing 'blocks': a scenario needs at least one block", doc)
+    diagram = Diagram(name)
+    builder = _Builder(ctx, templates)
+    try:
+        builder.fill(diagram, doc, path="", stack=())
+        built = diagram.build()
+    except (BuildError, PortError, ParamError) as e:
+        raise _located(str(e), ctx) from None
+    log_every, log_ports = _log_spec(doc, ctx, options)
+    options.log_every = log_every
+    formation = _formation(doc, ctx, built)
+    summary = doc.get("summary") or LDict()
+    if not isinstance(summary, dict):
+        raise ctx.err("'summary' must be a mapping", doc, "summary")
+    for k in summary:
+        if k not in SUMMARY_KEYS:
+            raise ctx.err(f"summary: unknown key {k!r}; expected one of: {', '.join(SUMMARY_KEYS)}", summary, k)
+    t_ss = _number(summary.get("t_ss", 8.0), ctx, summary, "t_ss", "summary.t_ss")
+    sc = Scenario(name, ctx.file, text, doc, diagram, built, options, log_ports, formation, t_ss)
+    sc.meta = _meta(sc)
+    return sc
+
+
+def _located(msg: str, ctx: _Ctx) -> ScenarioError:
+    """A ScenarioError from a message that may already start with 'file:line: '."""
+    m = re.match(re.escape(ctx.file) + r":(\d+): (.*)", msg, re.S)
+    if m:
+        return ScenarioError(m.group(2), ctx.file, int(m.group(1)))
+    return ScenarioError(msg, ctx.file)
+
+
+def _number(value: Any, ctx: _Ctx, node: Any, key: Any, what: str, positive: bool = False) -> float:
+    if isinstance(value, str):
+        try:
+            value = eval_number(value)
+        except ValueError as e:
+            raise ctx.err(f"{what}: expected a number, got {value!r} ({e})", node, key) from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ctx.err(f"{what}: expected a number, got {value!r}", node, key)
+    if positive and not value > 0:
+        raise ctx.err(f"{what}: expected a number > 0, got {value!r}", node, key)
+    return float(value)
+
+
+def _solver_options(doc: dict, ctx: _Ctx) -> SolverOptions:
+    time = doc.get("time")
+    if not isinstance(time, dict):
+        raise ctx.err("missing 'time': expected time: {stop: <s>, step: <s>}", doc, "time" if "time" in doc else None)
+    for k in time:
+        if k not in TIME_KEYS:
+            raise ctx.err(f"time: unknown key {k!r}; expected one of: {', '.join(TIME_KEYS)}", time, k)
+    for k in ("stop", "step"):
+        if k not in time:
+            raise ctx.err(f"time: missing '{k}' (seconds)", time)
+    stop = _number(time["stop"], ctx, time, "stop", "time.stop", positive=True)
+    step = _number(time["step"], ctx, time, "step", "time.step", positive=True)
+    start = _number(time.get("start", 0.0), ctx, time, "start", "time.start")
+    if not stop > start:
+        raise ctx.err(f"time: stop ({stop}) must be after start ({start})", time, "stop")
+    n = (stop - start) / step
+    if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise ctx.err(f"time: stop - start = {stop - start} s is not a whole number of steps of {step} s", time, "step")
+    if round(n) > 50_000_000:
+        raise ctx.err(f"time: {round(n)} steps is more than the 50 million quadform allows in one run", time, "step")
+    solver = doc.get("solver") or LDict()
+    if not isinstance(solver, dict):
+        raise ctx.err("'solver' must be a mapping, e.g. {method: rk4}", doc, "solver")
+    for k in solver:
+        if k not in SOLVER_KEYS:
+            raise ctx.err(f"solver: unknown key {k!r}; expected one of: {', '.join(SOLVER_KEYS)}", solver, k)
+    method = solver.get("method", "rk4")
+    if method not in ("rk4", "solve_ivp"):
+        raise ctx.err(f"solver.method: expected 'rk4' or 'solve_ivp', got {method!r}", solver, "method")
+    ivp = solver.get("ivp_method", "RK45")
+    if ivp not in ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA"):
+        raise ctx.err(f"solver.ivp_method: expected one of RK45, RK23, DOP853, Radau, BDF, LSODA; got {ivp!r}", solver, "ivp_method")
+    check = solver.get("check_finite", True)
+    if not isinstance(check, bool):
+        raise ctx.err(f"solver.check_finite: expected true or false, got {check!r}", solver, "check_finite")
+    return SolverOptions(
+        t_stop=stop, dt=step, t_start=start, method=method, ivp_method=ivp, check_finite=check,
+        rtol=_number(solver.get("rtol", 1e-6), ctx, solver, "rtol", "solver.rtol", positive=True),
+        atol=_number(solver.get("atol", 1e-9), ctx, solver, "atol", "solver.atol", positive=True),
+        max_step=_number(solver.get("max_step", 1e300), ctx, solver, "max_step", "solver.max_step", positive=True),
+    )
+
+
+def _log_spec(doc: dict, ctx: _Ctx, opt: SolverOptions) -> tuple[int, list[str]]:
+    log = doc.get("log") or LDict()
+    if not isinstance(log, dict):
+        raise ctx.err("'log' must be a mapping, e.g. {every: 0.01, ports: ['*']}", doc, "log")
+    for k in log:
+        if k not in LOG_KEYS:
+            raise ctx.err(f"log: unknown key {k!r}; expected one of: {', '.join(LOG_KEYS)}", log, k)
+    if "every" in log and "rate" in log:
+        raise ctx.err("log: give either 'every' (s) or 'rate' (Hz), not both", log, "rate")
+    every = opt.dt
+    if "every" in log:
+        every = _number(log["every"], ctx, log, "every", "log.every", positive=True)
+    elif "rate" in log:
+        every = 1.0 / _number(log["rate"], ctx, log, "rate", "log.rate", positive=True)
+    k = round(every / opt.dt)
+    if k < 1 or abs(k * opt.dt - every) > 1e-6 * every:
+        raise ctx.err(f"log: interval {every} s is not a whole multiple of the step {opt.dt} s", log, "every" if "every" in log else "rate")
+    ports = log.get("ports", ["*"])
+    if isinstance(ports, str):
+        ports = [ports]
+    if not isinstance(ports, list) or not all(isinstance(p, str) for p in ports):
+        raise ctx.err("log.ports: expected a list of port patterns such as 'f1.plant.*'", log, "ports")
+    return int(k), list(ports)
+
+
+def _formation(doc: dict, ctx: _Ctx, built: BuiltDiagram) -> list[dict]:
+    entries = doc.get("formation") or LList()
+    if not isinstance(entries, list):
+        raise ctx.err("'formation' must be a list of {name, leader, plant, sensor, ...}", doc, "formation")
+    known = {p for p, _ in built.blocks}
+    groups = {p.rsplit(".", 1)[0] for p in known if "." in p}
+    out = []
+    for i, e in enumerate(entries):
+        if not isinstance(e, dict):
+            raise ctx.err("formation entries must be mappings", entries, i)
+        for k in e:
+            if k not in FORMATION_KEYS:
+                raise ctx.err(f"formation: unknown key {k!r}; expected one of: {', '.join(FORMATION_KEYS)}", e, k)
+        for k in ("name", "leader", "plant"):
+            if k not in e:
+                raise ctx.err(f"formation entry {i + 1}: missing {k!r}", e)
+        entry = {}
+        for k, v in e.items():
+            if k in ("r_a", "r_c"):
+                entry[k] = _number(v, ctx, e, k, f"formation.{k}", positive=True)
+                continue
+            if not isinstance(v, str):
+                raise ctx.err(f"formation.{k}: expected a string, got {v!r}", e, k)
+            if k != "name" and v not in known:
+                hint = "" if v not in groups else " (that is a subsystem; name the block inside it)"
+                raise ctx.err(f"formation.{k}: no block {v!r}{hint}", e, k)
+            entry[k] = v
+        sensor = entry.get("sensor")
+        if sensor:
+            sp = built.block(sensor).p
+            for k in ("r_a", "r_c"):
+                if k not in entry and hasattr(sp, k):
+                    entry[k] = float(getattr(sp, k))
+        out.append(entry)
+    return out
+
+
+class _Builder:
+    """Turns the 'blocks'/'connections' of a document (or subsystem) into a Diagram."""
+
+    def __init__(self, ctx: _Ctx, templates: dict) -> None:
+        self.ctx, self.templates = ctx, templates
+
+    def fill(self, diagram: Diagram, spec: dict, path: str, stack: tuple[str, ...]) -> None:
+        ctx = self.ctx
+        blocks = spec.get("blocks")
+        if not isinstance(blocks, dict) or not blocks:
+            raise ctx.err(f"{'subsystem ' + stack[-1] + ': ' if stack else ''}'blocks' must be a non-empty mapping of name -> {{type, params}}", spec, "blocks" if "blocks" in spec else None)
+        for name, bspec in blocks.items():
+            if not isinstance(name, str) or not _NAME_RE.fullmatch(name):
+                raise ctx.err(f"block name {name!r} must be an identifier (letters, digits, _)", blocks, name)
+            diagram.add(self.element(name, bspec, blocks, path, stack), ctx.where(blocks, name))
+        conns = spec.get("connections") or LList()
+        if not isinstance(conns, list):
+            raise ctx.err("'connections' must be a list like ['a.y -> b.u']", spec, "connections")
+        for i, c in enumerate(conns):
+            src, dsts = self.connection(c, conns, i)
+            for dst in dsts:
+                diagram.connect(src, dst, ctx.where(conns, i))
+
+    def connection(self, c: Any, conns: LList, i: int) -> tuple[str, list[str]]:
+        ctx = self.ctx
+        form = "'a.y -> b.u', [a.y, b.u] or {from: a.y, to: [b.u, c.u]}"
+        if isinstance(c, str) and "->" in c:
+            src, _, dst = c.partition("->")
+            dsts = [d.strip() for d in dst.split(",")]
+            src = src.strip()
+        elif isinstance(c, list) and len(c) == 2 and all(isinstance(x, str) for x in c):
+            src, dsts = c[0], [c[1]]
+        elif isinstance(c, dict) and set(c) == {"from", "to"}:
+            src, dst = c["from"], c["to"]
+            dsts = dst if isinstance(dst, list) else [dst]
+        else:
+            raise ctx.err(f"connection {c!r}: expected {form}", conns, i)
+        for ref in [src, *dsts]:
+            if not isinstance(ref, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)+", ref):
+                raise ctx.err(f"connection {c!r}: {ref!r} is not a 'block.port' reference", conns, i)
+        return src, dsts
+
+    def element(self, name: str, bspec: Any, parent: LDict, path: str, stack: tuple[str, ...]) -> Block | Diagram:
+        ctx = self.ctx
+        full = f"{path}{name}"
+        if not isinstance(bspec, dict):
+            raise ctx.err(f"block {full!r}: expected a mapping with 'type' (and 'params'), got {bspec!r}", parent, name)
+        for k in bspec:
+            if k not in BLOCK_KEYS:
+                raise ctx.err(f"block {full!r}: unknown key {k!r}; expected one of: {', '.join(BLOCK_KEYS)}", bspec, k)
+        btype = bspec.get("type")
+        if not isinstance(btype, str) or not btype:
+            raise ctx.err(f"block {full!r}: missing 'type' (a registered block type, a subsystem name or 'package.module:Class')", bspec, "type" if "type" in bspec else None)
+        params = bspec.get("params") or LDict()
+        if not isinstance(params, dict):
+            raise ctx.err(f"block {full!r}: 'params' must be a mapping of name -> value", bspec, "params")
+        if btype in self.templates:
+            if btype in stack:
+                raise ctx.err(f"subsystem {btype!r} contains itself ({' -> '.join(stack + (btype,))})", bspec, "type")
+            if "sample_time" in bspec:
+                raise ctx.err(f"block {full!r}: sample_time applies to leaf blocks, not to subsystem {btype!r}", bspec, "sample_time")
+            return self.subsystem(name, btype, params, bspec, full, stack)
+        from quadform_blocks import resolve_type
+
+        try:
+            cls = resolve_type(btype)
+        except LookupError as e:
+            extra = f"; subsystems: {', '.join(self.templates)}" if self.templates else ""
+            raise ctx.err(f"block {full!r}: {e}{extra}", bspec, "type") from None
+        if not (isinstance(cls, type) and issubclass(cls, Block)):
+            raise ctx.err(f"block {full!r}: {btype!r} is not a quadform Block class", bspec, "type")
+        values = self.param_values(cls, params, full)
+        if "sample_time" in bspec:
+            values_st = _number(bspec["sample_time"], ctx, bspec, "sample_time", f"block {full!r}: sample_time", positive=True)
+        else:
+            values_st = None
+        try:
+            block = cls(name, **values)
+        except QuadformError as e:
+            key = _param_in_message(str(e), params)
+            raise ctx.err(str(e), params if key is not None else bspec, key if key is not None else "type") from None
+        except Exception as e:  # a user's block that fails in its constructor
+            raise ctx.err(f"block {full!r} ({btype}) failed to initialise: {type(e).__name__}: {e}", bspec, "type") from None
+        if values_st is not None:
+            from .sampled import sampled
+
+            try:
+                block = sampled(block, values_st)
+            except QuadformError as e:
+                raise ctx.err(str(e), bspec, "sample_time") from None
+        block.type_label = btype  # type: ignore[attr-defined]
+        return block
+
+    def param_values(self, cls: type, params: dict, full: str) -> dict:
+        ctx = self.ctx
+        specs = {s.name: s for s in cls.params}
+        out = {}
+        for key, value in params.items():
+            if not isinstance(key, str):
+                raise ctx.err(f"block {full!r}: parameter names must be strings, got {key!r}", params, key)
+            s = specs.get(key)
+            if s is None:
+                raise ctx.err(f"block {full!r} ({cls.type_name or cls.__name__}): unknown parameter {key!r}; known parameters: {', '.join(specs) or '(none)'}", params, key)
+            try:
+                out[key] = _numeric(value, s)
+            except ValueError as e:
+                raise ctx.err(f"block {full!r}: parameter {key!r} expects {s.expected()}: {e}", params, key) from None
+        if "base_dir" in specs and "base_dir" not in out:
+            out["base_dir"] = str(self.ctx.base)
+        return out
+
+    def subsystem(self, name: str, tname: str, params: dict, bspec: dict, full: str, stack: tuple[str, ...]) -> Diagram:
+        ctx = self.ctx
+        tspec = copy.deepcopy(self.templates[tname])
+        for k in tspec:
+            if k not in SUBSYSTEM_KEYS:
+                raise ctx.err(f"subsystem {tname!r}: unknown key {k!r}; expected one of: {', '.join(SUBSYSTEM_KEYS)}", self.templates[tname], k)
+        inner = tspec.get("blocks")
+        if not isinstance(inner, dict):
+            raise ctx.err(f"subsystem {tname!r}: 'blocks' must be a non-empty mapping", self.templates[tname])
+        for key, value in _flatten_params(params):
+            head, _, rest = key.partition(".")
+            if not rest:
+                raise ctx.err(f"block {full!r} (subsystem {tname}): parameter {key!r} must name an inner block, as 'block.param'; inner blocks: {', '.join(inner)}", params, key.split(".")[0])
+            if head not in inner:
+                raise ctx.err(f"block {full!r} (subsystem {tname}): no inner block {head!r}; inner blocks: {', '.join(inner)}", params, key.split(".")[0])
+            ispec = inner[head]
+            if not isinstance(ispec, dict):
+                raise ctx.err(f"subsystem {tname!r}: block {head!r} must be a mapping", inner, head)
+            ip = ispec.get("params")
+            if ip is None:
+                ip = ispec["params"] = LDict()
+                ip.line = params.line_of(key.split(".")[0]) if isinstance(params, LDict) else 0
+                ip.key_lines = {}
+            ip[rest] = value
+            if isinstance(ip, LDict) and isinstance(params, LDict):
+                ip.key_lines = dict(getattr(ip, "key_lines", {}))
+                ip.key_lines[rest] = params.line_of(key.split(".")[0])
+        d = Diagram(name)
+        self.fill(d, tspec, f"{full}.", stack + (tname,))
+        for kind, section in (("inputs", tspec.get("inputs") or LDict()), ("outputs", tspec.get("outputs") or LDict())):
+            if not isinstance(section, dict):
+                raise ctx.err(f"subsystem {tname!r}: '{kind}' must be a mapping of name -> port(s)", tspec, kind)
+            for ename, target in section.items():
+                if not isinstance(ename, str) or not _NAME_RE.fullmatch(ename):
+                    raise ctx.err(f"subsystem {tname!r}: {kind[:-1]} name {ename!r} must be an identifier", section, ename)
+                refs = target if isinstance(target, list) else [target]
+                if not refs or not all(isinstance(r, str) and "." in r for r in refs) or (kind == "outputs" and len(refs) != 1):
+                    want = "'block.port'" if kind == "outputs" else "'block.port' or a list of them"
+                    raise ctx.err(f"subsystem {tname!r}: {kind[:-1]} {ename!r} must be {want}", section, ename)
+                where = ctx.where(section, ename)
+                if kind == "inputs":
+                    d.expose_input(ename, refs, where)
+                else:
+                    d.expose_output(ename, refs[0], where)
+        return d
+
+
+def _flatten_params(params: dict, prefix: str = "") -> list[tuple[str, Any]]:
+    """``{ctrl: {k1: 3}, plant.p0: [..]}`` -> [("ctrl.k1", 3), ("plant.p0", [..])]."""
+    out = []
+    for k, v in params.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and "." not in str(k) and not prefix:
+            out.extend(_flatten_params(v, key + "."))
+        else:
+            out.append((key, v))
+    return out
+
+
+def _numeric(value: Any, spec: Param) -> Any:
+    """Evaluate arithmetic strings ("pi/3") where the parameter expects numbers."""
+    if spec.kind == "float" and isinstance(value, str):
+        return eval_number(value)
+    if spec.kind == "vector":
+        if isinstance(value, str) and spec.broadcast:
+            return eval_number(value)
+        if isinstance(value, list):
+            return [eval_number(v) if isinstance(v, str) else v for v in value]
+    if spec.kind == "matrix" and isinstance(value, list):
+        return [[eval_number(v) if isinstance(v, str) else v for v in row] if isinstance(row, list) else row for row in value]
+    return value
+
+
+def _param_in_message(msg: str, params: dict) -> str | None:
+    m = re.search(r"parameter '([^']+)'", msg)
+    return m.group(1) if m and m.group(1) in params else None
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (str, int, float, bool)) or v is None:
+        return v
+    return repr(v)
+
+
+def _meta(sc: Scenario) -> dict:
+    from . import __version__
+
+    blocks = {p: getattr(b, "type_label", b.type_name or type(b).__name__) for p, b in sc.built.blocks}
+    params = {p: {k: _jsonable(v) for k, v in b.p._asdict().items() if k != "base_dir"} for p, b in sc.built.blocks}
+    guards = {p: _jsonable(b.guard_settings()) for p, b in sc.built.blocks if hasattr(b, "guard_settings")}
+    return {
+        "scenario": sc.name,
+        "scenario_file": Path(sc.file).name,
+        "scenario_text": sc.text,
+        "blocks": blocks,
+        "params": params,
+        "guards": guards,
+        "formation": sc.formation,
+        "time": {"start": sc.options.t_start, "stop": sc.options.t_stop, "step": sc.options.dt,
+                 "log_every_s": sc.options.dt * sc.options.log_every},
+        "solver": sc.options.method if sc.options.method == "rk4" else f"solve_ivp/{sc.options.ivp_method}",
+        "quadform_version": __version__,
+    }
+
+
+# ----------------------------------------------------------------------------------------
+# running
+# ----------------------------------------------------------------------------------------
+def summarize(sc: Scenario) -> Callable[[Result], dict]:
+    """The summary of a run: scenario facts, guards, and per-follower formation metrics."""
+
+    def make(res: Result) -> dict:
+        out: dict[str, Any] = {
+            "scenario": sc.name,
+            "t_end": float(res.t[-1]) if res.t.size else None,
+            "samples": int(res.t.size),
+            "step": sc.options.dt,
+            "solver": sc.meta["solver"],
+            "guards": sc.meta["guards"],
+        }
+        if sc.formation:
+            from quadform_blocks.metrics import formation_summary
+
+            out.update(formation_summary(res, sc.formation, t_ss=sc.t_ss))
+        return _jsonable(out)
+
+    return make
+
+
+def run(
+    source: str | Path | dict | Scenario,
+    overrides: Iterable[str] | dict = (),
+    *,
+    out: str | Path | None = None,
+    sinks: Sequence[Sink] = (),
+    progress: Callable[[float], None] | None = None,
+) -> Result:
+    """Load (unless given a Scenario) and run a scenario; return its Result with ``summary``.
+
+    ``out`` writes an MCAP log of the run. On failure a SimulationError is raised whose
+    ``.result`` holds the run up to the failure (and the log is finished properly).
+    """
+    sc = source if isinstance(source, Scenario) else load_scenario(source, overrides)
+    all_sinks = list(sinks)
+    if out is not None:
+        from .mcaplog.writer import McapSink
+
+        all_sinks.append(McapSink(out, ports=sc.log_ports))
+    sim = sc.simulator(all_sinks)
+    return sim.run(sc.meta, progress=progress, summarize=summarize(sc))

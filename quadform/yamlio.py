@@ -1,0 +1,133 @@
+"""YAML loading that remembers line numbers, rejects duplicate keys, and evaluates numbers.
+
+Mappings load as ``LDict`` and sequences as ``LList``; both carry ``line`` (1-based) and, for
+each key/item, the line where it stands, so that every scenario error can be located.
+"""
+from __future__ import annotations
+
+import ast
+import math
+import operator
+from typing import Any
+
+import yaml
+
+from .errors import ScenarioError
+
+
+class LDict(dict):
+    line: int = 0
+    key_lines: dict
+
+    def line_of(self, key: Any) -> int:
+        return getattr(self, "key_lines", {}).get(key, self.line)
+
+
+class LList(list):
+    line: int = 0
+    item_lines: list
+
+    def line_of(self, i: int) -> int:
+        lines = getattr(self, "item_lines", [])
+        return lines[i] if 0 <= i < len(lines) else self.line
+
+
+class _Loader(yaml.SafeLoader):
+    pass
+
+
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LDict:
+    loader.flatten_mapping(node)
+    out = LDict()
+    out.line = node.start_mark.line + 1
+    out.key_lines = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            hash(key)
+        except TypeError:
+            raise ScenarioError(f"a mapping key must be a plain value, got {key!r}", loader.name, key_node.start_mark.line + 1) from None
+        if key in out:
+            raise ScenarioError(f"duplicate key {key!r} (first at line {out.key_lines[key]})", loader.name, key_node.start_mark.line + 1)
+        out[key] = loader.construct_object(value_node, deep=True)
+        out.key_lines[key] = key_node.start_mark.line + 1
+    return out
+
+
+def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LList:
+    out = LList(loader.construct_object(child, deep=True) for child in node.value)
+    out.line = node.start_mark.line + 1
+    out.item_lines = [child.start_mark.line + 1 for child in node.value]
+    return out
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
+
+
+def load_yaml(text: str, file: str) -> Any:
+    """Parse YAML text; syntax errors become a located ScenarioError."""
+    loader = _Loader(text)
+    loader.name = file
+    try:
+        return loader.get_single_data()
+    except ScenarioError:
+        raise
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        line = mark.line + 1 if mark is not None else None
+        raise ScenarioError(f"invalid YAML: {e.problem or e.context}", file, line) from None
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"invalid YAML: {e}", file) from None
+    except RecursionError:
+        raise ScenarioError("invalid YAML: nesting too deep", file) from None
+    finally:
+        loader.dispose()
+
+
+# -- numeric expressions in parameter values ("pi/3", "-pi/3", "2*sqrt(2)") ----------------
+_BIN = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+        ast.Pow: operator.pow}
+_UN = {ast.USub: operator.neg, ast.UAdd: operator.pos}
+_NAMES = {"pi": math.pi, "e": math.e, "g": 9.8}
+_FUNCS = {"sqrt": math.sqrt, "sin": math.sin, "cos": math.cos, "tan": math.tan, "radians": math.radians,
+          "deg": math.radians, "exp": math.exp, "log": math.log, "atan": math.atan}
+
+
+def eval_number(text: str) -> float:
+    """Evaluate a small arithmetic expression (numbers, pi, e, + - * / **, sqrt, sin, cos, ...).
+
+    Raises ValueError with a short reason for anything else.
+    """
+    if len(text) > 200:
+        raise ValueError("expression too long")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError:
+        raise ValueError(f"not a number or arithmetic expression: {text!r}") from None
+
+    def ev(n: ast.AST) -> float:
+        if isinstance(n, ast.Expression):
+            return ev(n.body)
+        if isinstance(n, ast.Constant) and isinstance(n.value, (int, float)) and not isinstance(n.value, bool):
+            return float(n.value)
+        if isinstance(n, ast.Name) and n.id in _NAMES:
+            return _NAMES[n.id]
+        if isinstance(n, ast.BinOp) and type(n.op) in _BIN:
+            a, b = ev(n.left), ev(n.right)
+            if isinstance(n.op, ast.Pow) and abs(b) > 64:
+                raise ValueError("exponent too large")
+            return _BIN[type(n.op)](a, b)
+        if isinstance(n, ast.UnaryOp) and type(n.op) in _UN:
+            return _UN[type(n.op)](ev(n.operand))
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in _FUNCS and len(n.args) == 1 and not n.keywords:
+            return _FUNCS[n.func.id](ev(n.args[0]))
+        raise ValueError(f"not a number or arithmetic expression: {text!r}")
+
+    try:
+        value = float(ev(tree))
+    except (ZeroDivisionError, OverflowError, ValueError) as e:
+        raise ValueError(str(e) or f"cannot evaluate {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{text!r} is not finite")
+    return value
