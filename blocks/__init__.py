@@ -14,6 +14,7 @@ REGISTRY: dict[str, str] = {
     "constant": "quadform_blocks.utility:Constant",
     "gain": "quadform_blocks.utility:Gain",
     "sum": "quadform_blocks.utility:Sum",
+    "state_space": "quadform_blocks.utility:StateSpace",
     # leaders (Section IV)
     "leader_iv_a": "quadform_blocks.leader:LeaderIVA",
     "leader_iv_b": "quadform_blocks.leader:LeaderIVB",

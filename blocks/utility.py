@@ -84,3 +84,40 @@ class Sum(Block):
         for s, v in zip(self._signs[1:], u[1:]):
             y = y + s * v
         return (y,)
+
+
+class StateSpace(Block):
+    """Linear time-invariant system x' = A x + B u, y = C x + D u (python-control's ``ss``)."""
+
+    type_name = "state_space"
+    summary = "linear state-space system"
+    params = (
+        Param("A", "matrix", [[0.0]], "n x n state matrix"),
+        Param("B", "matrix", [[0.0]], "n x m input matrix"),
+        Param("C", "matrix", [[1.0]], "p x n output matrix"),
+        Param("D", "matrix", None, "p x m feedthrough (default zeros)"),
+        Param("x0", "vector", None, "initial state (default zeros)"),
+        Param("unit_in", "str", "1", "unit of u"),
+        Param("unit_out", "str", "1", "unit of y"),
+    )
+
+    def setup(self, p) -> None:
+        A, B, C = p.A, p.B, p.C
+        n, m, q = A.shape[0], B.shape[1], C.shape[0]
+        D = p.D if p.D is not None else np.zeros((q, m))
+        where = f"block {self.name!r} (state_space)"
+        if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (q, m):
+            raise ParamError(f"{where}: inconsistent shapes A {A.shape}, B {B.shape}, C {C.shape}, D {D.shape}")
+        x0 = p.x0 if p.x0 is not None else np.zeros(n)
+        if x0.shape != (n,):
+            raise ParamError(f"{where}: parameter 'x0' expects {n} numbers, got {x0.size}")
+        self._D = D
+        self.add_input("u", m, p.unit_in, "input")
+        self.add_output("y", q, p.unit_out, "output", depends=("u",) if np.any(D) else ())
+        self.declare_state(x0)
+
+    def output(self, t, x, u, p):
+        return (p.C @ x + self._D @ u[0],)
+
+    def derivatives(self, t, x, u, p):
+        return p.A @ x + p.B @ u[0]

@@ -33,6 +33,8 @@ class SampledBlock(Block):
         return self.inner.output(t, x, u, p)
 
     def update(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
+        if not x.size:
+            return x
         f, h = self.inner.derivatives, self.sample_time
         k1 = f(t, x, u, p)
         k2 = f(t + h / 2, x + h / 2 * k1, u, p)

@@ -67,9 +67,10 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _constr
 
 def load_yaml(text: str, file: str) -> Any:
     """Parse YAML text; syntax errors become a located ScenarioError."""
-    loader = _Loader(text)
-    loader.name = file
+    loader = None
     try:
+        loader = _Loader(text)
+        loader.name = file
         return loader.get_single_data()
     except ScenarioError:
         raise
@@ -78,11 +79,12 @@ def load_yaml(text: str, file: str) -> Any:
         line = mark.line + 1 if mark is not None else None
         raise ScenarioError(f"invalid YAML: {e.problem or e.context}", file, line) from None
     except yaml.YAMLError as e:
-        raise ScenarioError(f"invalid YAML: {e}", file) from None
+        raise ScenarioError(f"invalid YAML: {' '.join(str(e).split())}", file) from None
     except RecursionError:
         raise ScenarioError("invalid YAML: nesting too deep", file) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 # -- numeric expressions in parameter values ("pi/3", "-pi/3", "2*sqrt(2)") ----------------

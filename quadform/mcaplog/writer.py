@@ -1,0 +1,117 @@
+"""``McapSink``: a run recorded as an MCAP file that Foxglove opens and ``load_mcap`` reloads.
+
+The file is written by foxglove-sdk (its Rust MCAP writer) through a private
+``foxglove.Context``: zstd-compressed chunks, message indexes, CRCs, summary. Every time in
+the file is simulation time, so a scenario run twice gives byte-identical files.
+
+Crash safety: a chunk reaches the file as soon as it is full (``chunk_size`` bytes before
+compression) and at least every ``flush_every`` seconds of simulation time; a run killed with
+SIGKILL leaves a file whose complete chunks ``load_truncated`` reads. When the run fails or is
+interrupted (SIGINT), the simulator still calls ``close`` and the file is finished properly,
+with the error in the ``quadform.outcome`` metadata record.
+"""
+from __future__ import annotations
+
+import os
+from typing import Any, Sequence
+
+import foxglove
+import numpy as np
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+from ..result import SignalInfo
+from . import metadata as md
+from .scene import SceneOptions
+from .topics import Publisher, signal_record
+
+
+class McapSink:
+    """Records a run into ``path`` (a Sink: ``open``, ``write``, ``close``).
+
+    ``ports``: glob patterns of the signals to record (``["plant*.p", "ctrl1.*"]``), default
+    all. ``scene_rate``: rate [Hz of simulation time] of ``/tf`` and ``/scene/dynamic``.
+    ``scenario_name``: the name under which the scenario file is stored (default: the file
+    name of ``meta["scenario_file"]``). ``keep_paths``: keep absolute paths found in ``meta``.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        ports: Sequence[str] | None = None,
+        scene: bool = True,
+        scene_rate: float = 30.0,
+        static_rate: float = 1.0,
+        scene_options: SceneOptions | None = None,
+        chunk_size: int = 1 << 20,
+        flush_every: float | None = 10.0,
+        batch_rows: int = 256,
+        compression: str | None = "zstd",
+        scenario_name: str | None = None,
+        keep_paths: bool = False,
+    ) -> None:
+        if compression not in ("zstd", "lz4", None):
+            raise ValueError(f"McapSink: compression must be 'zstd', 'lz4' or None, got {compression!r}")
+        self.path = os.fspath(path)
+        self._opts = dict(ports=ports, scene=scene, scene_rate=scene_rate, static_rate=static_rate,
+                          scene_options=scene_options, batch_rows=batch_rows)
+        self._chunk_size, self._flush_every, self._compression = chunk_size, flush_every, compression
+        self._scenario_name, self._keep_paths = scenario_name, keep_paths
+        self._writer: Any = None
+        self._pub: Publisher | None = None
+        self.closed = False
+
+    def open(self, signals: Sequence[SignalInfo], meta: dict[str, Any]) -> None:
+        ctx = foxglove.Context()
+        comp = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, None: None}[self._compression]
+        options = MCAPWriteOptions(compression=comp, chunk_size=self._chunk_size, compression_threads=0)
+        pub = Publisher(ctx, signals, meta, **self._opts)  # raises on bad patterns before the file exists
+        self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=ctx, writer_options=options)
+        self._ctx, self._pub = ctx, pub
+        name = md.scenario_name(meta, self._scenario_name)
+        recs = md.open_records(meta, [dict(signal_record(s), raw=_raw(s)) for s in pub.selected], name, self._keep_paths)
+        for rec_name, rec in recs:
+            self._writer.write_metadata(rec_name, rec)
+        for att_name, media, data in md.open_attachments(meta, name, self._keep_paths):
+            self._writer.attach(log_time=0, create_time=0, name=att_name, media_type=media, data=data)
+        self._next_flush: float | None = None
+
+    def write(self, t: float, values: np.ndarray) -> None:
+        pub = self._pub
+        assert pub is not None, "McapSink.write before open"
+        pub.write(t, values)
+        if self._flush_every:
+            if self._next_flush is None:
+                self._next_flush = t + self._flush_every
+            elif t >= self._next_flush:
+                pub.flush()
+                self._writer.flush()  # finishes the current chunk: it is on disk from now on
+                while self._next_flush <= t:
+                    self._next_flush += self._flush_every
+
+    def close(self, summary: dict[str, Any] | None, error: str | None) -> None:
+        if self.closed or self._pub is None:
+            return
+        self.closed = True
+        pub, w = self._pub, self._writer
+        try:
+            pub.close()
+            t_end = pub.ns(pub.t_last) if pub.t_last is not None else 0
+            w.write_metadata(md.OUTCOME, md.outcome(error, pub.rows, None if pub.rows == 0 else float(self._first_t()), pub.t_last))
+            if summary is not None:
+                w.write_metadata(md.SUMMARY, md.flatten(md.sanitize(summary)) or {"value": "{}"})
+                w.attach(log_time=t_end, create_time=t_end, name=md.SUMMARY_JSON, media_type="application/json",
+                         data=md.dumps(summary).encode())
+        finally:
+            w.close()
+            self._writer = None
+
+    def _first_t(self) -> float:
+        assert self._pub is not None and self._pub._origin is not None
+        return self._pub.t_first  # type: ignore[attr-defined]
+
+
+def _raw(s: SignalInfo) -> str:
+    from .topics import raw_topic
+
+    return raw_topic(s.block)

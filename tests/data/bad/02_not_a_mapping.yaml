@@ -1,0 +1,3 @@
+# expect: 2: a scenario must be a mapping
+- just
+- a list

@@ -1,0 +1,5 @@
+# expect: 5: unknown block type 'quadrotr'
+name: x
+time: {stop: 1, step: 0.01}
+blocks:
+  plant: {type: quadrotr}

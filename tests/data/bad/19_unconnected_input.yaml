@@ -1,0 +1,5 @@
+# expect: unconnected input: sat.F
+name: x
+time: {stop: 1, step: 0.01}
+blocks:
+  sat: {type: thrust_saturation}

@@ -1,0 +1,1 @@
+# expect: a scenario must be a mapping
