@@ -51,7 +51,8 @@ def format_summary(summary: dict, wall: float | None = None) -> str:
                          f"{m.get('rms_tau', float('nan')):>8.4f} {m.get('max_tilt_deg', float('nan')):>6.1f} {m.get('thrust_saturated_s', float('nan')):>6.3f}")
     guards = {k: v for k, v in (summary.get("guards") or {}).items() if v}
     for path, g in guards.items():
-        lines.append(f"  guards of {path}: " + ", ".join(f"{k}={v}" for k, v in g.items()))
+        short = {k: g[k] for k in ("guards", "active", "form") if k in g} or g
+        lines.append(f"  guards of {path}: " + ", ".join(f"{k}={v}" for k, v in short.items()))
     return "\n".join(lines)
 
 

@@ -12,17 +12,40 @@ from .scenario import Scenario
 
 
 def _columns(sc: Scenario) -> dict[str, int]:
+    """Column of each block: longest path from the sources along the signal flow, where the
+    edges that close a cycle (found by a depth-first search from the sources) are ignored."""
     built = sc.built
-    depth: dict[str, int] = {}
-    for path, b in built.blocks:  # evaluation order respects feedthrough edges
-        d = 0
-        direct = {n for q in b.outputs for n in b.depends_on(q.name)}
-        for q in b.inputs:
-            src = built.drivers[f"{path}.{q.name}"].rsplit(".", 1)[0]
-            if q.name in direct and src in depth:
-                d = max(d, depth[src] + 1)
-        depth[path] = d
-    # sources with no direct inputs (plants, leaders) go left of what reads them
+    succ: dict[str, set[str]] = {p: set() for p, _ in built.blocks}
+    for dst, src in built.drivers.items():
+        succ[src.rsplit(".", 1)[0]].add(dst.rsplit(".", 1)[0])
+    has_input = {dst.rsplit(".", 1)[0] for dst in built.drivers}
+    roots = [p for p, _ in built.blocks if p not in has_input] + [p for p, _ in built.blocks]
+    forward: dict[str, set[str]] = {p: set() for p in succ}
+    state: dict[str, int] = {}
+
+    def dfs(n: str) -> None:
+        state[n] = 1
+        for m in sorted(succ[n]):
+            if state.get(m) == 1:
+                continue  # back edge: feedback
+            forward[n].add(m)
+            if m not in state:
+                dfs(m)
+        state[n] = 2
+
+    for r in roots:
+        if r not in state:
+            dfs(r)
+    depth = {p: 0 for p in succ}
+    for _ in range(len(succ)):  # longest path in the DAG of forward edges
+        changed = False
+        for n, ms in forward.items():
+            for m in ms:
+                if depth[m] < depth[n] + 1:
+                    depth[m] = depth[n] + 1
+                    changed = True
+        if not changed:
+            break
     return depth
 
 

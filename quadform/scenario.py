@@ -45,7 +45,7 @@ from .yamlio import LDict, LList, eval_number, load_yaml
 
 TOP_KEYS = ("name", "description", "time", "solver", "blocks", "connections", "subsystems", "log", "formation", "summary")
 BLOCK_KEYS = ("type", "params", "sample_time", "description")
-SUBSYSTEM_KEYS = ("inputs", "outputs", "blocks", "connections", "description")
+SUBSYSTEM_KEYS = ("inputs", "outputs", "params", "blocks", "connections", "description")
 TIME_KEYS = ("stop", "step", "start")
 SOLVER_KEYS = ("method", "ivp_method", "rtol", "atol", "max_step", "check_finite")
 LOG_KEYS = ("every", "rate", "ports")
@@ -460,10 +460,23 @@ class _Builder:
         inner = tspec.get("blocks")
         if not isinstance(inner, dict):
             raise ctx.err(f"subsystem {tname!r}: 'blocks' must be a non-empty mapping", self.templates[tname])
+        aliases = tspec.get("params") or LDict()
+        if not isinstance(aliases, dict):
+            raise ctx.err(f"subsystem {tname!r}: 'params' must map a name to inner 'block.param' paths", self.templates[tname], "params")
+        expanded: list[tuple[str, Any]] = []
         for key, value in _flatten_params(params):
+            if "." not in key and key in aliases:
+                targets = aliases[key] if isinstance(aliases[key], list) else [aliases[key]]
+                if not all(isinstance(x, str) and "." in x for x in targets):
+                    raise ctx.err(f"subsystem {tname!r}: parameter {key!r} must name inner 'block.param' paths", aliases, key)
+                expanded += [(target, value) for target in targets]
+            else:
+                expanded.append((key, value))
+        for key, value in expanded:
             head, _, rest = key.partition(".")
             if not rest:
-                raise ctx.err(f"block {full!r} (subsystem {tname}): parameter {key!r} must name an inner block, as 'block.param'; inner blocks: {', '.join(inner)}", params, key.split(".")[0])
+                names = ", ".join([*aliases, *(f"{b}.<param>" for b in inner)])
+                raise ctx.err(f"block {full!r} (subsystem {tname}): unknown parameter {key!r}; expected one of: {names}", params, key.split(".")[0])
             if head not in inner:
                 raise ctx.err(f"block {full!r} (subsystem {tname}): no inner block {head!r}; inner blocks: {', '.join(inner)}", params, key.split(".")[0])
             ispec = inner[head]
