@@ -156,6 +156,8 @@ class Simulator:
         for s in self.cont:
             try:
                 k[s.xs] = s.block.derivatives(t, s.x_view, s.u, s.block.p)
+            except SimulationError:
+                raise
             except Exception as e:
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.derivatives) failed: {type(e).__name__}: {e}", t) from e
 
