@@ -580,6 +580,7 @@ def _meta(sc: Scenario) -> dict:
         "params": params,
         "guards": guards,
         "formation": sc.formation,
+        "aliases": dict(sc.built.aliases),
         "time": {"start": sc.options.t_start, "stop": sc.options.t_stop, "step": sc.options.dt,
                  "log_every_s": sc.options.dt * sc.options.log_every},
         "solver": sc.options.method if sc.options.method == "rk4" else f"solve_ivp/{sc.options.ivp_method}",

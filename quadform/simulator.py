@@ -18,7 +18,7 @@ import numpy as np
 
 from .block import Block, CoSimBlock
 from .diagram import BuiltDiagram
-from .errors import ParamError, SimulationError
+from .errors import ParamError, QuadformError, SimulationError
 from .ports import Port
 from .result import Result, SignalInfo
 
@@ -214,6 +214,10 @@ class Simulator:
             error = e
         except KeyboardInterrupt:
             error = SimulationError("interrupted (SIGINT)", self._t)
+        except QuadformError as e:  # bad input found only when starting (e.g. an FMU parameter)
+            error = e  # type: ignore[assignment]
+        except Exception as e:  # a sink that cannot write (disk full, ...): still close the others
+            error = SimulationError(f"{type(e).__name__}: {e}", self._t)
         finally:
             for b in started:
                 try:

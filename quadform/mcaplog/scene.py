@@ -7,7 +7,9 @@ entries of the signal buffer (see ``SignalInfo.offset``).
   outputs ``p`` [m] and ``q`` [rad] (an FMU plant, say), not typed as a leader;
 * leader: a block whose type starts with ``leader`` or that a ``meta["formation"]`` entry
   names as leader, with a 3-vector output ``p`` (yaw from ``psi`` if it has one);
-* formation link (optional, ``meta["formation"]``): follower, leader, r_a, r_c, thrust, name.
+* formation link (optional, ``meta["formation"]``): ``name``, ``leader``, the follower's plant
+  (``follower`` or ``plant``), ``r_a``, ``r_c`` and the thrust signal (``thrust``, or
+  ``<saturation>.u`` when a ``saturation`` block is named).
 """
 from __future__ import annotations
 
@@ -97,6 +99,14 @@ def _cols(index: dict[str, SignalInfo], path: str, size: int, units: tuple[str, 
     return [1 + s.offset + i for i in range(size)]
 
 
+def link_ends(f: dict[str, Any]) -> tuple[str | None, str | None, str | None]:
+    """(follower plant, leader, thrust signal) of a formation entry, in either spelling."""
+    follower = f.get("follower") or f.get("plant")
+    thrust = f.get("thrust") or (f"{f['saturation']}.u" if f.get("saturation") else None)
+    return (None if follower is None else str(follower), None if f.get("leader") is None else str(f["leader"]),
+            None if thrust is None else str(thrust))
+
+
 def find_cast(signals: Sequence[SignalInfo], meta: dict[str, Any]) -> Cast:
     """Vehicles, leaders and formation links (see module docstring); problems become notes."""
     index = {s.path: s for s in signals}
@@ -127,14 +137,14 @@ def find_cast(signals: Sequence[SignalInfo], meta: dict[str, Any]) -> Cast:
             cast.notes.append(f"formation entry {i + 1} is not a mapping; ignored")
             continue
         name = str(f.get("name") or f"F{i + 1}")
-        fol, lead = vehicles.get(str(f.get("follower"))), leaders.get(str(f.get("leader")))
+        fpath, lpath, thrust = link_ends(f)
+        fol, lead = vehicles.get(fpath or ""), leaders.get(lpath or "")
         if fol is None or lead is None:
-            cast.notes.append(f"formation entry {name!r}: follower {f.get('follower')!r} or leader {f.get('leader')!r} "
-                              "is not a logged vehicle/leader with output p; ignored")
+            cast.notes.append(f"formation entry {name!r}: follower {fpath!r} or leader {lpath!r} "
+                              "is not a vehicle/leader with output p; ignored")
             continue
-        thrust = f.get("thrust")
         if thrust:
-            tc = _cols(index, str(thrust), 1)
+            tc = _cols(index, thrust, 1)
             if tc is None:
                 cast.notes.append(f"formation entry {name!r}: thrust signal {thrust!r} is not a scalar output; no thrust arrow")
             else:
@@ -178,7 +188,8 @@ class SceneBuilder:
 
     def __init__(self, cast: Cast, options: SceneOptions | None = None) -> None:
         self.cast, self.opt = cast, options or SceneOptions()
-        self.trails: dict[str, list[Point3]] = {x.path: [] for x in [*cast.leaders, *cast.vehicles]}
+        self._movers: list[Leader | Vehicle] = [*cast.leaders, *cast.vehicles]
+        self.trails: dict[str, list[Point3]] = {x.path: [] for x in self._movers}
         self._trail_dt = 1.0 / self.opt.trail_rate
         self._next_trail = -math.inf
 
@@ -259,7 +270,7 @@ class SceneBuilder:
         if t < self._next_trail:
             return
         self._next_trail = (self._next_trail if math.isfinite(self._next_trail) else t) + self._trail_dt
-        for x in [*self.cast.leaders, *self.cast.vehicles]:
+        for x in self._movers:
             px, py, pz = _v(row, x.p)
             self.trails[x.path].append(Point3(x=px, y=py, z=pz))
         if len(next(iter(self.trails.values()), [])) > self.opt.max_trail_points:
@@ -272,8 +283,9 @@ class SceneBuilder:
         ts = _ts(ns)
         ents = []
         colors = {ld.path: (1.0, 0.84, 0.0) for ld in self.cast.leaders} | {v.path: v.color for v in self.cast.vehicles}
-        for name, pts in self.trails.items():
-            px, py, pz = _v(row, next(x.p for x in [*self.cast.leaders, *self.cast.vehicles] if x.path == name))
+        for x in self._movers:
+            name, pts = x.path, self.trails[x.path]
+            px, py, pz = _v(row, x.p)
             line = LinePrimitive(thickness=0.03 if name in {ld.path for ld in self.cast.leaders} else 0.015,
                                  points=[*pts, Point3(x=px, y=py, z=pz)], color=_color(colors[name], 0.8))
             ents.append(SceneEntity(timestamp=ts, frame_id=WORLD, id=f"path/{name}", lines=[line]))

@@ -10,6 +10,7 @@ topic                     schema                       content, Plot message pat
                           ``quadform.Vector``          other sizes: ``/ctrl/k.data[0]``
 ``/raw/<block>``          ``quadform.RawRow``          ``t`` [s, float64] and ``data``: every
                                                        logged output of the block, in order
+                                                       (``/raw``: all of them, ``raw_groups="run"``)
 ``/formation/<name>``     ``quadform.FormationSafety`` ``.distance`` l, ``.margin_avoidance``
                                                        l - r_a, ``.margin_measurement`` r_c - l
 ``/tf``                   ``foxglove.FrameTransforms`` world -> each vehicle and leader
@@ -33,6 +34,8 @@ from __future__ import annotations
 import fnmatch
 import json
 import math
+from collections import deque
+from itertools import repeat
 from typing import Any, Sequence
 
 import foxglove
@@ -41,6 +44,7 @@ from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 
 from ..result import SignalInfo
 from . import schemas
+from .errors import McapLogError
 from .scene import Cast, SceneBuilder, SceneOptions, find_cast, safety_columns
 
 
@@ -61,8 +65,9 @@ def select(signals: Sequence[SignalInfo], ports: Sequence[str] | None) -> list[S
         ports = [ports]
     for pat in ports:
         if not any(fnmatch.fnmatchcase(s.path, pat) for s in signals):
-            raise ValueError(f"McapSink: port pattern {pat!r} matches no signal; signals are: "
-                             + ", ".join(s.path for s in signals))
+            names = [s.path for s in signals]
+            raise McapLogError(f"McapSink: port pattern {pat!r} matches no signal; signals are: "
+                               + ", ".join(names[:30]) + (f", ... ({len(names)} in all)" if len(names) > 30 else ""))
     return [s for s in signals if any(fnmatch.fnmatchcase(s.path, pat) for pat in ports)]
 
 
@@ -70,8 +75,9 @@ def signal_record(s: SignalInfo) -> dict[str, Any]:
     return {"path": s.path, "shape": list(s.port.shape), "unit": s.port.unit, "description": s.port.description}
 
 
-def _rate_tick(t: float, rate: float) -> int:
-    return math.floor(t * rate + 1e-9)
+def _next_tick(t: float, rate: float) -> float:
+    """Start of the tick (of ``rate`` per second of simulation time) after the one holding t."""
+    return (math.floor(t * rate + 1e-9) + 1 - 1e-9) / rate
 
 
 class Publisher:
@@ -89,14 +95,19 @@ class Publisher:
         static_rate: float = 1.0,
         scene: bool = True,
         scene_options: SceneOptions | None = None,
+        raw_groups: str = "block",
     ) -> None:
+        if raw_groups not in ("block", "run"):
+            raise McapLogError(f"McapSink: raw_groups must be 'block' or 'run', got {raw_groups!r}")
         self.signals = list(signals)
         self.selected = select(self.signals, ports)
         width = 1 + sum(s.port.size for s in self.signals)
         self._buf = np.zeros((max(1, batch_rows), width))
-        self._n = 0
+        self._n = 0  # rows in the buffer
+        self._done_rows = self._done_pending = 0  # progress of an interrupted flush
         self._origin: float | None = None
         self.rows = 0
+        self.t_first: float | None = None
         self.t_last: float | None = None
         fds = schemas.descriptor_set()
         sch = {name: foxglove.Schema(name=name, encoding="protobuf", data=fds)
@@ -107,7 +118,7 @@ class Publisher:
 
         def channel(topic: str, schema: str, what: str, metadata: dict[str, str]) -> foxglove.Channel:
             if topic in topics:
-                raise ValueError(f"McapSink: topic {topic} of {what} is also the topic of {topics[topic]}; rename a block")
+                raise McapLogError(f"McapSink: topic {topic} of {what} is also the topic of {topics[topic]}; rename a block")
             topics[topic] = what
             ch = foxglove.Channel(topic, schema=sch[schema], message_encoding="protobuf", context=ctx, metadata=metadata)
             self.channels.append(ch)
@@ -121,15 +132,16 @@ class Publisher:
                                 {"signal": s.path, "unit": s.port.unit, "description": s.port.description,
                                  "shape": json.dumps(list(s.port.shape))}))
             layouts.append(lay)
-        self.groups: dict[str, list[SignalInfo]] = {}
+        self.groups: dict[str, list[SignalInfo]] = {}  # raw topic -> its signals
         for s in self.selected:
-            self.groups.setdefault(s.block, []).append(s)
-        for block, sigs in self.groups.items():
+            self.groups.setdefault(raw_topic(s.block) if raw_groups == "block" else "/raw", []).append(s)
+        for topic, sigs in self.groups.items():
             cols = [1 + s.offset + i for s in sigs for i in range(s.port.size)]
-            logs.append(channel(raw_topic(block), schemas.RAW_ROW, f"raw block {block}",
+            block = sigs[0].block if raw_groups == "block" else ""
+            logs.append(channel(topic, schemas.RAW_ROW, f"raw rows {topic}",
                                 {"block": block, "signals": json.dumps([signal_record(s) for s in sigs])}))
             layouts.append(schemas.raw_layout(0, cols))
-        self.cast: Cast = find_cast(self.signals, meta) if scene else Cast()
+        self.cast: Cast = find_cast(self.signals, meta)  # also without the scene: the formation topics
         self._links = self.cast.links
         for j, k in enumerate(self._links):
             logs.append(channel(f"/formation/{k.name}", schemas.SAFETY, f"formation link {k.name}",
@@ -137,7 +149,12 @@ class Publisher:
                                  "unit": "m", "fields": "distance l; margin_avoidance l - r_a; margin_measurement r_c - l"}))
             layouts.append(schemas.fixed_fields([width + 3 * j, width + 3 * j + 1, width + 3 * j + 2]))
         self._enc = schemas.RowEncoder(layouts)
-        self._logs = [(ch.base.log, a, b) for ch, (a, b) in zip(logs, self._enc.bounds)]
+        self._bases = [ch.base for ch in logs]
+        self._log: Any = type(self._bases[0]).log if self._bases else None
+        # message boundaries in the encoded blob of a full batch (messages are contiguous)
+        starts = [a for a, _ in self._enc.bounds]
+        size = self._enc.row_size
+        self._edges: list[int] = [r * size + a for r in range(self._buf.shape[0]) for a in starts] + [self._buf.shape[0] * size]
         # scene
         self._scene: SceneBuilder | None = None
         self._pending: list[tuple[int, Any, Any]] = []  # (row in batch, channel, message)
@@ -145,7 +162,7 @@ class Publisher:
             for topic in ("/tf", "/scene/models", "/scene/dynamic", "/scene/paths"):
                 channel_guard = topics.setdefault(topic, "scene")
                 if channel_guard != "scene":
-                    raise ValueError(f"McapSink: topic {topic} is taken by {channel_guard}; rename a block")
+                    raise McapLogError(f"McapSink: topic {topic} is taken by {channel_guard}; rename a block")
             self._scene = SceneBuilder(self.cast, scene_options)
             self._tf = FrameTransformsChannel("/tf", context=ctx)
             self._models = SceneUpdateChannel("/scene/models", context=ctx)
@@ -153,7 +170,7 @@ class Publisher:
             self._paths = SceneUpdateChannel("/scene/paths", context=ctx)
             self.channels += [self._tf, self._models, self._dyn, self._paths]
             self._rates = (scene_rate, static_rate)
-            self._last_tick = [-1 << 62, -1 << 62]
+            self._next_t = [-math.inf, -math.inf]  # no tick before these times
 
     # -- writing ----------------------------------------------------------------------------
     def ns(self, t: float) -> int:
@@ -163,6 +180,7 @@ class Publisher:
     def write(self, t: float, values: np.ndarray) -> None:
         if self._origin is None:
             self._origin = min(0.0, t)  # log times are >= 0 (MCAP times are unsigned)
+            self.t_first = t
         i = self._n
         row = self._buf[i]
         row[0] = t
@@ -176,24 +194,29 @@ class Publisher:
             self.flush()
 
     def _queue_scene(self, i: int, row: np.ndarray, t: float) -> None:
+        """Build the scene messages due at this row (at most one per tick of each rate)."""
         sc = self._scene
         assert sc is not None
         sc.sample_trails(row)
-        fast, slow = _rate_tick(t, self._rates[0]), _rate_tick(t, self._rates[1])
-        if fast > self._last_tick[0]:
-            self._last_tick[0] = fast
+        nxt = self._next_t
+        if t >= nxt[0]:
+            nxt[0] = _next_tick(t, self._rates[0])
             ns = self.ns(t)
             self._pending.append((i, self._tf, sc.transforms(row, ns)))
             if self.cast.links or any(v.thrust is not None for v in self.cast.vehicles):
                 self._pending.append((i, self._dyn, sc.dynamic(row, ns)))
-        if slow > self._last_tick[1]:
-            self._last_tick[1] = slow
+        if t >= nxt[1]:
+            nxt[1] = _next_tick(t, self._rates[1])
             ns = self.ns(t)
             self._pending.append((i, self._models, sc.models(ns)))
             self._pending.append((i, self._paths, sc.paths(row, ns)))
 
     def flush(self) -> None:
-        """Encode and log the buffered rows (in row order, scene messages after their row)."""
+        """Encode and log the buffered rows (in row order, scene messages after their row).
+
+        Resumable: if an exception (KeyboardInterrupt) stops it half-way, the next call goes on
+        from the first row not yet logged, so no row is logged twice or lost.
+        """
         n = self._n
         if n == 0:
             return
@@ -202,23 +225,32 @@ class Publisher:
             V = np.hstack([V, safety_columns(V, self._links)])
         blob = self._enc.encode(V)
         assert self._origin is not None
-        lts = np.rint((V[:, 0] - self._origin) * 1e9).astype(np.int64).tolist()
-        size = self._enc.row_size
-        logs = self._logs
+        lts = np.rint((V[:, 0] - self._origin) * 1e9).astype(np.int64)
         pending = self._pending
-        j = 0
-        for r in range(n):
-            lt = lts[r]
-            o = r * size
-            for log, a, b in logs:
-                log(blob[o + a:o + b], lt, None)
-            while j < len(pending) and pending[j][0] == r:
-                pending[j][1].log(pending[j][2], log_time=lt)
-                j += 1
+        while self._done_pending < len(pending):
+            r, ch, msg = pending[self._done_pending]
+            if self._done_rows <= r:
+                self._log_rows(blob, lts, self._done_rows, r + 1)
+                self._done_rows = r + 1
+            self._done_pending += 1
+            ch.log(msg, log_time=int(lts[r]))
+        self._log_rows(blob, lts, self._done_rows, n)
+        self._done_rows = self._done_pending = 0
         pending.clear()
         self._n = 0
 
+    def _log_rows(self, blob: bytes, lts: np.ndarray, r0: int, r1: int) -> None:
+        """Log the signal messages of rows r0..r1-1: one C-level map over all of them."""
+        if r1 <= r0 or self._log is None:
+            return
+        k, e = len(self._bases), self._edges
+        i0, i1 = r0 * k, r1 * k
+        msgs = [blob[a:b] for a, b in zip(e[i0:i1], e[i0 + 1:i1 + 1])]
+        deque(map(self._log, self._bases * (r1 - r0), msgs, np.repeat(lts[r0:r1], k).tolist(), repeat(None)), maxlen=0)
+
     def close(self) -> None:
         self.flush()
+        registry = getattr(foxglove.channel, "_channels_by_id", {})  # foxglove keeps every Channel
         for ch in self.channels:
             ch.close()
+            registry.pop(ch.id(), None)  # let a long sweep of runs free them

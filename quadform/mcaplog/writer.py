@@ -21,6 +21,7 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from ..result import SignalInfo
 from . import metadata as md
+from .errors import McapLogError
 from .scene import SceneOptions
 from .topics import Publisher, signal_record
 
@@ -32,6 +33,10 @@ class McapSink:
     all. ``scene_rate``: rate [Hz of simulation time] of ``/tf`` and ``/scene/dynamic``.
     ``scenario_name``: the name under which the scenario file is stored (default: the file
     name of ``meta["scenario_file"]``). ``keep_paths``: keep absolute paths found in ``meta``.
+    ``scene``: also write ``/tf`` and ``/scene/*`` for Foxglove's 3D panel. ``raw_groups``:
+    one ``/raw/<block>`` channel per block (default) or a single ``/raw`` (``"run"``, fewer
+    messages per row). ``batch_rows``: rows encoded per numpy pass. ``chunk_size`` (bytes before
+    compression) and ``flush_every`` (s of simulation time) bound what a SIGKILL can lose.
     """
 
     def __init__(
@@ -46,16 +51,19 @@ class McapSink:
         chunk_size: int = 1 << 20,
         flush_every: float | None = 10.0,
         batch_rows: int = 256,
+        raw_groups: str = "block",
         compression: str | None = "zstd",
+        compression_level: int = 1,
         scenario_name: str | None = None,
         keep_paths: bool = False,
     ) -> None:
         if compression not in ("zstd", "lz4", None):
-            raise ValueError(f"McapSink: compression must be 'zstd', 'lz4' or None, got {compression!r}")
+            raise McapLogError(f"McapSink: compression must be 'zstd', 'lz4' or None, got {compression!r}")
         self.path = os.fspath(path)
-        self._opts = dict(ports=ports, scene=scene, scene_rate=scene_rate, static_rate=static_rate,
-                          scene_options=scene_options, batch_rows=batch_rows)
-        self._chunk_size, self._flush_every, self._compression = chunk_size, flush_every, compression
+        self._opts: dict[str, Any] = dict(ports=ports, scene=scene, scene_rate=scene_rate, static_rate=static_rate,
+                          scene_options=scene_options, batch_rows=batch_rows, raw_groups=raw_groups)
+        self._chunk_size, self._flush_every = chunk_size, flush_every
+        self._compression, self._level = compression, compression_level
         self._scenario_name, self._keep_paths = scenario_name, keep_paths
         self._writer: Any = None
         self._pub: Publisher | None = None
@@ -64,12 +72,18 @@ class McapSink:
     def open(self, signals: Sequence[SignalInfo], meta: dict[str, Any]) -> None:
         ctx = foxglove.Context()
         comp = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, None: None}[self._compression]
-        options = MCAPWriteOptions(compression=comp, chunk_size=self._chunk_size, compression_threads=0)
+        options = MCAPWriteOptions(compression=comp, chunk_size=self._chunk_size, compression_level=self._level,
+                                  compression_threads=0)  # single-threaded: same bytes on every machine
         pub = Publisher(ctx, signals, meta, **self._opts)  # raises on bad patterns before the file exists
-        self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=ctx, writer_options=options)
-        self._ctx, self._pub = ctx, pub
+        try:
+            self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=ctx, writer_options=options)
+        except OSError as e:
+            pub.close()
+            raise McapLogError(f"McapSink: cannot create {self.path}: {e.strerror or e}") from None
+        self._ctx, self._pub, self.closed = ctx, pub, False
         name = md.scenario_name(meta, self._scenario_name)
-        recs = md.open_records(meta, [dict(signal_record(s), raw=_raw(s)) for s in pub.selected], name, self._keep_paths)
+        raw_of = {s.path: topic for topic, sigs in pub.groups.items() for s in sigs}
+        recs = md.open_records(meta, [dict(signal_record(s), raw=raw_of[s.path]) for s in pub.selected], name, self._keep_paths)
         for rec_name, rec in recs:
             self._writer.write_metadata(rec_name, rec)
         for att_name, media, data in md.open_attachments(meta, name, self._keep_paths):
@@ -97,7 +111,7 @@ class McapSink:
         try:
             pub.close()
             t_end = pub.ns(pub.t_last) if pub.t_last is not None else 0
-            w.write_metadata(md.OUTCOME, md.outcome(error, pub.rows, None if pub.rows == 0 else float(self._first_t()), pub.t_last))
+            w.write_metadata(md.OUTCOME, md.outcome(error, pub.rows, pub.t_first, pub.t_last))
             if summary is not None:
                 w.write_metadata(md.SUMMARY, md.flatten(md.sanitize(summary)) or {"value": "{}"})
                 w.attach(log_time=t_end, create_time=t_end, name=md.SUMMARY_JSON, media_type="application/json",
@@ -106,12 +120,3 @@ class McapSink:
             w.close()
             self._writer = None
 
-    def _first_t(self) -> float:
-        assert self._pub is not None and self._pub._origin is not None
-        return self._pub.t_first  # type: ignore[attr-defined]
-
-
-def _raw(s: SignalInfo) -> str:
-    from .topics import raw_topic
-
-    return raw_topic(s.block)

@@ -1,0 +1,90 @@
+"""The ``replay`` verb: ``register(subparsers)`` adds it to quadform's command line.
+
+``quadform replay RUN.mcap [--summary] [--plot DIR] [--layout FILE]``; exit 0, or 2 with one
+line ``error: ...`` on stderr for bad input. Standalone: ``python -m quadform.mcaplog.cli``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, NoReturn, Sequence
+
+HELP = "show what a logged run (.mcap) holds; its summary, figures or a Foxglove layout from the log alone"
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``replay`` to an ``argparse`` subparsers object; the handler is ``args.func(args) -> int``."""
+    p = subparsers.add_parser("replay", help=HELP, description=HELP + ". A log cut short (run killed) is read "
+                              "up to its last complete chunk, with a note.")
+    p.add_argument("log", metavar="RUN.mcap", help="an MCAP file written by quadform (McapSink)")
+    p.add_argument("--summary", action="store_true", help="print the stored summary metrics (JSON) and nothing else")
+    p.add_argument("--plot", metavar="DIR", help="write PNG figures (3D trajectories, every signal group vs time) into DIR")
+    p.add_argument("--layout", metavar="FILE", help="write a Foxglove layout (JSON) made for this log's topics")
+    p.set_defaults(func=run)
+    return p
+
+
+def _error(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    from .reader import McapLogError, read_mcap
+    from .replay import describe, summary_json
+
+    try:
+        log = read_mcap(args.log, allow_truncated=True)
+    except McapLogError as e:
+        return _error(str(e))
+    if log.truncated:
+        print(f"warning: {log.note}", file=sys.stderr)
+    if args.summary:
+        text = summary_json(log)
+        if text is None:
+            why = "the run was killed" if log.truncated else "the run stored none"
+            return _error(f"{args.log}: no summary in the log ({why})")
+        print(text)
+    else:
+        describe(log)
+    if args.plot:
+        from .plot import plot_result
+
+        try:
+            files = plot_result(log.result, args.plot)
+        except OSError as e:
+            return _error(f"{args.plot}: cannot write figures ({e.strerror or e})")
+        print(f"wrote {len(files)} figure(s) to {args.plot}", file=sys.stderr if args.summary else sys.stdout)
+    if args.layout:
+        import warnings
+
+        from .layout import build_layout, dumps
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            layout = build_layout(log.result.signals, log.meta)
+        try:
+            with open(args.layout, "w") as f:
+                f.write(dumps(layout))
+        except OSError as e:
+            return _error(f"{args.layout}: cannot write ({e.strerror or e})")
+        print(f"wrote Foxglove layout {args.layout}", file=sys.stderr if args.summary else sys.stdout)
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
+        print(f"error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _Parser(prog="quadform")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    register(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
