@@ -186,7 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     for module in _PLUGIN_VERBS:
         try:
             mod = importlib.import_module(module)
-        except ImportError:
+        except ModuleNotFoundError as e:  # an optional verb that is not there; a broken one raises
+            if e.name != module:
+                raise
             continue
         mod.register(sub)
     return parser

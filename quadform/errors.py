@@ -36,6 +36,6 @@ class SimulationError(QuadformError):
 
     exit_code = 1
 
-    def __init__(self, message: str, t: float | None = None):
-        self.t = t
+    def __init__(self, message: str, t: float | None = None, block: str | None = None):
+        self.t, self.reason, self.block = t, message, block
         super().__init__(message if t is None else f"t={t:.6g} s: {message}")

@@ -58,6 +58,8 @@ class Result:
     meta: dict[str, Any] = field(default_factory=dict)
     wall_time: float = 0.0
     summary: dict[str, Any] = field(default_factory=dict)
+    #: the error that ended the run early (None if it completed)
+    error: Any = None
 
     def __post_init__(self) -> None:
         self._index = {s.path: s for s in self.signals}

@@ -595,8 +595,11 @@ def summarize(sc: Scenario) -> Callable[[Result], dict]:
     """The summary of a run: scenario facts, guards, and per-follower formation metrics."""
 
     def make(res: Result) -> dict:
+        err = res.error
         out: dict[str, Any] = {
             "scenario": sc.name,
+            "completed": err is None,
+            "error": None if err is None else str(err),
             "t_end": float(res.t[-1]) if res.t.size else None,
             "samples": int(res.t.size),
             "step": sc.options.dt,
@@ -607,6 +610,11 @@ def summarize(sc: Scenario) -> Callable[[Result], dict]:
             from quadform_blocks.metrics import formation_summary
 
             out.update(formation_summary(res, sc.formation, t_ss=sc.t_ss))
+            # a sensor that stopped the run saw r_a < l < r_c violated at a sample not logged
+            failed_at = getattr(err, "block", None)
+            for entry in sc.formation:
+                if failed_at is not None and failed_at == entry.get("sensor"):
+                    out["followers"][entry["name"]]["safe"] = False
         return _jsonable(out)
 
     return make

@@ -141,8 +141,8 @@ class Simulator:
                 y = s.block.output(t, s.x_view, s.u, s.block.p)
                 for sl, v in zip(s.out, y):
                     S[sl] = v
-            except SimulationError:
-                raise
+            except SimulationError as e:
+                raise _located(e, s.path, t) from None
             except Exception as e:  # a block bug or a numerical failure inside a block
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.output) failed: {type(e).__name__}: {e}", t) from e
 
@@ -156,8 +156,8 @@ class Simulator:
         for s in self.cont:
             try:
                 k[s.xs] = s.block.derivatives(t, s.x_view, s.u, s.block.p)
-            except SimulationError:
-                raise
+            except SimulationError as e:
+                raise _located(e, s.path, t) from None
             except Exception as e:
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.derivatives) failed: {type(e).__name__}: {e}", t) from e
 
@@ -171,8 +171,8 @@ class Simulator:
                     s.block.do_step(t, s.period * self.opt.dt, s.u)  # type: ignore[attr-defined]
                 else:
                     s.x_view[:] = s.block.update(t, s.x_view, s.u, s.block.p)
-            except SimulationError:
-                raise
+            except SimulationError as e:
+                raise _located(e, s.path, t) from None
             except Exception as e:
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}) failed at its sample hit: {type(e).__name__}: {e}", t) from e
 
@@ -226,6 +226,7 @@ class Simulator:
                     pass
         wall = _time.perf_counter() - wall0
         result = recorder.result(self.diagram.aliases, meta, wall)
+        result.error = error
         summary: dict[str, Any] | None = None
         if summarize is not None and result.t.size:
             try:
@@ -360,6 +361,16 @@ class Simulator:
         if n % opt.log_every == 0:
             self._record(sinks, t)
         self.X_final = X
+
+
+def _located(e: SimulationError, path: str, t: float) -> SimulationError:
+    """The error a block raised, with the block's full path (``f2.sensor``) and the time."""
+    if e.block is not None:
+        return e
+    reason = e.reason if path in e.reason else f"block {path!r}: {e.reason}"
+    out = SimulationError(reason, e.t if e.t is not None else t, block=path)
+    out.__cause__ = e.__cause__
+    return out
 
 
 def _view(S: np.ndarray, sl: slice, q: Port) -> np.ndarray:

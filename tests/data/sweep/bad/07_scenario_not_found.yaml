@@ -1,0 +1,2 @@
+# expect: 2: no such file
+scenario: ../no_such_scenario.yaml
