@@ -1,0 +1,461 @@
+"""The proposed controller of Section III: state transformation + modified command-filtered
+backstepping with RBF-network compensating signals (equations (8)-(28)).
+
+Structure: ``proposed_eval`` is one pure function of (x, inputs, constants) returning every
+output and dx/dt, written in plain float math and small numpy arrays so that numba can compile
+it later; ``ProposedController`` is the block around it. Order of the computation (one
+evaluation, equation numbers of the paper):
+
+1. e1 (12) from the measured l, alpha, beta; rho, Upsilon1, Upsilon1^-1 (10);
+   e1' = Upsilon1 (p_j' - p_i') - [0, 0, psi_i']; E = e1' + Lambda1 e1; s1 = E - xi1 (13).
+2. k1 from the singularity rule (28), implemented as written (exact floating-point equality).
+3. zeta3 = g + z_i'' - k1 (rho E11 sin a + l E12 cos a) (Remark 5; the third row of Upsilon3 is
+   zero so this is the third row of (26)). Guards (off = the paper): ``accel_max`` scales the
+   feedback part a_fb = -Upsilon1^-1 (k1 E - [0, 0, psi_i'']) of (26) so that
+   |G + p_i'' + a_fb| <= accel_max; ``zeta3_min`` floors zeta3.
+4. Upsilon3(zeta3), then zeta1, zeta2 from (26).
+5. eta1 (21)-(22); guard ``max_tilt_deg`` on the tilt it commands.
+6. F (24) = m zeta3 sqrt(1 + phi_bar^2) sqrt(1 + theta_bar^2) (unsaturated command).
+7. e2 = q_bar - [eta_bar1; psi_d] (12); s2 = e2 - xi2 (13); eta_bar1' = gamma1 (eta1 - eta_bar1).
+8. eta2 (23) = Upsilon2^-1 (-k2 e2 + [eta_bar1'; 0] - Upsilon3^T Upsilon1^T s1)
+   (ERRATA 3: eta_bar1' not eta_bar1 -- ``eta1_ff``; ERRATA 4: Upsilon1^T -- ``form``);
+   guard ``max_rate`` on each entry.
+9. e3 = s3 = q' - eta_bar2 (ERRATA 1); eta_bar2' = gamma2 (eta2 - eta_bar2).
+10. tau (25) = -k3 e3 - W3^T Phi3(chi3) - Upsilon2^T s2, with chi3 = [q', eta_bar2', s3, tau0]
+    where tau0 = tau without the network term (``chi3_tau``) -- avoids the algebraic loop.
+11. Phi1(chi1), Phi2(chi2); xi_n' (14); W_n' (15), (27).
+
+See CONTROLLER_NOTES.md for every choice and the figures obtained.
+"""
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from quadform import Block, Param
+from quadform.errors import ParamError, SimulationError
+
+from .formation import (formation_delta, formation_h, formation_rho, unified_error, upsilon1,
+                        upsilon1_inv)
+
+HALF_PI = 0.5 * math.pi
+
+#: sizes of the RBF inputs chi1 (15), chi2 (15), chi3 (27) (chi3 without tau: 9)
+CHI1_DIM = 27
+CHI2_DIM = 9
+CHI3_DIM = 12
+
+# integer codes of the string options (numba-friendly)
+RBF_RAW, RBF_SQUASHED = 0, 1
+CHI3_NO_NN, CHI3_OMIT = 0, 1
+GUARD_ZETA3, GUARD_TILT, GUARD_ACCEL, GUARD_RATE = 1, 2, 4, 8  # bits of the guard_bits output
+
+#: constants passed to ``proposed_eval`` (floats, ints, arrays only)
+Consts = namedtuple("Consts", [
+    "k1_bar", "k2", "k3", "gamma1", "gamma2", "Lambda1", "Gamma1", "Gamma2", "Gamma3",
+    "sigma1", "sigma2", "sigma3", "N", "width", "m", "g", "l_d", "alpha_d", "beta_d", "r_a", "r_c",
+    "psi_d", "rbf_input", "C1", "C2", "C3", "chi3_tau", "cross_transpose", "ff_derivative",
+    "zeta3_min", "tan_tilt_max", "accel_max", "rate_max",
+])
+
+
+def state_layout(N: int) -> list[str]:
+    """Names of the continuous states, in order."""
+    names = ["eta_bar1_1", "eta_bar1_2", "eta_bar2_1", "eta_bar2_2", "eta_bar2_3",
+             "xi1_1", "xi1_2", "xi1_3", "xi2_1", "xi2_2", "xi2_3"]
+    for n in (1, 2, 3):
+        names += [f"W{n}_{h + 1}_{c + 1}" for h in range(N) for c in range(3)]
+    return names
+
+
+def rbf(chi: np.ndarray, C: np.ndarray, width: float, mode: int) -> np.ndarray:
+    """Gaussian vector Phi of (7): Phi_h = exp(-|chi - c_h|^2 / (2 width^2)).
+
+    mode RBF_RAW: literally (7) on the unscaled chi. mode RBF_SQUASHED: (7) applied to the
+    bounded input tanh(chi) / sqrt(dim chi) (centres scaled alike), i.e.
+    Phi_h = exp(-|tanh(chi) - c_h|^2 / (2 width^2 dim chi)) -- see ``ProposedController``.
+    """
+    if mode == RBF_SQUASHED:
+        d = np.tanh(chi) - C
+        return np.exp(-(d * d).sum(axis=1) / (2.0 * width * width * chi.shape[0]))
+    d = chi - C
+    return np.exp(-(d * d).sum(axis=1) / (2.0 * width * width))
+
+
+def limit_tilt(a: float, b: float, tan_max: float) -> tuple[float, float, bool]:
+    """Scale (phi_bar, theta_bar) = (a, b) along its direction so that the tilt
+    arccos(cos phi cos theta) = arccos(1/sqrt((1+a^2)(1+b^2))) is at most atan(tan_max)."""
+    S = 1.0 + tan_max * tan_max  # sec^2 of the maximum tilt
+    if (1.0 + a * a) * (1.0 + b * b) <= S:
+        return a, b, False
+    A = a * a + b * b
+    B = a * a * b * b
+    if B == 0.0:
+        lam2 = (S - 1.0) / A
+    else:  # B lam^4 + A lam^2 + 1 - S = 0
+        lam2 = (-A + math.sqrt(A * A + 4.0 * B * (S - 1.0))) / (2.0 * B)
+    lam = math.sqrt(lam2)
+    return a * lam, b * lam, True
+
+
+def proposed_eval(x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v, q, dq, c):
+    """One evaluation of the controller: returns (outputs tuple, dx).
+
+    outputs = (F, tau, e1, s1, s2, s3, zeta, eta1, eta2, guard_active, guard_bits, k1). Pure.
+    """
+    N = c.N
+    eb1 = x[0:2]
+    eb2 = x[2:5]
+    xi1 = x[5:8]
+    xi2 = x[8:11]
+    W1 = x[11:11 + 3 * N].reshape(N, 3)
+    W2 = x[11 + 3 * N:11 + 6 * N].reshape(N, 3)
+    W3 = x[11 + 6 * N:11 + 9 * N].reshape(N, 3)
+    phi, theta, psi = q[0], q[1], q[2]
+
+    # 1. unified error (12), Upsilon1, (10), e1', E, s1 (13)
+    h = formation_h(c.l_d, c.r_a, c.r_c)
+    delta = formation_delta(l, c.l_d, c.r_a)
+    rho = formation_rho(delta, h, c.l_d, c.r_a, c.r_c)
+    e1 = unified_error(l, alpha, beta, c.l_d, c.alpha_d, c.beta_d, c.r_a, c.r_c)
+    Y1 = upsilon1(l, alpha, beta, psi_i, rho)
+    Y1i = upsilon1_inv(l, alpha, beta, psi_i, rho)
+    de1 = Y1 @ (v - v_i)
+    de1[2] -= dpsi_i
+    E = de1 + c.Lambda1 * e1
+    s1 = E - xi1
+
+    # 2. singularity rule (28), as written
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    D = rho * E[0] * sa + l * E[1] * ca
+    k1 = c.k1_bar
+    if D != 0.0 and c.k1_bar == (c.g + a_i[2]) / D:
+        k1 = c.k1_bar + 1.0
+    guard = 0
+
+    # 3.-4. (26): zeta = G + p_i'' + a_fb - Upsilon3 xi2, a_fb = -Upsilon1^-1 (k1 E - [0, 0, psi_i''])
+    w = k1 * E
+    w[2] -= ddpsi_i
+    r = Y1i @ w  # r[2] = k1 D (Remark 5)
+    b0, b1, b2 = a_i[0], a_i[1], c.g + a_i[2]
+    lam = 1.0
+    if c.accel_max < math.inf:
+        # guard: scale a_fb so that |G + p_i'' + lam a_fb| <= accel_max (the specific thrust
+        # demanded before the xi2 term); lam = 0 if the feedforward alone exceeds it
+        n2 = (b0 - r[0]) ** 2 + (b1 - r[1]) ** 2 + (b2 - r[2]) ** 2
+        if n2 > c.accel_max * c.accel_max:
+            aa = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+            ab = -(r[0] * b0 + r[1] * b1 + r[2] * b2)
+            bb = b0 * b0 + b1 * b1 + b2 * b2 - c.accel_max * c.accel_max
+            disc = ab * ab - aa * bb
+            lam = 0.0 if (bb >= 0.0 or disc < 0.0) else (-ab + math.sqrt(disc)) / aa
+            guard |= GUARD_ACCEL
+    # zeta3 first (Remark 5: third row of (26), Upsilon3 has a zero third row)
+    zeta3 = b2 - lam * r[2]
+    if zeta3 < c.zeta3_min:
+        zeta3 = c.zeta3_min
+        guard |= GUARD_ZETA3
+    # then Upsilon3(zeta3), then zeta1, zeta2
+    phib, thb = math.tan(phi), math.tan(theta)
+    st = math.sqrt(1.0 + thb * thb)
+    sp, cp = math.sin(psi), math.cos(psi)
+    # Upsilon3 = [[z3 st sp, z3 cp, 0], [-z3 st cp, z3 sp, 0], [0, 0, 0]]
+    Y3 = np.zeros((3, 3))
+    Y3[0, 0] = zeta3 * st * sp
+    Y3[0, 1] = zeta3 * cp
+    Y3[1, 0] = -zeta3 * st * cp
+    Y3[1, 1] = zeta3 * sp
+    zeta1 = b0 - lam * r[0] - (Y3[0, 0] * xi2[0] + Y3[0, 1] * xi2[1])
+    zeta2 = b1 - lam * r[1] - (Y3[1, 0] * xi2[0] + Y3[1, 1] * xi2[1])
+
+    # 5. virtual attitude (21)-(22); guard
+    eta11 = (zeta1 * sp - zeta2 * cp) / (zeta3 * st)
+    eta12 = (zeta1 * cp + zeta2 * sp) / zeta3
+    if c.tan_tilt_max > 0.0:
+        eta11, eta12, hit = limit_tilt(eta11, eta12, c.tan_tilt_max)
+        if hit:
+            guard |= GUARD_TILT
+
+    # 6. thrust (24)
+    F = c.m * zeta3 * math.sqrt(1.0 + phib * phib) * st
+
+    # 7. e2, s2 (12), (13); filter 1
+    e2 = np.array([phib - eb1[0], thb - eb1[1], psi - c.psi_d])
+    s2 = e2 - xi2
+    deb1 = np.array([c.gamma1 * (eta11 - eb1[0]), c.gamma1 * (eta12 - eb1[1])])
+
+    # 8. eta2 (23)
+    Y2 = np.array([1.0 / (math.cos(phi) ** 2), 1.0 / (math.cos(theta) ** 2), 1.0])
+    Y1s = Y1.T @ s1 if c.cross_transpose else Y1 @ s1
+    cross = Y3.T @ Y1s
+    ff = deb1 if c.ff_derivative else eb1
+    eta2 = (-c.k2 * e2 - cross) / Y2
+    eta2[0] += ff[0] / Y2[0]
+    eta2[1] += ff[1] / Y2[1]
+    if c.rate_max < math.inf:
+        for i in range(3):
+            if eta2[i] > c.rate_max:
+                eta2[i] = c.rate_max
+                guard |= GUARD_RATE
+            elif eta2[i] < -c.rate_max:
+                eta2[i] = -c.rate_max
+                guard |= GUARD_RATE
+
+    # 9. e3 = s3 (12), (13); filter 2
+    s3 = dq - eb2
+    deb2 = c.gamma2 * (eta2 - eb2)
+
+    # 10. torque (25)
+    tau0 = -c.k3 * s3 - Y2 * s2
+    if c.chi3_tau == CHI3_OMIT:
+        chi3 = np.concatenate((dq, deb2, s3))
+    else:
+        chi3 = np.concatenate((dq, deb2, s3, tau0))
+    Phi3 = rbf(chi3, c.C3, c.width, c.rbf_input)
+    tau = tau0 - W3.T @ Phi3
+
+    # 11. networks 1, 2; (14), (15), (27)
+    chi1 = np.empty(CHI1_DIM)
+    chi1[0] = l
+    chi1[1] = rho
+    chi1[2] = alpha
+    chi1[3] = beta
+    chi1[4] = phib
+    chi1[5] = thb
+    chi1[6] = psi
+    chi1[7:10] = p
+    chi1[10:13] = v
+    chi1[13] = eta11
+    chi1[14] = eta12
+    chi1[15:17] = eb1
+    chi1[17:20] = de1
+    chi1[20:23] = s1
+    chi1[23] = psi
+    chi1[24] = psi_i
+    chi1[25] = dpsi_i
+    chi1[26] = F
+    chi2 = np.concatenate((q, eta2, eb2))
+    Phi1 = rbf(chi1, c.C1, c.width, c.rbf_input)
+    Phi2 = rbf(chi2, c.C2, c.width, c.rbf_input)
+
+    dx = np.empty(x.shape[0])
+    dx[0:2] = deb1
+    dx[2:5] = deb2
+    dx[5:8] = -k1 * xi1 + W1.T @ Phi1
+    dx[8:11] = -c.k2 * xi2 + W2.T @ Phi2
+    dx[11:11 + 3 * N] = (c.Gamma1 * (np.outer(Phi1, s1) - c.sigma1 * W1)).ravel()
+    dx[11 + 3 * N:11 + 6 * N] = (c.Gamma2 * (np.outer(Phi2, s2) - c.sigma2 * W2)).ravel()
+    dx[11 + 6 * N:11 + 9 * N] = (c.Gamma3 * (np.outer(Phi3, s3) - c.sigma3 * W3)).ravel()
+
+    zeta = np.array([zeta1, zeta2, zeta3])
+    eta1 = np.array([eta11, eta12])
+    return (F, tau, e1, s1, s2, s3, zeta, eta1, eta2, 1.0 if guard else 0.0, float(guard), k1), dx
+
+
+# Defaults of the guards under guards="paper_safe" (Section IV values: F_m = 20 N, F_M = 100 N,
+# m = 4.34 kg, g = 9.8 m/s^2). None is active in the steady state of Section IV-A.
+#: floor on zeta3: the vertical specific thrust F_m/m that the minimum thrust delivers
+ZETA3_MIN_DEFAULT = 20.0 / 4.34
+#: bound on the specific thrust demanded by (26): 2 g - F_m/m, i.e. never demand more upward
+#: acceleration (zeta3 - g) than the thrust floor allows to brake (g - F_m/m)
+ACCEL_MAX_DEFAULT = 2.0 * 9.8 - 20.0 / 4.34
+#: limit on the tilt commanded by eta1 (Fig. 5 of the paper shows Euler angles up to ~60 deg)
+MAX_TILT_DEFAULT = 60.0
+#: limit on each commanded Euler rate eta2 (one revolution per second)
+MAX_RATE_DEFAULT = 2.0 * math.pi
+
+GUARD_NAMES = (("zeta3_min", GUARD_ZETA3), ("max_tilt_deg", GUARD_TILT), ("accel_max", GUARD_ACCEL),
+               ("max_rate", GUARD_RATE))
+
+
+class ProposedController(Block):
+    """Section III controller of follower j: thrust F (24) and torque tau (25).
+
+    Inputs: the follower's measurement of its leader l, alpha, beta (from a ``formation_sensor``,
+    (4)); the leader's transmitted velocity, acceleration, yaw and yaw derivatives; the own
+    state p, v, q, q'. e1 (12) and e1' = Upsilon1 (p_j' - p_i') - [0, 0, psi_i'] are recomputed
+    here from l, alpha, beta with this block's own l_d, alpha_d, beta_d, r_a, r_c (a few flops;
+    the square roots and atan2 of (4) are not repeated), so that the controller never depends on
+    the sensor's parameters. Outside r_a < l < r_c or for |phi|, |theta| >= 90 deg the controller
+    does not exist and raises ``SimulationError`` naming the block.
+
+    Choices where the paper is silent or ambiguous (see CONTROLLER_NOTES.md):
+
+    * ``rbf_input`` (7), (15), (27): ``"raw"`` (default) is (7) literally on the unscaled chi_n.
+      With N = 3 and width 1, chi1 (27 entries, among them F ~ 40 N, p and l) puts every
+      Gaussian of network 1 at exactly 0 (underflow), so xi1 = 0 and W_hat1 = 0 throughout;
+      chi2 (angles, rates) and chi3 (rates, torques) are small, so networks 2 and 3 do adapt
+      (max Phi ~ 0.98 and ~ 0.2 in Section IV-A). ``"squashed"`` applies (7) to
+      tanh(chi)/sqrt(dim chi) (centres likewise), which keeps every Phi in [exp(-2/width^2), 1]
+      for centres in [-1, 1], so all three networks adapt.
+    * ``rbf_spread``: centre c_h = s_h [1, ..., 1] with s_h = linspace(-spread, spread, N).
+    * ``chi3_tau`` (27): chi3 contains tau, which contains W3^T Phi3(chi3); ``"no_nn"`` uses
+      tau0 = -k3 e3 - Upsilon2^T s2 (tau without the network term), ``"omit"`` drops tau.
+      eta2' in chi3 (and in f3 (33)) is taken as the filter derivative eta_bar2'.
+      p_bar in chi1 (15) is read as p_j.
+    * ``filter_init``: ``"virtual"`` starts eta_bar1 = eta1(0), then eta_bar2 = eta2(0) (in
+      ``initialize``); ``"zero"`` starts them at 0. xi(0) = 0 as (14); W_hat(0) = ``W0``.
+    * (14) for n = 1 uses the k1 of (28). Lambda1, Gamma_n are diagonal (Section IV).
+    * ``form`` (ERRATA 4) and ``eta1_ff`` (ERRATA 3) select the corrected or the printed (23).
+    * ``guards``: ``"none"`` = the paper as written (only (28)); ``"paper_safe"`` enables
+      ``zeta3_min`` (floor on zeta3), ``accel_max`` (bound on the specific thrust demanded by
+      (26), by scaling its feedback part), ``max_tilt_deg`` (tilt commanded by eta1) and
+      ``max_rate`` (each commanded Euler rate eta2); a value <= 0 disables that guard. Which
+      one acts is reported in ``guard_bits`` (1 zeta3_min, 2 tilt, 4 accel, 8 rate).
+    """
+
+    type_name = "proposed"
+    summary = "proposed state-transformation controller (Section III), F (24) and tau (25)"
+    params = (
+        Param("k1_bar", "float", 3.0, "k-bar_1 of (28) (Table 1's k1, ERRATA 8); > 1/2", unit="1/s", positive=True),
+        Param("k2", "float", 3.0, "k2 of (14), (23)", unit="1/s", positive=True),
+        Param("k3", "float", 2.0, "k3 of (25)", positive=True),
+        Param("gamma1", "float", 100.0, "command filter gain gamma_1 (eta_bar1' = gamma1 (eta1 - eta_bar1))", unit="1/s", positive=True),
+        Param("gamma2", "float", 100.0, "command filter gain gamma_2", unit="1/s", positive=True),
+        Param("Lambda1", "vector", [1.5, 1.5, 1.5], "diagonal of Lambda1 in E = e1' + Lambda1 e1 (13)", unit="1/s", shape=(3,), positive=True, broadcast=True),
+        Param("Gamma1", "float", 3.0, "Gamma_1 = Gamma1 * I_N of (15)", positive=True),
+        Param("Gamma2", "float", 3.0, "Gamma_2 = Gamma2 * I_N of (15)", positive=True),
+        Param("Gamma3", "float", 3.0, "Gamma_3 = Gamma3 * I_N of (27)", positive=True),
+        Param("sigma1", "float", 0.1, "sigma_1 of (15)", positive=True),
+        Param("sigma2", "float", 0.1, "sigma_2 of (15)", positive=True),
+        Param("sigma3", "float", 0.1, "sigma_3 of (27)", positive=True),
+        Param("N", "int", 3, "hidden nodes per RBF network", low=1),
+        Param("width", "float", 1.0, "Gaussian width zeta_{n,h} of (7)", positive=True),
+        Param("rbf_input", "str", "raw", "raw: (7) on the unscaled chi (literal; Phi1 = 0); squashed: (7) on tanh(chi)/sqrt(dim chi)",
+              choices=("raw", "squashed")),
+        Param("rbf_spread", "float", 1.0, "centres c_h = s_h [1..1], s_h = linspace(-spread, spread, N)", low=0.0),
+        Param("chi3_tau", "str", "no_nn", "tau inside chi3 (27): no_nn = tau without W3^T Phi3; omit = leave it out",
+              choices=("no_nn", "omit")),
+        Param("filter_init", "str", "virtual", "eta_bar(0): virtual = eta(0) (via initialize), zero = 0", choices=("virtual", "zero")),
+        Param("W0", "float", 0.0, "initial value of every entry of W_hat_1..3 (xi(0) = 0 as (14))"),
+        Param("form", "str", "corrected", "(23)/(32): corrected = Upsilon3^T Upsilon1^T s1 (ERRATA 4), as_printed = Upsilon3^T Upsilon1 s1",
+              choices=("corrected", "as_printed")),
+        Param("eta1_ff", "str", "derivative", "(23): derivative = [eta_bar1'; 0] (ERRATA 3), as_printed = [eta_bar1; 0]",
+              choices=("derivative", "as_printed")),
+        Param("guards", "str", "paper_safe", "none = the paper as written (rule (28) only); paper_safe = the guards below",
+              choices=("paper_safe", "none")),
+        Param("zeta3_min", "float", ZETA3_MIN_DEFAULT, "guard: floor on zeta3 (<= 0: off); default F_m/m = 20 N / 4.34 kg", unit="m/s^2"),
+        Param("accel_max", "float", ACCEL_MAX_DEFAULT, "guard: bound on |G + p_i'' - Upsilon1^-1 (k1 E - [0,0,psi_i''])| of (26), "
+              "enforced by scaling its feedback part (<= 0: off); default 2 g - F_m/m", unit="m/s^2"),
+        Param("max_tilt_deg", "float", MAX_TILT_DEFAULT, "guard: limit on the tilt arccos(cos phi cos theta) commanded by eta1 (<= 0: off)",
+              unit="deg", high=89.0),
+        Param("max_rate", "float", MAX_RATE_DEFAULT, "guard: limit on each commanded Euler rate eta2 of (23) (<= 0: off)", unit="rad/s"),
+        Param("m", "float", 4.34, "known mass m_j", unit="kg", positive=True),
+        Param("g", "float", 9.8, "gravitational acceleration", unit="m/s^2", positive=True),
+        Param("l_d", "float", 6.0, "desired distance", unit="m", positive=True),
+        Param("alpha_d", "float", math.pi / 3, "desired incidence angle", unit="rad", low=-math.pi / 2, high=math.pi / 2),
+        Param("beta_d", "float", math.pi / 3, "desired bearing angle", unit="rad", low=-math.pi / 2, high=math.pi / 2),
+        Param("r_a", "float", 2.0, "minimum avoidance range", unit="m", low=0.0),
+        Param("r_c", "float", 15.0, "maximum measurement range", unit="m", positive=True),
+        Param("psi_d", "float", 0.0, "desired (constant) yaw psi_d", unit="rad"),
+    )
+
+    def setup(self, p) -> None:
+        if not (p.r_a < p.l_d < p.r_c):
+            raise ParamError(f"block {self.name!r} (proposed): need r_a < l_d < r_c (Assumption 2), "
+                             f"got r_a={p.r_a}, l_d={p.l_d}, r_c={p.r_c}")
+        self.add_input("l", (), "m", "measured distance l_ij (4) (formation_sensor.l)")
+        self.add_input("alpha", (), "rad", "measured incidence angle alpha_ij (4)")
+        self.add_input("beta", (), "rad", "bearing angle beta_ij (4)")
+        self.add_input("v_leader", 3, "m/s", "leader velocity p_i' (transmitted)")
+        self.add_input("a_leader", 3, "m/s^2", "leader acceleration p_i'' (transmitted)")
+        self.add_input("psi_leader", (), "rad", "leader yaw psi_i (transmitted)")
+        self.add_input("dpsi_leader", (), "rad/s", "leader yaw rate psi_i'")
+        self.add_input("ddpsi_leader", (), "rad/s^2", "leader yaw acceleration psi_i''")
+        self.add_input("p", 3, "m", "own position p_j")
+        self.add_input("v", 3, "m/s", "own velocity p_j'")
+        self.add_input("q", 3, "rad", "own Euler angles phi, theta, psi")
+        self.add_input("dq", 3, "rad/s", "own Euler-angle rates")
+        self.add_output("F", (), "N", "thrust command F (24), before saturation (3)")
+        self.add_output("tau", 3, "N*m", "torque tau (25)")
+        self.add_output("e1", 3, "1", "unified formation error e1 (12)")
+        self.add_output("s1", 3, "1/s", "compensated error s1 = E - xi1 (13)")
+        self.add_output("s2", 3, "1", "compensated error s2 = e2 - xi2 (13)")
+        self.add_output("s3", 3, "rad/s", "s3 = e3 = q' - eta_bar2 (13), (12) with ERRATA 1")
+        self.add_output("zeta", 3, "m/s^2", "zeta1, zeta2, zeta3 of (26) (after the guards)")
+        self.add_output("eta1", 2, "1", "virtual control eta1 = [eta11, eta12] (21)-(22) (after the tilt guard)")
+        self.add_output("eta2", 3, "rad/s", "virtual control eta2 (23) (after the rate guard)")
+        self.add_output("guard_active", (), "1", "1 while a guard changes the command, else 0 (always 0 with guards='none')")
+        self.add_output("guard_bits", (), "1", "which guards act: 1 zeta3_min, 2 max_tilt_deg, 4 accel_max, 8 max_rate")
+        self.add_output("k1", (), "1/s", "k1 actually used, from (28)")
+        N = p.N
+        self.declare_state(np.full(11 + 9 * N, 0.0), state_layout(N))
+        self.x0[11:] = p.W0
+        self._c = self._constants(p)
+        self._memo_key: bytes | None = None
+        self._memo_val = None
+
+    @staticmethod
+    def _constants(p) -> Consts:
+        on = p.guards == "paper_safe"
+        s = np.linspace(-p.rbf_spread, p.rbf_spread, p.N) if p.N > 1 else np.zeros(1)
+        dim3 = CHI3_DIM if p.chi3_tau == "no_nn" else CHI3_DIM - 3
+        centres = [np.repeat(s[:, None], d, axis=1) for d in (CHI1_DIM, CHI2_DIM, dim3)]
+        return Consts(
+            p.k1_bar, p.k2, p.k3, p.gamma1, p.gamma2, np.array(p.Lambda1), p.Gamma1, p.Gamma2, p.Gamma3,
+            p.sigma1, p.sigma2, p.sigma3, p.N, p.width, p.m, p.g, p.l_d, p.alpha_d, p.beta_d, p.r_a, p.r_c,
+            p.psi_d, RBF_RAW if p.rbf_input == "raw" else RBF_SQUASHED, centres[0], centres[1], centres[2],
+            CHI3_NO_NN if p.chi3_tau == "no_nn" else CHI3_OMIT, p.form == "corrected", p.eta1_ff == "derivative",
+            p.zeta3_min if (on and p.zeta3_min > 0) else -math.inf,
+            math.tan(math.radians(p.max_tilt_deg)) if (on and p.max_tilt_deg > 0) else 0.0,
+            p.accel_max if (on and p.accel_max > 0) else math.inf,
+            p.max_rate if (on and p.max_rate > 0) else math.inf,
+        )
+
+    def guard_settings(self) -> dict:
+        """The guards (and the printed/corrected forms) this controller runs with, for run metadata.
+
+        ``active`` lists the guards that are switched on (whether or not they ever act);
+        ``guards == "none"`` with an empty list is the paper as written.
+        """
+        p = self.p
+        on = p.guards == "paper_safe"
+        out: dict = {"guards": p.guards, "active": [n for n, _ in GUARD_NAMES if on and getattr(p, n) > 0]}
+        for n, bit in GUARD_NAMES:
+            out[n] = getattr(p, n) if n in out["active"] else None
+        out["guard_bits"] = {n: bit for n, bit in GUARD_NAMES}
+        out.update(singularity_rule="(28) as written (exact equality)", form=p.form, eta1_ff=p.eta1_ff,
+                   rbf_input=p.rbf_input, rbf_spread=p.rbf_spread, chi3_tau=p.chi3_tau, filter_init=p.filter_init)
+        return out
+
+    # -- behaviour --------------------------------------------------------------------------
+    def _eval(self, t, x, u):
+        key = x.tobytes() + b"".join(a.tobytes() for a in u)
+        if key == self._memo_key:
+            return self._memo_val
+        l, alpha, beta, vl, al, psil, dpsil, ddpsil, pj, vj, q, dq = u
+        self._check_domain(t, float(l), q)
+        val = proposed_eval(x, float(l), float(alpha), float(beta), vl, al, float(psil), float(dpsil),
+                            float(ddpsil), pj, vj, q, dq, self._c)
+        self._memo_key, self._memo_val = key, val
+        return val
+
+    def _check_domain(self, t, l, q):
+        """The controller exists only for r_a < l < r_c ((12), Remark 3) and |phi|, |theta| < pi/2 ((8))."""
+        p = self.p
+        if not (p.r_a < l < p.r_c):
+            raise SimulationError(f"block {self.name!r} (proposed): l = {l:.6g} m is outside (r_a, r_c) = "
+                                  f"({p.r_a:g}, {p.r_c:g}) m, where the unified error (12) is undefined", t)
+        if not (abs(q[0]) < HALF_PI and abs(q[1]) < HALF_PI):
+            raise SimulationError(f"block {self.name!r} (proposed): attitude lost, phi = {math.degrees(q[0]):.4g} deg, "
+                                  f"theta = {math.degrees(q[1]):.4g} deg: the state transformation (8) needs "
+                                  f"|phi|, |theta| < 90 deg", t)
+
+    def output(self, t, x, u, p):
+        return self._eval(t, x, u)[0]
+
+    def derivatives(self, t, x, u, p):
+        return self._eval(t, x, u)[1]
+
+    def initialize(self, t0, x0, u, p):
+        if p.filter_init == "zero":
+            return x0
+        x = x0.copy()
+        y, _ = self._eval(t0, x, u)
+        x[0:2] = y[7]  # eta_bar1(0) = eta1(0); eta1 does not depend on eta_bar
+        # eta2 depends on eta_bar1 (through e2, and eta_bar1' = 0 now): evaluate again
+        y, _ = self._eval(t0, x, u)
+        x[2:5] = y[8]  # eta_bar2(0) = eta2(0)
+        return x

@@ -1,0 +1,102 @@
+"""The follower's limited-range measurement of its leader (Section II-B, II-D, (4)-(6), (12)).
+
+This block is where losing the leader (l >= r_c) or a collision (l <= r_a) is detected: the
+paper's safety condition 1) r_a < l(t) < r_c. It also outputs the unified formation error
+e1 (12) and its rate, so that every controller (the proposed one, RB-SMC, ...) is measured the
+same way (see ``metrics.formation_summary``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadform import Block, Param
+from quadform.errors import ParamError, SimulationError
+
+from .formation import (clip_delta, error_rate, formation_delta, formation_h, formation_rho,
+                        relative_measurement, upsilon1, wrap_angle)
+
+#: how far inside (-h, 1) delta is clipped in ``flag`` mode so that e1 stays finite
+FLAG_EPS = 1e-9
+
+
+def sensor_outputs(p_leader, v_leader, psi_leader, dpsi_leader, p, v,
+                   l_d, alpha_d, beta_d, r_a, r_c, eps):
+    """Pure measurement: (l, alpha, beta, e1, de1, margin_a, margin_c, in_range).
+
+    (4) for l, alpha, beta; (12) for e1; e1' = Upsilon1 (p_j' - p_i') - [0, 0, psi_i'] for de1.
+    Outside r_a < l < r_c, e1 (12) does not exist: with ``eps`` > 0 delta is clipped to
+    (-h + eps, 1 - eps) so that e1, de1 stay finite; with eps = 0 they are NaN.
+    """
+    l, alpha, beta = relative_measurement(p_leader, psi_leader, p)
+    h = formation_h(l_d, r_a, r_c)
+    delta = formation_delta(l, l_d, r_a)
+    inside = r_a < l < r_c
+    if inside or eps > 0.0:
+        if not inside:
+            delta = clip_delta(delta, h, eps)
+        rho = formation_rho(delta, h, l_d, r_a, r_c)
+        e1 = np.array([math.log((h + delta) / (h * (1.0 - delta))), alpha_d - alpha, wrap_angle(beta_d - beta)])
+        de1 = error_rate(upsilon1(l, alpha, beta, psi_leader, rho), v_leader, v, dpsi_leader)
+    else:
+        e1 = np.full(3, np.nan)
+        de1 = np.full(3, np.nan)
+    return l, alpha, beta, e1, de1, l - r_a, r_c - l, 1.0 if inside else 0.0
+
+
+class FormationSensor(Block):
+    """Limited-range relative measurement of follower j: l, alpha, beta (4), e1 (12), e1'.
+
+    ``on_violation``: ``"stop"`` raises ``SimulationError`` (naming the block, the distance and
+    the bound) at the first evaluation with l <= r_a or l >= r_c; with RK4 the reported time is
+    the time of that evaluation, possibly an intermediate stage (t + h/2, t + h); ``"flag"`` only sets
+    ``in_range`` = 0 and keeps e1, de1 finite by clipping delta just inside (-h, 1).
+    """
+
+    type_name = "formation_sensor"
+    summary = "follower's limited-range measurement (4), unified error (12), range check r_a < l < r_c"
+    params = (
+        Param("l_d", "float", 6.0, "desired distance l_d (Section IV-A)", unit="m", positive=True),
+        Param("alpha_d", "float", math.pi / 3, "desired incidence angle alpha_d", unit="rad", low=-math.pi / 2, high=math.pi / 2),
+        Param("beta_d", "float", math.pi / 3, "desired bearing angle beta_d", unit="rad", low=-math.pi / 2, high=math.pi / 2),
+        Param("r_a", "float", 2.0, "minimum avoidance range r_a", unit="m", low=0.0),
+        Param("r_c", "float", 15.0, "maximum measurement range r_c", unit="m", positive=True),
+        Param("on_violation", "str", "stop", "stop: raise SimulationError when r_a < l < r_c is violated; flag: only set in_range = 0",
+              choices=("stop", "flag")),
+    )
+
+    def setup(self, p) -> None:
+        if not (p.r_a < p.l_d < p.r_c):
+            raise ParamError(f"block {self.name!r} (formation_sensor): need r_a < l_d < r_c (Assumption 2), "
+                             f"got r_a={p.r_a}, l_d={p.l_d}, r_c={p.r_c}")
+        self.add_input("p_leader", 3, "m", "leader position p_i")
+        self.add_input("v_leader", 3, "m/s", "leader velocity p_i'")
+        self.add_input("psi_leader", (), "rad", "leader yaw psi_i (transmitted)")
+        self.add_input("dpsi_leader", (), "rad/s", "leader yaw rate psi_i'")
+        self.add_input("p", 3, "m", "own position p_j")
+        self.add_input("v", 3, "m/s", "own velocity p_j'")
+        self.add_output("l", (), "m", "relative distance l_ij (4)")
+        self.add_output("alpha", (), "rad", "incidence angle alpha_ij (4)")
+        self.add_output("beta", (), "rad", "bearing angle beta_ij (4), in (-pi, pi]")
+        self.add_output("e1", 3, "1", "unified formation error e1 (12) (e12, e13 in rad)")
+        self.add_output("de1", 3, "1/s", "rate of e1: Upsilon1 (p_j' - p_i') - [0, 0, psi_i']")
+        self.add_output("margin_a", (), "m", "l - r_a (> 0: no collision)")
+        self.add_output("margin_c", (), "m", "r_c - l (> 0: leader in range)")
+        self.add_output("in_range", (), "1", "1 if r_a < l < r_c, else 0")
+
+    def output(self, t, x, u, p):
+        pl, vl, psil, dpsil, pj, vj = u
+        eps = FLAG_EPS if p.on_violation == "flag" else 0.0
+        y = sensor_outputs(pl, vl, float(psil), float(dpsil), pj, vj,
+                           p.l_d, p.alpha_d, p.beta_d, p.r_a, p.r_c, eps)
+        if p.on_violation == "stop" and y[7] == 0.0:
+            l = y[0]
+            if not math.isfinite(l):
+                why = f"distance to the leader is not finite ({l})"
+            elif l <= p.r_a:
+                why = f"distance to the leader l = {l:.6g} m <= r_a = {p.r_a:g} m (minimum avoidance range: collision)"
+            else:
+                why = f"distance to the leader l = {l:.6g} m >= r_c = {p.r_c:g} m (maximum measurement range: leader lost)"
+            raise SimulationError(f"block {self.name!r} (formation_sensor): {why}", t)
+        return y
