@@ -367,7 +367,13 @@ def _located(e: SimulationError, path: str, t: float) -> SimulationError:
     """The error a block raised, with the block's full path (``f2.sensor``) and the time."""
     if e.block is not None:
         return e
-    reason = e.reason if path in e.reason else f"block {path!r}: {e.reason}"
+    short = path.rsplit(".", 1)[-1]
+    if f"block {path!r}" in e.reason:
+        reason = e.reason
+    elif e.reason.startswith(f"block {short!r}"):  # the block named itself by its local name
+        reason = f"block {path!r}" + e.reason[len(f"block {short!r}"):]
+    else:
+        reason = f"block {path!r}: {e.reason}"
     out = SimulationError(reason, e.t if e.t is not None else t, block=path)
     out.__cause__ = e.__cause__
     return out
