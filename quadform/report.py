@@ -31,6 +31,9 @@ TABLE2_PAPER = {"proposed": {"e_R1": 0.68, "e_R2": 0.71, "u_R1": 1.75, "u_R2": 2
 MATCH_GAIN = "k_att"
 MATCH_FIXED = ["eta_att=0"]
 MATCH_RANGE = (1.0, 400.0)
+# an RB-SMC whose attitude switching term is nearly a sign function (boundary layer 1e-3):
+# torque RMS ~ ||J * eta_att|| from chattering (tools/rbsmc_gains.md)
+CHATTER = {"boundary_att": 0.001, "eta_att": 100.0}
 
 
 # -- running ---------------------------------------------------------------------------
@@ -287,6 +290,14 @@ def build_report(out: Path, quick: bool = False, match: bool = True, log: Callab
             rows2.append([f"matched: formation errors (RMS e1, t >= t_ss) of {n}", "", target, "", mm["rms_e1_ss"], note])
             rows2.append([f"matched: formation errors (RMS e1, whole run) of {n}", TABLE2_PAPER['proposed']['e_' + n], fb[n]["rms_e1"], TABLE2_PAPER['rbsmc']['e_' + n], mm.get("rms_e1", float("nan")), note])
             rows2.append([f"matched: control inputs (RMS ||tau||) of {n}", TABLE2_PAPER['proposed']['u_' + n], fb[n]["rms_tau"], TABLE2_PAPER['rbsmc']['u_' + n], mm.get("rms_tau", float("nan")), note])
+        log("RB-SMC with a sharp switching term (what the paper's torque figures suggest) ...")
+        for n, blk in (("R1", "s1"), ("R2", "s2")):
+            ov = [f"{blk}.ctrl.boundary_att={CHATTER['boundary_att']}", f"{blk}.ctrl.eta_att={CHATTER['eta_att']}"]
+            res_c, err_c = _run(subset(b_path, {"leader", blk}), base + ov)
+            mc = res_c.summary["followers"][f"{n}_rbsmc"] if res_c is not None and not err_c else {}
+            note = f"{blk}.ctrl.boundary_att={CHATTER['boundary_att']}, eta_att={CHATTER['eta_att']} (near-sign switching)"
+            rows2.append([f"sharp SMC: formation errors (RMS e1, t >= t_ss) of {n}", "", fb[n]["rms_e1_ss"], "", mc.get("rms_e1_ss", float("nan")), note])
+            rows2.append([f"sharp SMC: control inputs (RMS ||tau||) of {n}", TABLE2_PAPER['proposed']['u_' + n], fb[n]["rms_tau"], TABLE2_PAPER['rbsmc']['u_' + n], mc.get("rms_tau", float("nan")), note])
     numbers["table2"] = rows2
     t2 = _write_table(out, "table2", ["quantity", "paper proposed", "ours proposed", "paper RB-SMC", "ours RB-SMC", "RB-SMC gains"], rows2)
 
