@@ -29,6 +29,11 @@ REGISTRY: dict[str, str] = {
     "proposed": "quadform_blocks.proposed:ProposedController",
     "rbsmc": "quadform_blocks.rbsmc:RBSMCController",
     "fmu": "quadform.fmu.block:FmuBlock",
+    # batched (n vehicles per block, for swarms)
+    "quadrotor_batch": "quadform_blocks.swarm:QuadrotorBatch",
+    "pd_hover_batch": "quadform_blocks.swarm:PDBatchController",
+    "thrust_saturation_batch": "quadform_blocks.swarm:ThrustSaturationBatch",
+    "disturbance_batch": "quadform_blocks.swarm:DisturbanceBatch",
 }
 
 

@@ -11,8 +11,29 @@ import math
 import numpy as np
 
 from quadform import Block, Param
+from quadform.kernel import Kernel, jitable
 
 HALF_PI = math.pi / 2
+KIND_SINUSOID, KIND_CONSTANT, KIND_RANDOM = 0, 1, 2
+_KINDS = {"sinusoid": KIND_SINUSOID, "constant": KIND_CONSTANT, "random": KIND_RANDOM}
+
+
+@jitable
+def disturbance_output(t, x, P, w):
+    """Kernel: w(t) of every kind. P = (kind, amplitude, omega, phase, offset, A, W, PH) with
+    A, W, PH the (3, harmonics) amplitudes, frequencies and phases of kind ``random``."""
+    kind, amplitude, omega, phase, offset, A, W, PH = P
+    for i in range(3):
+        if kind == KIND_SINUSOID:
+            w[i] = amplitude[i] * math.sin(omega[i] * t + phase[i]) + offset[i]
+        elif kind == KIND_CONSTANT:
+            w[i] = offset[i]
+        else:
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * math.sin(W[i, k] * t + PH[i, k])
+            w[i] = acc
+    return 0
 
 
 class Disturbance(Block):
@@ -43,10 +64,17 @@ class Disturbance(Block):
             self._amp = weights / weights.sum(axis=1, keepdims=True) * (p.bound / math.sqrt(3))
             self._omega = rng.uniform(0.1, p.max_omega, size=(3, k))
             self._phase = rng.uniform(0.0, 2 * math.pi, size=(3, k))
+        none = np.zeros((3, 1))
+        rnd = p.kind == "random"
+        self._kp = (_KINDS[p.kind], p.amplitude, p.omega, p.phase, p.offset,
+                    self._amp if rnd else none, self._omega if rnd else none, self._phase if rnd else none)
 
     def output(self, t, x, u, p):
-        if p.kind == "sinusoid":
-            return (p.amplitude * np.sin(p.omega * t + p.phase) + p.offset,)
         if p.kind == "constant":
             return (p.offset,)
-        return ((self._amp * np.sin(self._omega * t + self._phase)).sum(axis=1),)
+        w = np.empty(3)
+        disturbance_output(t, x, self._kp, w)
+        return (w,)
+
+    def kernel(self) -> Kernel:
+        return Kernel(self._kp, output=disturbance_output)

@@ -11,6 +11,24 @@ import numpy as np
 
 from quadform import Block, Param
 from quadform.errors import ParamError
+from quadform.kernel import Kernel, jitable, py_output
+
+
+@jitable
+def harmonic_output(t, x, P, p, v, a, psi, dpsi, ddpsi):
+    """Kernel of ``HarmonicLeader``: p_k = offset_k + amplitude_k cos(omega_k t + phase_k) and its
+    exact derivatives; psi = psi0. P = (offset, amplitude, omega, phase, psi0)."""
+    offset, amplitude, omega, phase, psi0 = P
+    for k in range(3):
+        arg = omega[k] * t + phase[k]
+        c, s = math.cos(arg), math.sin(arg)
+        p[k] = offset[k] + amplitude[k] * c
+        v[k] = -amplitude[k] * omega[k] * s
+        a[k] = -amplitude[k] * (omega[k] * omega[k]) * c
+    psi[0] = psi0
+    dpsi[0] = 0.0
+    ddpsi[0] = 0.0
+    return 0
 
 
 class _Leader(Block):
@@ -37,10 +55,11 @@ class HarmonicLeader(_Leader):
     )
 
     def output(self, t, x, u, p):
-        arg = p.omega * t + p.phase
-        c, s = np.cos(arg), np.sin(arg)
-        return (p.offset + p.amplitude * c, -p.amplitude * p.omega * s,
-                -p.amplitude * p.omega**2 * c, p.psi0, 0.0, 0.0)
+        return py_output(self, self.kernel(), t, x, u)[1]
+
+    def kernel(self) -> Kernel:
+        p = self.p
+        return Kernel((p.offset, p.amplitude, p.omega, p.phase, p.psi0), output=harmonic_output)
 
 
 _W = math.pi / 10

@@ -12,7 +12,35 @@ import math
 import numpy as np
 
 from quadform import Block, Param
-from quadform_blocks.plant import thrust_direction
+from quadform.kernel import Kernel, jitable, py_output
+
+
+@jitable
+def pd_hover_output(t, x, p_ref, pos, vel, q, dq, P, F, tau):
+    """Kernel of ``PDPositionController`` (module docstring), written entry by entry.
+
+    P = (kp, kd, kq, kdq, m, J, g, psi_d, max tilt in rad). ``hypot`` is written as a square
+    root so that Python and numba give the same bits.
+    """
+    kp, kd, kq, kdq, m, J, g, psi, tilt = P
+    ax = kp[0] * (p_ref[0] - pos[0]) - kd[0] * vel[0]
+    ay = kp[1] * (p_ref[1] - pos[1]) - kd[1] * vel[1]
+    az = kp[2] * (p_ref[2] - pos[2]) - kd[2] * vel[2] + g
+    cps, sps = math.cos(psi), math.sin(psi)
+    fwd = ax * cps + ay * sps
+    theta_d = math.atan2(fwd, az)
+    phi_d = math.atan2(ax * sps - ay * cps, math.sqrt(az * az + fwd * fwd))
+    theta_d = -tilt if theta_d < -tilt else (tilt if theta_d > tilt else theta_d)
+    phi_d = -tilt if phi_d < -tilt else (tilt if phi_d > tilt else phi_d)
+    # F = m a . R(q), R(q) the body z axis of (1) (plant.thrust_direction)
+    sph, cph = math.sin(q[0]), math.cos(q[0])
+    sth, cth = math.sin(q[1]), math.cos(q[1])
+    sq, cq = math.sin(q[2]), math.cos(q[2])
+    F[0] = m * (ax * (sq * sph + cq * sth * cph) + ay * (sq * sth * cph - cq * sph) + az * (cth * cph))
+    tau[0] = J[0] * (kq[0] * (phi_d - q[0]) - kdq[0] * dq[0])
+    tau[1] = J[1] * (kq[1] * (theta_d - q[1]) - kdq[1] * dq[1])
+    tau[2] = J[2] * (kq[2] * (psi - q[2]) - kdq[2] * dq[2])
+    return 0
 
 
 class PDPositionController(Block):
@@ -41,15 +69,8 @@ class PDPositionController(Block):
         self._tilt = math.radians(p.max_tilt_deg)
 
     def output(self, t, x, u, p):
-        p_ref, pos, vel, q, dq = u
-        a = p.kp * (p_ref - pos) - p.kd * vel
-        a[2] += p.g
-        psi = p.psi_d
-        ax, ay, az = a
-        theta_d = math.atan2(ax * math.cos(psi) + ay * math.sin(psi), az)
-        phi_d = math.atan2(ax * math.sin(psi) - ay * math.cos(psi), math.hypot(az, ax * math.cos(psi) + ay * math.sin(psi)))
-        theta_d = min(max(theta_d, -self._tilt), self._tilt)
-        phi_d = min(max(phi_d, -self._tilt), self._tilt)
-        F = p.m * float(a @ thrust_direction(q[0], q[1], q[2]))
-        tau = p.J * (p.kq * (np.array([phi_d, theta_d, psi]) - q) - p.kdq * dq)
-        return F, tau
+        return py_output(self, self.kernel(), t, x, u)[1]
+
+    def kernel(self) -> Kernel:
+        p = self.p
+        return Kernel((p.kp, p.kd, p.kq, p.kdq, p.m, p.J, p.g, p.psi_d, self._tilt), output=pd_hover_output)

@@ -6,10 +6,12 @@ import math
 import numpy as np
 
 from quadform import Block, Param
+from quadform.kernel import Kernel, jitable
 
 STATE_NAMES = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
 
 
+@jitable
 def thrust_direction(phi: float, theta: float, psi: float) -> np.ndarray:
     """R(q) of (1): the body z axis in the inertial frame (ZYX Euler angles)."""
     sph, cph = math.sin(phi), math.cos(phi)
@@ -18,6 +20,7 @@ def thrust_direction(phi: float, theta: float, psi: float) -> np.ndarray:
     return np.array([sps * sph + cps * sth * cph, sps * sth * cph - cps * sph, cth * cph])
 
 
+@jitable
 def coriolis(dq: np.ndarray, J: np.ndarray, form: str = "physical") -> np.ndarray:
     """C(q') of (2). ``form="as_printed"`` uses the paper's first entry (Jx - Jz) th' psi';
     ``"physical"`` uses (Jy - Jz) th' psi' (ERRATA 6), the only choice for which the torque-free
@@ -26,6 +29,53 @@ def coriolis(dq: np.ndarray, J: np.ndarray, form: str = "physical") -> np.ndarra
     dphi, dth, dpsi = dq
     c1 = ((Jy - Jz) if form == "physical" else (Jx - Jz)) * dth * dpsi
     return np.array([c1, (Jz - Jx) * dphi * dpsi, (Jx - Jy) * dphi * dth])
+
+
+#: integer codes of ``coriolis`` for the kernel
+CORIOLIS_PHYSICAL, CORIOLIS_AS_PRINTED = 0, 1
+
+
+@jitable
+def plant_output(t, x, thrust, tau, d, tau_d, P, p, v, q, dq):
+    """Kernel: the outputs p, v, q, q' are the state (no feedthrough)."""
+    for i in range(3):
+        p[i] = x[i]
+        v[i] = x[3 + i]
+        q[i] = x[6 + i]
+        dq[i] = x[9 + i]
+    return 0
+
+
+@jitable
+def plant_derivatives(t, x, thrust, tau, d, tau_d, P, dx):
+    """Kernel: (1) p'' = R(q) u/m + d/m - G and (2) q'' = J^-1 (C(q') + tau + tau_d).
+
+    The same arithmetic as ``thrust_direction`` and ``coriolis`` (entry by entry).
+    P = (m, J, g, coriolis code).
+    """
+    m, J, g, form = P
+    sph, cph = math.sin(x[6]), math.cos(x[6])
+    sth, cth = math.sin(x[7]), math.cos(x[7])
+    sps, cps = math.sin(x[8]), math.cos(x[8])
+    k = thrust / m
+    dx[0] = x[3]
+    dx[1] = x[4]
+    dx[2] = x[5]
+    dx[3] = (sps * sph + cps * sth * cph) * k + d[0] / m
+    dx[4] = (sps * sth * cph - cps * sph) * k + d[1] / m
+    dx[5] = (cth * cph) * k + d[2] / m - g
+    Jx, Jy, Jz = J[0], J[1], J[2]
+    dphi, dth, dpsi = x[9], x[10], x[11]
+    c1 = ((Jy - Jz) if form == CORIOLIS_PHYSICAL else (Jx - Jz)) * dth * dpsi
+    c2 = (Jz - Jx) * dphi * dpsi
+    c3 = (Jx - Jy) * dphi * dth
+    dx[6] = dphi
+    dx[7] = dth
+    dx[8] = dpsi
+    dx[9] = (c1 + tau[0] + tau_d[0]) / Jx
+    dx[10] = (c2 + tau[1] + tau_d[1]) / Jy
+    dx[11] = (c3 + tau[2] + tau_d[2]) / Jz
+    return 0
 
 
 class QuadrotorPlant(Block):
@@ -54,13 +104,17 @@ class QuadrotorPlant(Block):
         self.add_output("q", 3, "rad", "Euler angles phi, theta, psi", depends=())
         self.add_output("dq", 3, "rad/s", "Euler-angle rates", depends=())
         self.declare_state(np.concatenate([p.p0, p.v0, p.q0, p.dq0]), STATE_NAMES)
+        self._kp = (p.m, np.asarray(p.J, dtype=float), p.g,
+                    CORIOLIS_PHYSICAL if p.coriolis == "physical" else CORIOLIS_AS_PRINTED)
 
     def output(self, t, x, u, p):
         return x[0:3], x[3:6], x[6:9], x[9:12]
 
     def derivatives(self, t, x, u, p):
         thrust, tau, d, tau_d = u
-        acc = thrust_direction(x[6], x[7], x[8]) * (float(thrust) / p.m) + d / p.m
-        acc[2] -= p.g
-        ddq = (coriolis(x[9:12], p.J, p.coriolis) + tau + tau_d) / p.J
-        return np.concatenate((x[3:6], acc, x[9:12], ddq))
+        dx = np.empty(12)
+        plant_derivatives(t, x, float(thrust), tau, d, tau_d, self._kp, dx)
+        return dx
+
+    def kernel(self) -> Kernel:
+        return Kernel(self._kp, output=plant_output, derivatives=plant_derivatives)

@@ -1,9 +1,11 @@
 """The proposed controller of Section III: state transformation + modified command-filtered
 backstepping with RBF-network compensating signals (equations (8)-(28)).
 
-Structure: ``proposed_eval`` is one pure function of (x, inputs, constants) returning every
-output and dx/dt, written in plain float math and small numpy arrays so that numba can compile
-it later; ``ProposedController`` is the block around it. Order of the computation (one
+Structure: ``proposed_kernel`` is one pure function of (x, inputs, constants) writing every
+output and dx/dt, written in plain float math (matrices entry by entry) so that numba compiles
+it unchanged (the compiled fast path, ``quadform.compiled``) and Python and numba give the same
+bits; ``proposed_eval`` returns its values as a tuple; ``ProposedController`` is the block around
+it. Order of the computation (one
 evaluation, equation numbers of the paper):
 
 1. e1 (12) from the measured l, alpha, beta; rho, Upsilon1, Upsilon1^-1 (10);
@@ -36,9 +38,9 @@ import numpy as np
 
 from quadform import Block, Param
 from quadform.errors import ParamError, SimulationError
+from quadform.kernel import Kernel, jitable
 
-from .formation import (formation_delta, formation_h, formation_rho, unified_error, upsilon1,
-                        upsilon1_inv)
+from .formation import formation_delta, formation_h, formation_rho, unified_error_terms
 
 HALF_PI = 0.5 * math.pi
 
@@ -77,13 +79,30 @@ def rbf(chi: np.ndarray, C: np.ndarray, width: float, mode: int) -> np.ndarray:
     bounded input tanh(chi) / sqrt(dim chi) (centres scaled alike), i.e.
     Phi_h = exp(-|tanh(chi) - c_h|^2 / (2 width^2 dim chi)) -- see ``ProposedController``.
     """
-    if mode == RBF_SQUASHED:
-        d = np.tanh(chi) - C
-        return np.exp(-(d * d).sum(axis=1) / (2.0 * width * width * chi.shape[0]))
-    d = chi - C
-    return np.exp(-(d * d).sum(axis=1) / (2.0 * width * width))
+    out = np.empty(C.shape[0])
+    rbf_into(chi, C, width, mode, out)
+    return out
 
 
+@jitable
+def rbf_into(chi, C, width, mode, out):
+    """``rbf`` written into ``out`` (loops and ``math`` only: the same bits in Python and numba)."""
+    n = chi.shape[0]
+    for h in range(C.shape[0]):
+        acc = 0.0
+        if mode == RBF_SQUASHED:
+            for i in range(n):
+                d = math.tanh(chi[i]) - C[h, i]
+                acc += d * d
+            out[h] = math.exp(-acc / (2.0 * width * width * n))
+        else:
+            for i in range(n):
+                d = chi[i] - C[h, i]
+                acc += d * d
+            out[h] = math.exp(-acc / (2.0 * width * width))
+
+
+@jitable
 def limit_tilt(a: float, b: float, tan_max: float) -> tuple[float, float, bool]:
     """Scale (phi_bar, theta_bar) = (a, b) along its direction so that the tilt
     arccos(cos phi cos theta) = arccos(1/sqrt((1+a^2)(1+b^2))) is at most atan(tan_max)."""
@@ -100,75 +119,101 @@ def limit_tilt(a: float, b: float, tan_max: float) -> tuple[float, float, bool]:
     return a * lam, b * lam, True
 
 
-def proposed_eval(x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v, q, dq, c):
-    """One evaluation of the controller: returns (outputs tuple, dx).
+#: status of ``proposed_kernel`` outside the controller's domain
+STATUS_RANGE, STATUS_ATTITUDE = 1, 2
 
-    outputs = (F, tau, e1, s1, s2, s3, zeta, eta1, eta2, guard_active, guard_bits, k1). Pure.
+
+@jitable
+def proposed_kernel(t, x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v, q, dq, c,
+                    F_out, tau_out, e1_out, s1_out, s2_out, s3_out, zeta_out, eta1_out, eta2_out,
+                    guard_active_out, guard_bits_out, k1_out, dx):
+    """One evaluation of the controller (the steps of the module docstring), fused kernel.
+
+    Writes every output and dx/dt; returns STATUS_RANGE outside r_a < l < r_c, STATUS_ATTITUDE
+    for |phi| or |theta| >= 90 deg (nothing written then), else 0. Matrices are written entry by
+    entry and the RBF vectors with loops, so that numba allocates only the network inputs and
+    Python and numba give the same bits. ``c`` is the ``Consts`` of the block.
     """
+    if not (c.r_a < l < c.r_c):
+        return STATUS_RANGE
+    if not (abs(q[0]) < HALF_PI and abs(q[1]) < HALF_PI):
+        return STATUS_ATTITUDE
     N = c.N
-    eb1 = x[0:2]
-    eb2 = x[2:5]
-    xi1 = x[5:8]
-    xi2 = x[8:11]
-    W1 = x[11:11 + 3 * N].reshape(N, 3)
-    W2 = x[11 + 3 * N:11 + 6 * N].reshape(N, 3)
-    W3 = x[11 + 6 * N:11 + 9 * N].reshape(N, 3)
+    o1, o2, o3 = 11, 11 + 3 * N, 11 + 6 * N  # W1, W2, W3 (N x 3 each, row-major) in x
+    n3 = c.C3.shape[1]
+    # the one allocation: Upsilon1, p_j' - p_i', e1' (15), then the networks' inputs and outputs
+    work = np.empty(15 + CHI1_DIM + CHI2_DIM + n3 + 3 * N)
+    eb10, eb11 = x[0], x[1]  # eta_bar1
     phi, theta, psi = q[0], q[1], q[2]
 
-    # 1. unified error (12), Upsilon1, (10), e1', E, s1 (13)
+    # 1. unified error (12), rho, Upsilon1 (under (18)), e1' = Upsilon1 (p_j' - p_i') - [0, 0, psi_i'],
+    #    E = e1' + Lambda1 e1, s1 = E - xi1 (13)
     h = formation_h(c.l_d, c.r_a, c.r_c)
     delta = formation_delta(l, c.l_d, c.r_a)
     rho = formation_rho(delta, h, c.l_d, c.r_a, c.r_c)
-    e1 = unified_error(l, alpha, beta, c.l_d, c.alpha_d, c.beta_d, c.r_a, c.r_c)
-    Y1 = upsilon1(l, alpha, beta, psi_i, rho)
-    Y1i = upsilon1_inv(l, alpha, beta, psi_i, rho)
-    de1 = Y1 @ (v - v_i)
-    de1[2] -= dpsi_i
-    E = de1 + c.Lambda1 * e1
-    s1 = E - xi1
+    e11, e12, e13 = unified_error_terms(l, alpha, beta, c.l_d, c.alpha_d, c.beta_d, c.r_a, c.r_c)
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    ang = psi_i - beta
+    cg, sg = math.cos(ang), math.sin(ang)
+    Y00, Y01, Y02 = ca * cg / rho, ca * sg / rho, sa / rho  # Upsilon1; Y22 = 0
+    Y10, Y11, Y12 = -sa * cg / l, -sa * sg / l, ca / l
+    Y20, Y21 = sg / (l * ca), -cg / (l * ca)
+    # e1' by a matrix product (BLAS in numpy and in numba alike): the singularity rule (28) is an
+    # exact equality, and tests/test_formation.py reaches it with these bits
+    Y1 = work[0:9].reshape((3, 3))
+    Y1[0, 0], Y1[0, 1], Y1[0, 2] = Y00, Y01, Y02
+    Y1[1, 0], Y1[1, 1], Y1[1, 2] = Y10, Y11, Y12
+    Y1[2, 0], Y1[2, 1], Y1[2, 2] = Y20, Y21, 0.0
+    w = work[9:12]
+    for i in range(3):
+        w[i] = v[i] - v_i[i]
+    de1 = work[12:15]
+    np.dot(Y1, w, de1)
+    de10, de11, de12 = de1[0], de1[1], de1[2] - dpsi_i
+    E0 = de10 + c.Lambda1[0] * e11
+    E1 = de11 + c.Lambda1[1] * e12
+    E2 = de12 + c.Lambda1[2] * e13
+    s10, s11, s12 = E0 - x[5], E1 - x[6], E2 - x[7]
 
     # 2. singularity rule (28), as written
-    sa, ca = math.sin(alpha), math.cos(alpha)
-    D = rho * E[0] * sa + l * E[1] * ca
+    D = rho * E0 * sa + l * E1 * ca
     k1 = c.k1_bar
     if D != 0.0 and c.k1_bar == (c.g + a_i[2]) / D:
         k1 = c.k1_bar + 1.0
     guard = 0
 
     # 3.-4. (26): zeta = G + p_i'' + a_fb - Upsilon3 xi2, a_fb = -Upsilon1^-1 (k1 E - [0, 0, psi_i''])
-    w = k1 * E
-    w[2] -= ddpsi_i
-    r = Y1i @ w  # r[2] = k1 D (Remark 5)
+    #    with Upsilon1^-1 of (10) (columns rho u_l, l u_alpha, l cos(a) u_beta)
+    q0, q1, q2 = k1 * E0, k1 * E1, k1 * E2 - ddpsi_i
+    r0 = (rho * ca * cg) * q0 + (-l * sa * cg) * q1 + (l * ca * sg) * q2
+    r1 = (rho * ca * sg) * q0 + (-l * sa * sg) * q1 + (-l * ca * cg) * q2
+    r2 = (rho * sa) * q0 + (l * ca) * q1  # = k1 D (Remark 5)
     b0, b1, b2 = a_i[0], a_i[1], c.g + a_i[2]
     lam = 1.0
     if c.accel_max < math.inf:
         # guard: scale a_fb so that |G + p_i'' + lam a_fb| <= accel_max (the specific thrust
         # demanded before the xi2 term); lam = 0 if the feedforward alone exceeds it
-        n2 = (b0 - r[0]) ** 2 + (b1 - r[1]) ** 2 + (b2 - r[2]) ** 2
+        n2 = (b0 - r0) * (b0 - r0) + (b1 - r1) * (b1 - r1) + (b2 - r2) * (b2 - r2)
         if n2 > c.accel_max * c.accel_max:
-            aa = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
-            ab = -(r[0] * b0 + r[1] * b1 + r[2] * b2)
+            aa = r0 * r0 + r1 * r1 + r2 * r2
+            ab = -(r0 * b0 + r1 * b1 + r2 * b2)
             bb = b0 * b0 + b1 * b1 + b2 * b2 - c.accel_max * c.accel_max
             disc = ab * ab - aa * bb
             lam = 0.0 if (bb >= 0.0 or disc < 0.0) else (-ab + math.sqrt(disc)) / aa
             guard |= GUARD_ACCEL
     # zeta3 first (Remark 5: third row of (26), Upsilon3 has a zero third row)
-    zeta3 = b2 - lam * r[2]
+    zeta3 = b2 - lam * r2
     if zeta3 < c.zeta3_min:
         zeta3 = c.zeta3_min
         guard |= GUARD_ZETA3
-    # then Upsilon3(zeta3), then zeta1, zeta2
+    # then Upsilon3(zeta3) = [[z3 st sp, z3 cp, 0], [-z3 st cp, z3 sp, 0], [0, 0, 0]], then zeta1, zeta2
     phib, thb = math.tan(phi), math.tan(theta)
     st = math.sqrt(1.0 + thb * thb)
     sp, cp = math.sin(psi), math.cos(psi)
-    # Upsilon3 = [[z3 st sp, z3 cp, 0], [-z3 st cp, z3 sp, 0], [0, 0, 0]]
-    Y3 = np.zeros((3, 3))
-    Y3[0, 0] = zeta3 * st * sp
-    Y3[0, 1] = zeta3 * cp
-    Y3[1, 0] = -zeta3 * st * cp
-    Y3[1, 1] = zeta3 * sp
-    zeta1 = b0 - lam * r[0] - (Y3[0, 0] * xi2[0] + Y3[0, 1] * xi2[1])
-    zeta2 = b1 - lam * r[1] - (Y3[1, 0] * xi2[0] + Y3[1, 1] * xi2[1])
+    U00, U01 = zeta3 * st * sp, zeta3 * cp
+    U10, U11 = -zeta3 * st * cp, zeta3 * sp
+    zeta1 = b0 - lam * r0 - (U00 * x[8] + U01 * x[9])
+    zeta2 = b1 - lam * r1 - (U10 * x[8] + U11 * x[9])
 
     # 5. virtual attitude (21)-(22); guard
     eta11 = (zeta1 * sp - zeta2 * cp) / (zeta3 * st)
@@ -182,76 +227,126 @@ def proposed_eval(x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v, q, 
     F = c.m * zeta3 * math.sqrt(1.0 + phib * phib) * st
 
     # 7. e2, s2 (12), (13); filter 1
-    e2 = np.array([phib - eb1[0], thb - eb1[1], psi - c.psi_d])
-    s2 = e2 - xi2
-    deb1 = np.array([c.gamma1 * (eta11 - eb1[0]), c.gamma1 * (eta12 - eb1[1])])
+    e20, e21, e22 = phib - eb10, thb - eb11, psi - c.psi_d
+    s20, s21, s22 = e20 - x[8], e21 - x[9], e22 - x[10]
+    deb10, deb11 = c.gamma1 * (eta11 - eb10), c.gamma1 * (eta12 - eb11)
 
-    # 8. eta2 (23)
-    Y2 = np.array([1.0 / (math.cos(phi) ** 2), 1.0 / (math.cos(theta) ** 2), 1.0])
-    Y1s = Y1.T @ s1 if c.cross_transpose else Y1 @ s1
-    cross = Y3.T @ Y1s
-    ff = deb1 if c.ff_derivative else eb1
-    eta2 = (-c.k2 * e2 - cross) / Y2
-    eta2[0] += ff[0] / Y2[0]
-    eta2[1] += ff[1] / Y2[1]
+    # 8. eta2 (23) = Upsilon2^-1 (-k2 e2 + [ff; 0] - Upsilon3^T Upsilon1^T s1), Upsilon2 = diag(Y2)
+    cph, cth = math.cos(phi), math.cos(theta)
+    Y2_0, Y2_1 = 1.0 / (cph * cph), 1.0 / (cth * cth)  # Y2_2 = 1 (squares as products: x**2 is pow in Python)
+    if c.cross_transpose:  # Upsilon1^T s1 (ERRATA 4)
+        y0 = Y00 * s10 + Y10 * s11 + Y20 * s12
+        y1 = Y01 * s10 + Y11 * s11 + Y21 * s12
+    else:  # Upsilon1 s1, as printed
+        y0 = Y00 * s10 + Y01 * s11 + Y02 * s12
+        y1 = Y10 * s10 + Y11 * s11 + Y12 * s12
+    cross0, cross1 = U00 * y0 + U10 * y1, U01 * y0 + U11 * y1  # Upsilon3^T y (third entry 0)
+    ff0, ff1 = (deb10, deb11) if c.ff_derivative else (eb10, eb11)
+    eta20 = (-c.k2 * e20 - cross0) / Y2_0 + ff0 / Y2_0
+    eta21 = (-c.k2 * e21 - cross1) / Y2_1 + ff1 / Y2_1
+    eta22 = -c.k2 * e22 - 0.0
     if c.rate_max < math.inf:
-        for i in range(3):
-            if eta2[i] > c.rate_max:
-                eta2[i] = c.rate_max
-                guard |= GUARD_RATE
-            elif eta2[i] < -c.rate_max:
-                eta2[i] = -c.rate_max
-                guard |= GUARD_RATE
+        if eta20 > c.rate_max or eta20 < -c.rate_max or eta21 > c.rate_max or eta21 < -c.rate_max \
+                or eta22 > c.rate_max or eta22 < -c.rate_max:
+            guard |= GUARD_RATE
+        eta20 = c.rate_max if eta20 > c.rate_max else (-c.rate_max if eta20 < -c.rate_max else eta20)
+        eta21 = c.rate_max if eta21 > c.rate_max else (-c.rate_max if eta21 < -c.rate_max else eta21)
+        eta22 = c.rate_max if eta22 > c.rate_max else (-c.rate_max if eta22 < -c.rate_max else eta22)
 
-    # 9. e3 = s3 (12), (13); filter 2
-    s3 = dq - eb2
-    deb2 = c.gamma2 * (eta2 - eb2)
+    # 9. e3 = s3 = q' - eta_bar2 (12), (13) with ERRATA 1; filter 2
+    s30, s31, s32 = dq[0] - x[2], dq[1] - x[3], dq[2] - x[4]
+    deb20, deb21, deb22 = c.gamma2 * (eta20 - x[2]), c.gamma2 * (eta21 - x[3]), c.gamma2 * (eta22 - x[4])
 
-    # 10. torque (25)
-    tau0 = -c.k3 * s3 - Y2 * s2
-    if c.chi3_tau == CHI3_OMIT:
-        chi3 = np.concatenate((dq, deb2, s3))
-    else:
-        chi3 = np.concatenate((dq, deb2, s3, tau0))
-    Phi3 = rbf(chi3, c.C3, c.width, c.rbf_input)
-    tau = tau0 - W3.T @ Phi3
+    # 10. torque (25): tau = tau0 - W3^T Phi3(chi3), tau0 = -k3 e3 - Upsilon2^T s2
+    t0, t1, t2 = -c.k3 * s30 - Y2_0 * s20, -c.k3 * s31 - Y2_1 * s21, -c.k3 * s32 - s22
+    # network inputs and outputs (in the work array): chi1 (27), chi2 (9), chi3 (12 or 9), Phi1..3 (N each)
+    buf = work[15:]
+    chi1 = buf[0:CHI1_DIM]
+    chi2 = buf[CHI1_DIM:CHI1_DIM + CHI2_DIM]
+    chi3 = buf[CHI1_DIM + CHI2_DIM:CHI1_DIM + CHI2_DIM + n3]  # [q', eta_bar2', s3(, tau0)]
+    o = CHI1_DIM + CHI2_DIM + n3
+    Phi1, Phi2, Phi3 = buf[o:o + N], buf[o + N:o + 2 * N], buf[o + 2 * N:o + 3 * N]
+    chi3[0], chi3[1], chi3[2] = dq[0], dq[1], dq[2]
+    chi3[3], chi3[4], chi3[5] = deb20, deb21, deb22
+    chi3[6], chi3[7], chi3[8] = s30, s31, s32
+    if c.chi3_tau != CHI3_OMIT:
+        chi3[9], chi3[10], chi3[11] = t0, t1, t2
+    rbf_into(chi3, c.C3, c.width, c.rbf_input, Phi3)
+    tau0, tau1, tau2 = t0, t1, t2
+    for k in range(N):
+        tau0 -= x[o3 + 3 * k] * Phi3[k]
+        tau1 -= x[o3 + 3 * k + 1] * Phi3[k]
+        tau2 -= x[o3 + 3 * k + 2] * Phi3[k]
 
-    # 11. networks 1, 2; (14), (15), (27)
-    chi1 = np.empty(CHI1_DIM)
-    chi1[0] = l
-    chi1[1] = rho
-    chi1[2] = alpha
-    chi1[3] = beta
-    chi1[4] = phib
-    chi1[5] = thb
-    chi1[6] = psi
-    chi1[7:10] = p
-    chi1[10:13] = v
-    chi1[13] = eta11
-    chi1[14] = eta12
-    chi1[15:17] = eb1
-    chi1[17:20] = de1
-    chi1[20:23] = s1
-    chi1[23] = psi
-    chi1[24] = psi_i
-    chi1[25] = dpsi_i
-    chi1[26] = F
-    chi2 = np.concatenate((q, eta2, eb2))
-    Phi1 = rbf(chi1, c.C1, c.width, c.rbf_input)
-    Phi2 = rbf(chi2, c.C2, c.width, c.rbf_input)
+    # 11. networks 1, 2: chi1 (15), chi2 (15); xi_n' (14); W_n' (15), (27)
+    chi1[0], chi1[1], chi1[2], chi1[3] = l, rho, alpha, beta
+    chi1[4], chi1[5], chi1[6] = phib, thb, psi
+    chi1[7], chi1[8], chi1[9] = p[0], p[1], p[2]
+    chi1[10], chi1[11], chi1[12] = v[0], v[1], v[2]
+    chi1[13], chi1[14], chi1[15], chi1[16] = eta11, eta12, eb10, eb11
+    chi1[17], chi1[18], chi1[19] = de10, de11, de12
+    chi1[20], chi1[21], chi1[22] = s10, s11, s12
+    chi1[23], chi1[24], chi1[25], chi1[26] = psi, psi_i, dpsi_i, F
+    # chi2 = [q, eta2, eta_bar2]
+    chi2[0], chi2[1], chi2[2] = phi, theta, psi
+    chi2[3], chi2[4], chi2[5] = eta20, eta21, eta22
+    chi2[6], chi2[7], chi2[8] = x[2], x[3], x[4]
+    rbf_into(chi1, c.C1, c.width, c.rbf_input, Phi1)
+    rbf_into(chi2, c.C2, c.width, c.rbf_input, Phi2)
 
+    dx[0], dx[1] = deb10, deb11
+    dx[2], dx[3], dx[4] = deb20, deb21, deb22
+    s1 = (s10, s11, s12)
+    s2 = (s20, s21, s22)
+    s3 = (s30, s31, s32)
+    for j in range(3):
+        wp1 = 0.0
+        wp2 = 0.0
+        for k in range(N):
+            wp1 += x[o1 + 3 * k + j] * Phi1[k]
+            wp2 += x[o2 + 3 * k + j] * Phi2[k]
+        dx[5 + j] = -k1 * x[5 + j] + wp1  # (14), n = 1
+        dx[8 + j] = -c.k2 * x[8 + j] + wp2  # (14), n = 2
+        for k in range(N):  # (15), (27): W_n' = Gamma_n (Phi_n s_n^T - sigma_n W_n)
+            dx[o1 + 3 * k + j] = c.Gamma1 * (Phi1[k] * s1[j] - c.sigma1 * x[o1 + 3 * k + j])
+            dx[o2 + 3 * k + j] = c.Gamma2 * (Phi2[k] * s2[j] - c.sigma2 * x[o2 + 3 * k + j])
+            dx[o3 + 3 * k + j] = c.Gamma3 * (Phi3[k] * s3[j] - c.sigma3 * x[o3 + 3 * k + j])
+
+    F_out[0] = F
+    tau_out[0], tau_out[1], tau_out[2] = tau0, tau1, tau2
+    e1_out[0], e1_out[1], e1_out[2] = e11, e12, e13
+    s1_out[0], s1_out[1], s1_out[2] = s10, s11, s12
+    s2_out[0], s2_out[1], s2_out[2] = s20, s21, s22
+    s3_out[0], s3_out[1], s3_out[2] = s30, s31, s32
+    zeta_out[0], zeta_out[1], zeta_out[2] = zeta1, zeta2, zeta3
+    eta1_out[0], eta1_out[1] = eta11, eta12
+    eta2_out[0], eta2_out[1], eta2_out[2] = eta20, eta21, eta22
+    guard_active_out[0] = 1.0 if guard else 0.0
+    guard_bits_out[0] = float(guard)
+    k1_out[0] = k1
+    return 0
+
+
+#: sizes of the outputs of ``proposed_kernel`` (F, tau, e1, s1, s2, s3, zeta, eta1, eta2, guard_active, guard_bits, k1)
+OUTPUT_SIZES = (1, 3, 3, 3, 3, 3, 3, 2, 3, 1, 1, 1)
+
+
+def proposed_eval(x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v, q, dq, c):
+    """One evaluation of the controller: returns (outputs tuple, dx).
+
+    outputs = (F, tau, e1, s1, s2, s3, zeta, eta1, eta2, guard_active, guard_bits, k1). Pure
+    (``proposed_kernel`` with fresh arrays). Raises ValueError outside the domain of the
+    controller (r_a < l < r_c, |phi|, |theta| < 90 deg).
+    """
+    ys = [np.empty(n) for n in OUTPUT_SIZES]
     dx = np.empty(x.shape[0])
-    dx[0:2] = deb1
-    dx[2:5] = deb2
-    dx[5:8] = -k1 * xi1 + W1.T @ Phi1
-    dx[8:11] = -c.k2 * xi2 + W2.T @ Phi2
-    dx[11:11 + 3 * N] = (c.Gamma1 * (np.outer(Phi1, s1) - c.sigma1 * W1)).ravel()
-    dx[11 + 3 * N:11 + 6 * N] = (c.Gamma2 * (np.outer(Phi2, s2) - c.sigma2 * W2)).ravel()
-    dx[11 + 6 * N:11 + 9 * N] = (c.Gamma3 * (np.outer(Phi3, s3) - c.sigma3 * W3)).ravel()
-
-    zeta = np.array([zeta1, zeta2, zeta3])
-    eta1 = np.array([eta11, eta12])
-    return (F, tau, e1, s1, s2, s3, zeta, eta1, eta2, 1.0 if guard else 0.0, float(guard), k1), dx
+    f = np.asarray
+    status = proposed_kernel(0.0, x, float(l), float(alpha), float(beta), f(v_i, dtype=float), f(a_i, dtype=float),
+                             float(psi_i), float(dpsi_i), float(ddpsi_i), f(p, dtype=float), f(v, dtype=float),
+                             f(q, dtype=float), f(dq, dtype=float), c, *ys, dx)
+    if status:
+        raise ValueError(f"proposed_eval: outside the domain of the controller (status {status})")
+    return tuple(y[0] if y.shape[0] == 1 else y for y in ys), dx
 
 
 # Defaults of the guards under guards="paper_safe" (Section IV values: F_m = 20 N, F_M = 100 N,
@@ -442,6 +537,9 @@ class ProposedController(Block):
             raise SimulationError(f"block {self.name!r} (proposed): attitude lost, phi = {math.degrees(q[0]):.4g} deg, "
                                   f"theta = {math.degrees(q[1]):.4g} deg: the state transformation (8) needs "
                                   f"|phi|, |theta| < 90 deg", t)
+
+    def kernel(self) -> Kernel:
+        return Kernel(self._c, output=proposed_kernel, fused=True)
 
     def output(self, t, x, u, p):
         return self._eval(t, x, u)[0]

@@ -80,17 +80,20 @@ from typing import Any
 import numpy as np
 
 from quadform import Block, Param
+from quadform.kernel import Kernel, jitable
 
 from .plant import coriolis
 
 _PI = math.pi
 
 
+@jitable
 def sat(x: np.ndarray) -> np.ndarray:
     """Unit saturation, the boundary-layer replacement of sign(x)."""
     return np.clip(x, -1.0, 1.0)
 
 
+@jitable
 def virtual_reference(p_i: np.ndarray, v_i: np.ndarray, a_i: np.ndarray, psi_i: float, dpsi_i: float,
                       ddpsi_i: float, l_d: float, alpha_d: float, beta_d: float
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -111,6 +114,7 @@ def virtual_reference(p_i: np.ndarray, v_i: np.ndarray, a_i: np.ndarray, psi_i: 
     return p_d, v_d, a_d
 
 
+@jitable
 def position_loop(p: np.ndarray, v: np.ndarray, p_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray,
                   c: np.ndarray, k: np.ndarray, eta: np.ndarray, boundary: np.ndarray) -> np.ndarray:
     """Commanded acceleration a_c of the outer backstepping/sliding-mode loop (step 2 above)."""
@@ -120,12 +124,13 @@ def position_loop(p: np.ndarray, v: np.ndarray, p_d: np.ndarray, v_d: np.ndarray
     return a_d - c * e_v - e_p - k * s_p - eta * sat(s_p / boundary)
 
 
+@jitable
 def thrust_and_attitude(a_c: np.ndarray, m: float, g: float, psi_d: float, tilt_max: float,
                         uz_min: float) -> tuple[float, float, float]:
     """Total thrust F and commanded roll/pitch (phi_c, theta_c) from a_c (step 3 above)."""
     ux, uy, uz = float(a_c[0]), float(a_c[1]), float(a_c[2]) + g
     uz = max(uz, uz_min)
-    h = math.hypot(ux, uy)
+    h = math.sqrt(ux * ux + uy * uy)  # hypot, written so that Python and numba give the same bits
     h_max = uz * math.tan(tilt_max)
     if h > h_max:
         ux, uy = ux * h_max / h, uy * h_max / h
@@ -137,6 +142,7 @@ def thrust_and_attitude(a_c: np.ndarray, m: float, g: float, psi_d: float, tilt_
     return m * norm, phi_c, theta_c
 
 
+@jitable
 def filter_derivatives(xf: np.ndarray, q_c: tuple[float, float], omega: float, zeta: float) -> np.ndarray:
     """x_f' of the second-order command filter of step 4: x_f = [phi_f, theta_f, phi_f', theta_f']."""
     w2 = omega * omega
@@ -148,11 +154,13 @@ def filter_derivatives(xf: np.ndarray, q_c: tuple[float, float], omega: float, z
     ])
 
 
+@jitable
 def wrap_angle(a: float) -> float:
     """Angle wrapped to (-pi, pi]."""
     return a - 2.0 * _PI * math.floor((a + _PI) / (2.0 * _PI)) if not -_PI < a <= _PI else a
 
 
+@jitable
 def attitude_loop(q: np.ndarray, dq: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray,
                   J_n: np.ndarray, c: np.ndarray, k: np.ndarray, eta: np.ndarray, boundary: np.ndarray,
                   compensate_coriolis: bool) -> np.ndarray:
@@ -267,3 +275,32 @@ class RBSMCController(Block):
     def derivatives(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
         _, _, phi_c, theta_c = self._outer(u, p)
         return filter_derivatives(x, (phi_c, theta_c), p.omega_f, p.zeta_f)
+
+    def kernel(self) -> Kernel:
+        p = self.p
+        return Kernel((p.c_pos, p.k_pos, p.eta_pos, p.boundary_pos, p.c_att, p.k_att, p.eta_att, p.boundary_att,
+                       p.omega_f, p.zeta_f, p.m, p.J, p.g, p.compensate_coriolis, p.l_d, p.alpha_d, p.beta_d,
+                       p.psi_d, p.tilt_max, p.uz_min), output=rbsmc_kernel, fused=True)
+
+
+@jitable
+def rbsmc_kernel(t, x, p_i, v_i, a_i, psi_i, dpsi_i, ddpsi_i, pos, vel, q, dq, P, F, tau, p_ref, q_des, dx):
+    """Fused kernel of ``RBSMCController``: steps 1-5 with the same functions as its methods."""
+    (c_pos, k_pos, eta_pos, b_pos, c_att, k_att, eta_att, b_att, omega_f, zeta_f, m, J, g, comp,
+     l_d, alpha_d, beta_d, psi_d, tilt_max, uz_min) = P
+    p_d, v_d, a_d = virtual_reference(p_i, v_i, a_i, psi_i, dpsi_i, ddpsi_i, l_d, alpha_d, beta_d)
+    a_c = position_loop(pos, vel, p_d, v_d, a_d, c_pos, k_pos, eta_pos, b_pos)
+    Fc, phi_c, theta_c = thrust_and_attitude(a_c, m, g, psi_d, tilt_max, uz_min)
+    xf_dot = filter_derivatives(x, (phi_c, theta_c), omega_f, zeta_f)
+    q_d = np.array([x[0], x[1], psi_d])
+    dq_d = np.array([x[2], x[3], 0.0])
+    ddq_d = np.array([xf_dot[2], xf_dot[3], 0.0])
+    tq = attitude_loop(q, dq, q_d, dq_d, ddq_d, J, c_att, k_att, eta_att, b_att, comp)
+    F[0] = Fc
+    for i in range(3):
+        tau[i] = tq[i]
+        p_ref[i] = p_d[i]
+        q_des[i] = q_d[i]
+    for i in range(4):
+        dx[i] = xf_dot[i]
+    return 0

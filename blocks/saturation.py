@@ -2,11 +2,22 @@
 from __future__ import annotations
 
 from quadform import Block, Param
+from quadform.kernel import Kernel, jitable
 
 
+@jitable
 def saturate(F: float, F_min: float, F_max: float) -> float:
     """u(F) of (3): F clipped to [F_m, F_M]."""
     return F_min if F < F_min else (F_max if F > F_max else F)
+
+
+@jitable
+def saturation_output(t, x, F, P, u, saturated):
+    """Kernel: u = u(F) of (3) and the flag ``saturated``. P = (F_min, F_max)."""
+    uF = saturate(F, P[0], P[1])
+    u[0] = uF
+    saturated[0] = 1.0 if uF != F else 0.0
+    return 0
 
 
 class ThrustSaturation(Block):
@@ -31,3 +42,6 @@ class ThrustSaturation(Block):
         F = float(u[0])
         uF = saturate(F, p.F_min, p.F_max)
         return uF, float(uF != F)
+
+    def kernel(self) -> Kernel:
+        return Kernel((self.p.F_min, self.p.F_max), output=saturation_output)

@@ -14,11 +14,56 @@ import numpy as np
 from quadform import Block, Param
 from quadform.errors import ParamError, SimulationError
 
-from .formation import (clip_delta, error_rate, formation_delta, formation_h, formation_rho,
-                        relative_measurement, upsilon1, wrap_angle)
+from quadform.kernel import Kernel, jitable, py_output
+
+from .formation import (clip_delta, formation_delta, formation_h, formation_rho, relative_measurement,
+                        wrap_angle)
 
 #: how far inside (-h, 1) delta is clipped in ``flag`` mode so that e1 stays finite
 FLAG_EPS = 1e-9
+
+
+@jitable
+def sensor_kernel(t, x, p_leader, v_leader, psi_leader, dpsi_leader, p, v, P,
+                  l_out, alpha_out, beta_out, e1, de1, margin_a, margin_c, in_range):
+    """Kernel: the measurement (4), e1 (12) and e1' into the output arrays.
+
+    P = (l_d, alpha_d, beta_d, r_a, r_c, eps, stop). Returns 1 if ``stop`` and
+    r_a < l < r_c is violated (the block then raises), else 0. Outside the range, with ``eps``
+    > 0 delta is clipped to (-h + eps, 1 - eps) so that e1, de1 stay finite; with eps = 0
+    they are NaN. e1' = Upsilon1 (p_j' - p_i') - [0, 0, psi_i'] with Upsilon1 (under (18))
+    written entry by entry.
+    """
+    l_d, alpha_d, beta_d, r_a, r_c, eps, stop = P
+    l, alpha, beta = relative_measurement(p_leader, psi_leader, p)
+    h = formation_h(l_d, r_a, r_c)
+    delta = formation_delta(l, l_d, r_a)
+    inside = r_a < l < r_c
+    l_out[0] = l
+    alpha_out[0] = alpha
+    beta_out[0] = beta
+    if inside or eps > 0.0:
+        if not inside:
+            delta = clip_delta(delta, h, eps)
+        rho = formation_rho(delta, h, l_d, r_a, r_c)
+        e1[0] = math.log((h + delta) / (h * (1.0 - delta)))
+        e1[1] = alpha_d - alpha
+        e1[2] = wrap_angle(beta_d - beta)
+        sa, ca = math.sin(alpha), math.cos(alpha)
+        ang = psi_leader - beta
+        c, s = math.cos(ang), math.sin(ang)
+        w0, w1, w2 = v[0] - v_leader[0], v[1] - v_leader[1], v[2] - v_leader[2]
+        de1[0] = (ca * c / rho) * w0 + (ca * s / rho) * w1 + (sa / rho) * w2
+        de1[1] = (-sa * c / l) * w0 + (-sa * s / l) * w1 + (ca / l) * w2
+        de1[2] = (s / (l * ca)) * w0 + (-c / (l * ca)) * w1 - dpsi_leader
+    else:
+        for i in range(3):
+            e1[i] = math.nan
+            de1[i] = math.nan
+    margin_a[0] = l - r_a
+    margin_c[0] = r_c - l
+    in_range[0] = 1.0 if inside else 0.0
+    return 1 if (stop and not inside) else 0
 
 
 def sensor_outputs(p_leader, v_leader, psi_leader, dpsi_leader, p, v,
@@ -28,21 +73,13 @@ def sensor_outputs(p_leader, v_leader, psi_leader, dpsi_leader, p, v,
     (4) for l, alpha, beta; (12) for e1; e1' = Upsilon1 (p_j' - p_i') - [0, 0, psi_i'] for de1.
     Outside r_a < l < r_c, e1 (12) does not exist: with ``eps`` > 0 delta is clipped to
     (-h + eps, 1 - eps) so that e1, de1 stay finite; with eps = 0 they are NaN.
+    (``sensor_kernel`` returning a tuple.)
     """
-    l, alpha, beta = relative_measurement(p_leader, psi_leader, p)
-    h = formation_h(l_d, r_a, r_c)
-    delta = formation_delta(l, l_d, r_a)
-    inside = r_a < l < r_c
-    if inside or eps > 0.0:
-        if not inside:
-            delta = clip_delta(delta, h, eps)
-        rho = formation_rho(delta, h, l_d, r_a, r_c)
-        e1 = np.array([math.log((h + delta) / (h * (1.0 - delta))), alpha_d - alpha, wrap_angle(beta_d - beta)])
-        de1 = error_rate(upsilon1(l, alpha, beta, psi_leader, rho), v_leader, v, dpsi_leader)
-    else:
-        e1 = np.full(3, np.nan)
-        de1 = np.full(3, np.nan)
-    return l, alpha, beta, e1, de1, l - r_a, r_c - l, 1.0 if inside else 0.0
+    y = [np.empty(n) for n in (1, 1, 1, 3, 3, 1, 1, 1)]
+    sensor_kernel(0.0, None, np.asarray(p_leader, dtype=float), np.asarray(v_leader, dtype=float), float(psi_leader),
+                  float(dpsi_leader), np.asarray(p, dtype=float), np.asarray(v, dtype=float),
+                  (l_d, alpha_d, beta_d, r_a, r_c, eps, False), *y)
+    return y[0][0], y[1][0], y[2][0], y[3], y[4], y[5][0], y[6][0], y[7][0]
 
 
 class FormationSensor(Block):
@@ -85,12 +122,14 @@ class FormationSensor(Block):
         self.add_output("margin_c", (), "m", "r_c - l (> 0: leader in range)")
         self.add_output("in_range", (), "1", "1 if r_a < l < r_c, else 0")
 
-    def output(self, t, x, u, p):
-        pl, vl, psil, dpsil, pj, vj = u
+    def kernel(self) -> Kernel:
+        p = self.p
         eps = FLAG_EPS if p.on_violation == "flag" else 0.0
-        y = sensor_outputs(pl, vl, float(psil), float(dpsil), pj, vj,
-                           p.l_d, p.alpha_d, p.beta_d, p.r_a, p.r_c, eps)
-        if p.on_violation == "stop" and y[7] == 0.0:
+        return Kernel((p.l_d, p.alpha_d, p.beta_d, p.r_a, p.r_c, eps, p.on_violation == "stop"), output=sensor_kernel)
+
+    def output(self, t, x, u, p):
+        status, y = py_output(self, self.kernel(), t, x, u)
+        if status:
             l = y[0]
             if not math.isfinite(l):
                 why = f"distance to the leader is not finite ({l})"

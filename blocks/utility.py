@@ -5,6 +5,16 @@ import numpy as np
 
 from quadform import Block, Param
 from quadform.errors import ParamError
+from quadform.kernel import Kernel, jitable
+
+
+@jitable
+def constant_output(t, x, P, y):
+    """Kernel of ``Constant``: y = value. P = (value as a 1-d array,)."""
+    value = P[0]
+    for i in range(value.shape[0]):
+        y[i] = value[i]
+    return 0
 
 
 def _as_value(value, shape_name: str, where: str):
@@ -35,6 +45,9 @@ class Constant(Block):
 
     def output(self, t, x, u, p):
         return (self._y,)
+
+    def kernel(self) -> Kernel:
+        return Kernel((np.atleast_1d(self._y).astype(float),), output=constant_output)
 
 
 class Gain(Block):

@@ -14,6 +14,7 @@ from typing import Any, ClassVar, Iterable, Sequence
 import numpy as np
 
 from .errors import ParamError, PortError
+from .kernel import Kernel
 from .params import Param, params_type, resolve_params
 from .ports import Port
 
@@ -102,6 +103,16 @@ class Block:
         are known (e.g. to start a command filter at the virtual control it filters).
         """
         return x0
+
+    def kernel(self) -> "Kernel | None":
+        """The compilable form of this block (``quadform.kernel.Kernel``), or None.
+
+        A block returning a Kernel can run inside the compiled fast path
+        (``quadform.compiled``); a diagram with any block returning None runs in Python.
+        The kernel's functions must compute exactly what ``output``/``derivatives``/``update``
+        compute (ideally these methods call the same functions).
+        """
+        return None
 
     # -- lifecycle (for blocks wrapping external resources, e.g. FMUs) ---------------------
     def start(self, t0: float) -> None:

@@ -4,7 +4,8 @@ Format (see ``quadform/schema/scenario.schema.json``)::
 
     name: paper_iv_a
     time: {stop: 20, step: 0.001}
-    solver: {method: rk4}                 # or solve_ivp with rtol/atol/ivp_method/max_step
+    solver: {method: rk4}                 # or solve_ivp with rtol/atol/ivp_method/max_step;
+                                          # engine: auto (default) | compiled | python
     subsystems:                           # reusable diagrams, used as block types below
       follower:
         inputs:  {p_leader: [ctrl.p_leader, sensor.p_leader]}
@@ -47,7 +48,7 @@ TOP_KEYS = ("name", "description", "time", "solver", "blocks", "connections", "s
 BLOCK_KEYS = ("type", "params", "sample_time", "description")
 SUBSYSTEM_KEYS = ("inputs", "outputs", "params", "blocks", "connections", "description")
 TIME_KEYS = ("stop", "step", "start")
-SOLVER_KEYS = ("method", "ivp_method", "rtol", "atol", "max_step", "check_finite")
+SOLVER_KEYS = ("method", "ivp_method", "rtol", "atol", "max_step", "check_finite", "engine")
 LOG_KEYS = ("every", "rate", "ports")
 FORMATION_KEYS = ("name", "leader", "plant", "sensor", "controller", "saturation", "r_a", "r_c")
 SUMMARY_KEYS = ("t_ss",)
@@ -270,8 +271,11 @@ def _solver_options(doc: dict, ctx: _Ctx) -> SolverOptions:
     check = solver.get("check_finite", True)
     if not isinstance(check, bool):
         raise ctx.err(f"solver.check_finite: expected true or false, got {check!r}", solver, "check_finite")
+    engine = solver.get("engine", "auto")
+    if engine not in ("auto", "compiled", "python"):
+        raise ctx.err(f"solver.engine: expected 'auto', 'compiled' or 'python', got {engine!r}", solver, "engine")
     return SolverOptions(
-        t_stop=stop, dt=step, t_start=start, method=method, ivp_method=ivp, check_finite=check,
+        t_stop=stop, dt=step, t_start=start, method=method, ivp_method=ivp, check_finite=check, engine=engine,
         rtol=_number(solver.get("rtol", 1e-6), ctx, solver, "rtol", "solver.rtol", positive=True),
         atol=_number(solver.get("atol", 1e-9), ctx, solver, "atol", "solver.atol", positive=True),
         max_step=_number(solver.get("max_step", 1e300), ctx, solver, "max_step", "solver.max_step", positive=True),

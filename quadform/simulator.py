@@ -45,6 +45,8 @@ class SolverOptions:
     atol: float = 1e-9
     max_step: float = math.inf
     check_finite: bool = True
+    #: auto (compiled when every block has a kernel and method is rk4), compiled, python
+    engine: str = "auto"
 
     @property
     def n_steps(self) -> int:
@@ -74,6 +76,8 @@ class Simulator:
             raise ParamError(f"time: stop - start = {options.t_stop - options.t_start} is not a whole number of steps of {options.dt}")
         if options.method not in ("rk4", "solve_ivp"):
             raise ParamError(f"solver: method must be 'rk4' or 'solve_ivp', got {options.method!r}")
+        if options.engine not in ("auto", "compiled", "python"):
+            raise ParamError(f"solver: engine must be 'auto', 'compiled' or 'python', got {options.engine!r}")
         self._layout()
 
     # -- layout ---------------------------------------------------------------------------
@@ -176,6 +180,40 @@ class Simulator:
             except Exception as e:
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}) failed at its sample hit: {type(e).__name__}: {e}", t) from e
 
+    def _replay(self, s: _Slot, what: str, t: float) -> SimulationError | None:
+        """Call one method of one block as the hot loop does; the error it raises, or None.
+
+        Used by the compiled path to get a block's own error message for a failed kernel
+        (same inputs: the compiled code works in this simulator's buffers).
+        """
+        try:
+            if what == "output":
+                s.block.output(t, s.x_view, s.u, s.block.p)
+            elif what == "derivatives":
+                s.block.derivatives(t, s.x_view, s.u, s.block.p)
+            else:
+                s.block.update(t, s.x_view, s.u, s.block.p)
+        except SimulationError as e:
+            return _located(e, s.path, t)
+        except Exception as e:
+            how = f"{type(s.block).__name__}.{what}" if what != "update" else type(s.block).__name__
+            tail = " at its sample hit" if what == "update" else ""
+            return SimulationError(f"block {s.path!r} ({how}) failed{tail}: {type(e).__name__}: {e}", t)
+        return None
+
+    def engine(self) -> tuple[str, str | None]:
+        """("compiled" | "python", why not compiled) for this run (``SolverOptions.engine``)."""
+        if self.opt.engine == "python":
+            return "python", "engine: python requested"
+        from .compiled import why_not
+
+        reason = why_not(self)
+        if reason is None:
+            return "compiled", None
+        if self.opt.engine == "compiled":
+            raise ParamError(f"solver: engine 'compiled' requested but {reason}")
+        return "python", reason
+
     # -- run ------------------------------------------------------------------------------
     def run(
         self,
@@ -199,14 +237,35 @@ class Simulator:
         t = opt.t_start
         wall0 = _time.perf_counter()
         error: SimulationError | None = None
+        engine, reason = self.engine()
+        compiled = None
+        if engine == "compiled":
+            from .compiled import CompiledRun
+
+            try:
+                compiled = CompiledRun(self)
+            except Exception as e:  # a kernel numba cannot compile
+                if opt.engine == "compiled":
+                    raise ParamError(f"solver: engine 'compiled' requested but compilation failed: {type(e).__name__}: {e}") from e
+                engine, reason = "python", f"compilation failed: {type(e).__name__}: {e}"
+        self.engine_used = engine
         try:
             for s in sinks:
                 s.open(self.signals, meta)
                 opened.append(s)
+            # recorded in the result's metadata only (not in the sinks': an MCAP log is the same
+            # whichever engine ran)
+            meta["engine"] = engine
+            if reason is not None:
+                meta["engine_reason"] = reason
+            if compiled is not None:
+                meta["engine_cache"] = str(compiled.path)
             for s in self.slots:
                 s.block.start(opt.t_start)
                 started.append(s.block)
-            if opt.method == "rk4":
+            if compiled is not None:
+                compiled.run(sinks, progress)
+            elif opt.method == "rk4":
                 self._run_rk4(sinks, progress)
             else:
                 self._run_ivp(sinks, progress)
@@ -260,39 +319,16 @@ class Simulator:
         raise SimulationError("non-finite discrete state", t)
 
     def _run_rk4(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
-        opt, Xe, K = self.opt, self.Xe, self.K
+        opt, Xe = self.opt, self.Xe
         h = opt.dt
         X = self.X0.copy()
         n = opt.n_steps
         tick = max(1, n // 200)
         self._initialize(X)
         for k in range(n):
-            t = opt.t_start + k * h
-            self._t = t
-            Xe[:] = X
-            self._eval(t, True, k)
-            if opt.check_finite:
-                self._check(t, X)
-            if k % opt.log_every == 0:
-                self._record(sinks, t)
-            self._derivs(t, K[0])
-            self._advance_held(t, k)
-            np.multiply(K[0], 0.5 * h, out=Xe); Xe += X
-            self._eval(t + 0.5 * h, False, k)
-            self._derivs(t + 0.5 * h, K[1])
-            np.multiply(K[1], 0.5 * h, out=Xe); Xe += X
-            self._eval(t + 0.5 * h, False, k)
-            self._derivs(t + 0.5 * h, K[2])
-            np.multiply(K[2], h, out=Xe); Xe += X
-            self._eval(t + h, False, k)
-            self._derivs(t + h, K[3])
-            K[1] += K[2]
-            K[1] *= 2.0
-            K[0] += K[1]
-            K[0] += K[3]
-            X += (h / 6.0) * K[0]
+            self._rk4_step(k, X, sinks)
             if progress is not None and k % tick == 0:
-                progress(t)
+                progress(self._t)
         t = opt.t_start + n * h
         self._t = t
         Xe[:] = X
@@ -304,6 +340,35 @@ class Simulator:
         self.X_final = X
         if progress is not None:
             progress(t)
+
+    def _rk4_step(self, k: int, X: np.ndarray, sinks: Sequence[Sink]) -> None:
+        """Step k of the RK4 loop: X (the state at its start) becomes the state at its end."""
+        opt, Xe, K = self.opt, self.Xe, self.K
+        h = opt.dt
+        t = opt.t_start + k * h
+        self._t = t
+        Xe[:] = X
+        self._eval(t, True, k)
+        if opt.check_finite:
+            self._check(t, X)
+        if k % opt.log_every == 0:
+            self._record(sinks, t)
+        self._derivs(t, K[0])
+        self._advance_held(t, k)
+        np.multiply(K[0], 0.5 * h, out=Xe); Xe += X
+        self._eval(t + 0.5 * h, False, k)
+        self._derivs(t + 0.5 * h, K[1])
+        np.multiply(K[1], 0.5 * h, out=Xe); Xe += X
+        self._eval(t + 0.5 * h, False, k)
+        self._derivs(t + 0.5 * h, K[2])
+        np.multiply(K[2], h, out=Xe); Xe += X
+        self._eval(t + h, False, k)
+        self._derivs(t + h, K[3])
+        K[1] += K[2]
+        K[1] *= 2.0
+        K[0] += K[1]
+        K[0] += K[3]
+        X += (h / 6.0) * K[0]
 
     def _run_ivp(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
         from scipy.integrate import solve_ivp

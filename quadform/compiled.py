@@ -1,0 +1,577 @@
+"""The compiled fast path: the whole RK4 loop of a diagram generated as one numba function.
+
+When every block of a diagram provides a ``Kernel`` (``Block.kernel()``, see
+``quadform.kernel``) and the solver is ``rk4``, ``Simulator.run`` hands the run to this module
+(``solver: {engine: auto}``, the default; ``engine: python`` forces the interpreted path,
+``engine: compiled`` makes a diagram that cannot compile an error). What happens:
+
+1. **Plan.** Every block gets fixed slices of the engine's buffers: its inputs are views of the
+   signal buffer ``S`` (a float for a scalar port), its outputs views of ``S``, its state a view
+   of ``Xe`` (continuous) or ``XD`` (discrete / sampled), its derivative a view of ``D``.
+2. **Generate.** Python source for one function ``chunk(k0, k1, ...)`` that runs steps k0..k1-1
+   exactly as ``Simulator._run_rk4`` does -- the four stages, held (discrete / sampled) blocks
+   at their hits and their updates, the non-finite check, logging into a preallocated array --
+   calling the blocks' kernels with those slices (a source -- no inputs, no state -- is not
+   called in the third stage, which has the time of the second). Fused kernels (``Kernel.fused``: outputs and
+   dx/dt in one call, e.g. the proposed controller) are called once per stage. The source only
+   depends on the diagram's structure (block types, order, slices), never on parameter values,
+   which are passed in as a tuple: a sweep over parameters reuses one compiled function.
+3. **Cache.** The source is written to ``$QUADFORM_CACHE`` (default ``~/.cache/quadform``) as
+   ``qf_<hash>.py``, the hash covering the source, the source files of every module with kernels,
+   and the numba / numpy / Python versions, and compiled with ``numba.njit(cache=True)``: numba
+   keeps the machine code next to it (``__pycache__``), so a second process loads it instead of
+   compiling.
+4. **Run in chunks** of ``CHUNK_SECONDS`` of simulation time: between chunks the logged rows go
+   to the sinks (the in-memory recorder, MCAP...), the progress callback moves and a SIGINT
+   (which numba code does not see) stops the run; a SIGKILL leaves what the sinks had flushed.
+5. **Errors.** A kernel that cannot produce a value returns a nonzero status; the chunk stops
+   at once and the engine calls that block's Python method with the very inputs the kernel saw
+   (the buffers are shared), which raises the block's own ``SimulationError`` -- the same message,
+   time and partial result as the Python path. A non-finite value is found at the next step start
+   (as in Python); the engine then replays the previous step in Python from a backup, so that a
+   block that *raises* in Python (``math domain error``, division by zero) where numba only gives
+   inf/NaN produces the Python path's error; otherwise the non-finite check names the state.
+
+Arithmetic: kernels are the functions the blocks' Python methods call, compiled without
+``fastmath`` (no FMA contraction, IEEE semantics), and the loop reproduces the Python engine's
+expressions operation by operation, so both paths normally give the same bits.
+
+Known limits: co-simulation blocks (FMUs) and blocks without kernels make the whole run use the
+Python path (recorded as ``meta["engine"] = "python"`` with ``meta["engine_reason"]``);
+``solve_ivp`` runs in Python. If Python raises in stage 0 of a step without any non-finite value
+reaching the state or a signal, the compiled path can log that step's row where Python does not.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import inspect
+import os
+import sys
+import threading
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Sequence
+
+import numpy as np
+
+from .block import Block, CoSimBlock
+from .errors import ParamError, SimulationError
+from .kernel import JITABLE, Kernel
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .simulator import Simulator, Sink
+
+#: simulation time run per call of the compiled function (sinks get rows between calls)
+CHUNK_SECONDS = 0.5
+#: bump when the generated code changes meaning (part of the cache key)
+GENERATOR_VERSION = 3
+
+ENGINES = ("auto", "compiled", "python")
+
+_lock = threading.Lock()
+_registered: set[int] = set()
+_loaded: dict[str, Callable] = {}
+
+
+def cache_dir() -> Path:
+    """Where generated sources and numba's machine code live: ``$QUADFORM_CACHE`` or ``~/.cache/quadform``."""
+    env = os.environ.get("QUADFORM_CACHE")
+    if env:
+        return Path(env).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "quadform"
+
+
+def numba_available() -> str | None:
+    """None if numba can be imported, else the reason."""
+    try:
+        import numba  # noqa: F401
+    except Exception as e:  # pragma: no cover - numba is a dependency
+        return f"numba is not importable ({type(e).__name__}: {e})"
+    return None
+
+
+# -- planning -------------------------------------------------------------------------------
+@dataclass
+class _Slot:
+    index: int
+    path: str
+    block: Block
+    kernel: Kernel
+    kind: str  # continuous | discrete | sampled
+    ins: list[str] = field(default_factory=list)  # argument expressions
+    outs: list[str] = field(default_factory=list)  # names of output views
+    x: str = ""  # name of the state view
+    d: str = ""  # name of the derivative view (continuous with states)
+    period: int = 0
+    fused_in_eval: bool = True  # a fused kernel's dx taken from its eval call
+    n_states: int = 0
+    sample_time: float = 0.0
+
+
+def kernel_of(block: Block) -> tuple[Kernel | None, str, str | None]:
+    """(kernel, kind, reason it cannot compile)."""
+    from .sampled import SampledBlock
+
+    if isinstance(block, CoSimBlock):
+        return None, "", "is a co-simulation block"
+    if isinstance(block, SampledBlock):
+        try:
+            k = block.inner.kernel()
+        except Exception as e:
+            return None, "", f"kernel() failed: {type(e).__name__}: {e}"
+        if k is None:
+            return None, "", "has no kernel"
+        if k.output is None or (block.n_states and k.derivatives is None and not k.fused):
+            return None, "", "has an incomplete kernel (sampled block without derivatives)"
+        return k, "sampled", None
+    try:
+        k = block.kernel()
+    except Exception as e:
+        return None, "", f"kernel() failed: {type(e).__name__}: {e}"
+    if k is None:
+        return None, "", "has no kernel"
+    if k.output is None:
+        return None, "", "has an incomplete kernel (no output function)"
+    if block.is_discrete:
+        if block.n_states and k.update is None:
+            return None, "", "has an incomplete kernel (discrete block without update)"
+        return k, "discrete", None
+    if block.n_states and k.derivatives is None and not k.fused:
+        return None, "", "has an incomplete kernel (no derivatives)"
+    return k, "continuous", None
+
+
+def why_not(sim: "Simulator") -> str | None:
+    """The reason this run cannot use the compiled path, or None if it can."""
+    if sim.opt.method != "rk4":
+        return f"solver method {sim.opt.method!r} runs in Python (the compiled path is RK4 only)"
+    for path, b in sim.diagram.blocks:
+        _, _, reason = kernel_of(b)
+        if reason is not None:
+            return f"block {path!r} ({type(b).__name__}) {reason}"
+    return numba_available()
+
+
+class Plan:
+    """The slices and the generated source of one diagram (see the module docstring)."""
+
+    def __init__(self, sim: "Simulator") -> None:
+        self.sim = sim
+        offsets = {s.path: s.slice for s in sim.signals}
+        views: dict[tuple[str, int, int], str] = {}
+        self.view_lines: list[str] = []
+
+        def view(buf: str, sl: slice) -> str:
+            key = (buf, sl.start, sl.stop)
+            if key not in views:
+                name = f"{buf.lower()}_{sl.start}_{sl.stop}"
+                views[key] = name
+                self.view_lines.append(f"    {name} = {buf}[{sl.start}:{sl.stop}]")
+            return views[key]
+
+        self.slots: list[_Slot] = []
+        order = {path: i for i, (path, _) in enumerate(sim.diagram.blocks)}
+        for i, s in enumerate(sim.slots):
+            k, kind, reason = kernel_of(s.block)
+            assert k is not None, reason
+            slot = _Slot(i, s.path, s.block, k, kind, period=s.period, n_states=s.block.n_states)
+            for q in s.block.inputs:
+                src = sim.diagram.drivers[f"{s.path}.{q.name}"]
+                sl = offsets[src]
+                slot.ins.append(f"S[{sl.start}]" if q.shape == () else view("S", sl))
+                if k.fused and order[src.rsplit(".", 1)[0]] >= i:
+                    slot.fused_in_eval = False  # an input changes after this block's call
+            slot.outs = [view("S", sl) for sl in s.out]
+            if kind == "continuous":
+                slot.x = view("Xe", s.xs)
+                if s.block.n_states:
+                    slot.d = view("D", s.xs)
+            else:
+                slot.x = view("XD", s.xs)
+                if kind == "sampled":
+                    slot.sample_time = float(s.block.sample_time)
+            self.slots.append(slot)
+        self.source = self._generate()
+
+    # -- code generation ------------------------------------------------------------------
+    def _generate(self) -> str:
+        L: list[str] = []
+        kern_names: dict[tuple[int, str], str] = {}
+        for s in self.slots:
+            for what in ("output", "derivatives", "update"):
+                if getattr(s.kernel, what) is not None:
+                    kern_names[(s.index, what)] = f"K{s.index}_{what[:3]}"
+        self.kernel_globals = {name: getattr(self.slots[i].kernel, what) for (i, what), name in kern_names.items()}
+        P = lambda s: f"P{s.index}"  # noqa: E731
+
+        def call(s: _Slot, what: str, x: str, outs: Sequence[str], tvar: str = "ts") -> str:
+            args = [tvar, x, *s.ins, P(s), *outs]
+            return f"{kern_names[(s.index, what)]}({', '.join(args)})"
+
+        def fail(ind: str, s: _Slot, what: int) -> list[str]:
+            return [f"{ind}if st_ != 0:",
+                    f"{ind}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = {what}",
+                    f"{ind}    return"]
+
+        head = ["import math", "import numpy as np", "import numba", "",
+                "", "@numba.njit(cache=True, error_model='numpy', nogil=True)",
+                "def chunk(k0, k1, n, t0, h, log_every, check, X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, P):",
+                "    # generated by quadform.compiled: one RK4 run of a fixed diagram (do not edit)"]
+        L += head
+        for s in self.slots:
+            L.append(f"    P{s.index} = P[{s.index}]  # {s.path} ({type(s.block).__name__})")
+        L += self.view_lines
+        scratch: list[str] = []
+        for s in self.slots:
+            if s.kernel.fused:
+                if s.kind == "continuous" and s.n_states and s.fused_in_eval:
+                    pass
+                else:  # dx of a fused kernel not wanted (held) or wanted in the derivatives pass
+                    scratch.append(f"    dxs{s.index} = np.empty({max(s.n_states, 0)})")
+                if not s.fused_in_eval or s.kind == "sampled":
+                    scratch += [f"    ys{s.index}_{j} = np.empty({s.block.outputs[j].size})" for j in range(len(s.outs))]
+            if s.kind in ("discrete", "sampled") and s.n_states:
+                scratch.append(f"    xn{s.index} = np.empty({s.n_states})")
+            if s.kind == "sampled" and s.n_states:
+                scratch += [f"    q{s.index}_{j} = np.empty({s.n_states})" for j in range(1, 5)]
+                scratch.append(f"    xt{s.index} = np.empty({s.n_states})")
+        L += scratch
+        L += ["    nx = X.shape[0]", "    nxd = XD.shape[0]", "    ns = S.shape[0]", "    hh = 0.5 * h", "    h6 = h / 6.0",
+              "    nrow = 0", "    st_ = 0",
+              "    for k in range(k0, k1):",
+              "        t = t0 + k * h",
+              "        for st in range(4):",
+              "            if st == 0:",
+              "                ts = t",
+              "                for i in range(nx):",
+              "                    Xe[i] = X[i]",
+              "            elif st == 1:",
+              "                ts = t + 0.5 * h",
+              "                for i in range(nx):",
+              "                    Xe[i] = K[0, i] * hh + X[i]",
+              "            elif st == 2:",
+              "                ts = t + 0.5 * h",
+              "                for i in range(nx):",
+              "                    Xe[i] = K[1, i] * hh + X[i]",
+              "            else:",
+              "                ts = t + h",
+              "                for i in range(nx):",
+              "                    Xe[i] = K[2, i] * h + X[i]",
+              "            # -- outputs, in evaluation order (held blocks at their hits only)"]
+        I = " " * 12
+        for s in self.slots:
+            L.append(f"{I}# {s.path}")
+            if s.kind == "continuous":
+                outs = list(s.outs)
+                if s.kernel.fused:
+                    outs.append(s.d if (s.n_states and s.fused_in_eval) else f"dxs{s.index}")
+                if not s.block.inputs and not s.n_states and not s.kernel.fused:
+                    # a pure function of t (a source): stage 2 is at the time of stage 1 and
+                    # nothing else writes these outputs, so its values are already there
+                    L.append(f"{I}if st != 2:")
+                    L.append(f"{I}    st_ = {call(s, 'output', s.x, outs)}")
+                    L += fail(I + "    ", s, 0)
+                else:
+                    L.append(f"{I}st_ = {call(s, 'output', s.x, outs)}")
+                    L += fail(I, s, 0)
+            else:
+                outs = list(s.outs)
+                if s.kernel.fused:
+                    outs.append(f"dxs{s.index}")
+                L.append(f"{I}if st == 0 and k % {s.period} == 0:")
+                L.append(f"{I}    st_ = {call(s, 'output', s.x, outs)}")
+                L += fail(I + "    ", s, 0)
+        held_out = [sl for s in self.slots if s.kind != "continuous" for sl in self.sim.slots[s.index].out]
+        L += [f"{I}if st == 0:",
+              f"{I}    if check:  # 0 * x is NaN exactly when x is inf or NaN",
+              f"{I}        acc = 0.0",
+              f"{I}        for i in range(nx):",
+              f"{I}            acc += 0.0 * X[i]",
+              f"{I}        for i in range(ns):",
+              f"{I}            acc += 0.0 * S[i]",
+              f"{I}        for i in range(nxd):",
+              f"{I}            acc += 0.0 * XD[i]",
+              f"{I}        if acc != acc:",
+              f"{I}            info[0] = -1; info[1] = k; info[2] = 0; info[3] = -1; info[4] = nrow; info[5] = 3",
+              f"{I}            return",
+              f"{I}    for i in range(nx):  # backup of the step's start, for the replay of a failure",
+              f"{I}        Xb[i] = X[i]",
+              f"{I}    for i in range(nxd):",
+              f"{I}        XDb[i] = XD[i]"]
+        for sl in held_out:  # held outputs (the others are recomputed by a replay)
+            L += [f"{I}    for i in range({sl.start}, {sl.stop}):", f"{I}        Sb[i] = S[i]"]
+        L += [
+              f"{I}    if k % log_every == 0:",
+              f"{I}        LOGT[nrow] = t",
+              f"{I}        for i in range(ns):",
+              f"{I}            LOG[nrow, i] = S[i]",
+              f"{I}        nrow += 1",
+              f"{I}    if k == n:",
+              f"{I}        info[0] = 0; info[1] = k + 1; info[4] = nrow",
+              f"{I}        return",
+              f"{I}# -- derivatives"]
+        for s in self.slots:
+            if s.kind != "continuous" or not s.n_states:
+                continue
+            if s.kernel.fused:
+                if s.fused_in_eval:
+                    continue
+                outs = [f"ys{s.index}_{j}" for j in range(len(s.outs))] + [s.d]
+                L.append(f"{I}st_ = {call(s, 'output', s.x, outs)}  # {s.path} (fused, inputs change after its output)")
+                L += fail(I, s, 1)
+            else:
+                L.append(f"{I}st_ = {call(s, 'derivatives', s.x, [s.d])}  # {s.path}")
+                L += fail(I, s, 1)
+        L += [f"{I}for i in range(nx):", f"{I}    K[st, i] = D[i]"]
+        held = [s for s in self.slots if s.kind in ("discrete", "sampled") and s.n_states]
+        if held:
+            L.append(f"{I}if st == 0:  # -- discrete updates at the hits")
+            for s in held:
+                J = I + "        "
+                L.append(f"{I}    if k % {s.period} == 0:  # {s.path}")
+                if s.kind == "discrete":
+                    L.append(f"{J}st_ = {call(s, 'update', s.x, [f'xn{s.index}'])}")
+                    L += fail(J, s, 2)
+                else:
+                    L += self._sampled_update(s, J, call, fail)
+                L += [f"{J}for i in range({s.n_states}):", f"{J}    {s.x}[i] = xn{s.index}[i]"]
+        L += ["        for i in range(nx):",
+              "            X[i] += h6 * ((K[0, i] + 2.0 * (K[1, i] + K[2, i])) + K[3, i])",
+              "    info[0] = 0; info[1] = k1; info[4] = nrow",
+              ""]
+        return "\n".join(L) + "\n"
+
+    def _sampled_update(self, s: _Slot, J: str, call: Callable, fail: Callable) -> list[str]:
+        """SampledBlock.update: one RK4 step of the inner derivatives over the sample time."""
+        n, i = s.n_states, s.index
+        T = repr(s.sample_time)
+        fused = s.kernel.fused
+
+        def der(x: str, q: str, tv: str) -> str:
+            if fused:
+                return call(s, "output", x, [f"ys{i}_{j}" for j in range(len(s.outs))] + [q], tv)
+            return call(s, "derivatives", x, [q], tv)
+
+        out = [f"{J}T = {T}",
+               f"{J}st_ = {der(s.x, f'q{i}_1', 'ts')}"]
+        out += fail(J, s, 2)
+        for a, b, tv in ((1, 2, "ts + T / 2"), (2, 3, "ts + T / 2"), (3, 4, "ts + T")):
+            coef = "T / 2" if b < 4 else "T"
+            out += [f"{J}for i in range({n}):", f"{J}    xt{i}[i] = {s.x}[i] + {coef} * q{i}_{a}[i]",
+                    f"{J}st_ = {der(f'xt{i}', f'q{i}_{b}', tv)}"]
+            out += fail(J, s, 2)
+        out += [f"{J}for i in range({n}):",
+                f"{J}    xn{i}[i] = {s.x}[i] + T / 6 * (((q{i}_1[i] + 2 * q{i}_2[i]) + 2 * q{i}_3[i]) + q{i}_4[i])"]
+        return out
+
+    # -- parameters -----------------------------------------------------------------------
+    def params(self) -> tuple:
+        return tuple(_freeze(s.kernel.params) for s in self.slots)
+
+
+def _freeze(p: Any) -> Any:
+    """Kernel parameters as numba wants them: contiguous float arrays, plain scalars."""
+    if isinstance(p, tuple):
+        vals = [_freeze(v) for v in p]
+        return type(p)(*vals) if hasattr(p, "_fields") else tuple(vals)
+    if isinstance(p, np.ndarray):
+        return np.ascontiguousarray(p, dtype=np.float64 if p.dtype.kind == "f" else p.dtype)
+    if isinstance(p, (bool, np.bool_)):
+        return bool(p)
+    if isinstance(p, (int, np.integer)):
+        return int(p)
+    if isinstance(p, (float, np.floating)):
+        return float(p)
+    return p
+
+
+# -- compilation and caching ----------------------------------------------------------------
+def _register_jitables() -> None:
+    from numba.extending import register_jitable
+
+    for fn in JITABLE:
+        if id(fn) not in _registered:
+            register_jitable(fn)
+            _registered.add(id(fn))
+
+
+def _module_sources(plan: Plan) -> list[str]:
+    """Source files whose change must invalidate the cache: every module with kernels or helpers."""
+    files: set[str] = set()
+    for fn in [*JITABLE, *[v for v in plan.kernel_globals.values() if callable(v)]]:
+        try:
+            files.add(inspect.getsourcefile(fn) or "")
+        except TypeError:
+            pass
+    return sorted(f for f in files if f)
+
+
+def cache_key(plan: Plan) -> str:
+    import numba
+
+    h = hashlib.sha256()
+    h.update(plan.source.encode())
+    h.update(f"{GENERATOR_VERSION}|{numba.__version__}|{np.__version__}|{sys.version}".encode())
+    for name, fn in sorted(plan.kernel_globals.items()):
+        if callable(fn):
+            h.update(f"{name}={fn.__module__}.{fn.__qualname__}".encode())
+    for f in _module_sources(plan):
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(f.encode())
+    return h.hexdigest()[:24]
+
+
+def load(plan: Plan) -> tuple[Callable, Path, str]:
+    """The compiled ``chunk`` function of a plan (generated file in the cache dir)."""
+    key = cache_key(plan)
+    with _lock:
+        fn = _loaded.get(key)
+        if fn is not None:
+            return fn, cache_dir() / f"qf_{key}.py", key
+        _register_jitables()
+        d = cache_dir()
+        d.mkdir(parents=True, exist_ok=True)
+        path = d / f"qf_{key}.py"
+        if not path.exists() or path.read_text() != plan.source:
+            tmp = d / f".qf_{key}.{os.getpid()}.{threading.get_ident()}.tmp"
+            tmp.write_text(plan.source)
+            os.replace(tmp, path)  # atomic: concurrent processes write the same bytes
+        name = f"quadform_generated_{key}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        module.__dict__.update({k: v for k, v in plan.kernel_globals.items() if callable(v)})
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        fn = module.chunk
+        _loaded[key] = fn
+        return fn, path, key
+
+
+# -- running --------------------------------------------------------------------------------
+class CompiledRun:
+    """One run of a Simulator through the compiled function."""
+
+
+    def __init__(self, sim: "Simulator") -> None:
+        self.sim = sim
+        self.plan = Plan(sim)
+        t0 = _time.perf_counter()
+        self.fn, self.path, self.key = load(self.plan)
+        self.P = self.plan.params()
+        opt = sim.opt
+        nx, ns, nxd = sim.X0.size, sim.S.size, sim.XD.size
+        self.X = sim.X0.copy()
+        self.K = np.zeros((4, nx))
+        self.D = np.zeros(nx)
+        self.Xb, self.XDb, self.Sb = np.zeros(nx), np.zeros(nxd), np.zeros(ns)
+        self.steps = max(1, int(round(CHUNK_SECONDS / opt.dt)))
+        self.LOG = np.zeros((self.steps // opt.log_every + 2, ns))
+        self.LOGT = np.zeros(self.LOG.shape[0])
+        self.info = np.zeros(6, dtype=np.int64)
+        self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing
+        self.load_time = _time.perf_counter() - t0
+
+    def _call(self, k0: int, k1: int) -> None:
+        sim, opt = self.sim, self.sim.opt
+        self.fn(k0, k1, opt.n_steps, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X, sim.Xe, sim.XD,
+                sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info, self.P)
+
+    def run(self, sinks: Sequence["Sink"], progress: Callable[[float], None] | None) -> None:
+        sim, opt = self.sim, self.sim.opt
+        h, n = opt.dt, opt.n_steps
+        X, LOG, LOGT, info = self.X, self.LOG, self.LOGT, self.info
+        X[:] = sim.X0
+        sim._initialize(X)  # Block.initialize in Python (once), exactly as the Python path
+        k = 0
+        while k <= n:
+            k1 = min(n + 1, k + self.steps)
+            info[:] = 0
+            try:
+                self._call(k, k1)
+            except KeyboardInterrupt:
+                self._deliver(sinks, LOG, LOGT, int(info[4]))
+                sim._t = opt.t_start + k * h
+                raise
+            nrow = int(info[4])
+            if info[0] != 0:
+                err, drop = self._failure(info, X, LOGT, nrow)
+                self._deliver(sinks, LOG, LOGT, nrow - drop)
+                raise err
+            self._deliver(sinks, LOG, LOGT, nrow)
+            k = k1
+            t_done = opt.t_start + min(k1 - 1, n) * h  # the step that started at t_done is done (as in Python)
+            sim._t = t_done
+            if progress is not None:
+                progress(t_done)
+        sim.X_final = X
+
+    @staticmethod
+    def _deliver(sinks: Sequence["Sink"], LOG: np.ndarray, LOGT: np.ndarray, nrow: int) -> None:
+        for i in range(nrow):
+            t, row = float(LOGT[i]), LOG[i]
+            for s in sinks:
+                s.write(t, row)
+
+    def _failure(self, info: np.ndarray, X: np.ndarray, LOGT: np.ndarray, nrow: int) -> tuple[SimulationError, int]:
+        """The SimulationError of a failed chunk and how many logged rows to drop (see module docstring)."""
+        sim, opt = self.sim, self.sim.opt
+        h = opt.dt
+        status, k, st, index, what = (int(v) for v in (info[0], info[1], info[2], info[3], info[5]))
+        t = opt.t_start + k * h
+        sim._t = t
+        if status > 0:
+            ts = t if st == 0 else (t + 0.5 * h if st in (1, 2) else t + h)
+            slot = sim.slots[index]
+            err = sim._replay(slot, ("output", "derivatives", "update")[what], ts)
+            if err is None:
+                err = SimulationError(f"block {slot.path!r} ({type(slot.block).__name__}): its compiled kernel "
+                                      f"returned status {status}, but its Python method gives a value", ts, block=slot.path)
+            return err, 0
+        # non-finite value at the start of step k: did Python raise during step k - 1?
+        Xk, Sk, XDk = X.copy(), sim.S.copy(), sim.XD.copy()
+        drop = 0
+        if k > 0:
+            for s in self.plan.slots:  # held outputs as at the start of step k - 1
+                if s.kind != "continuous":
+                    for sl in sim.slots[s.index].out:
+                        sim.S[sl] = self.Sb[sl]
+            sim.XD[:] = self.XDb
+            Xr = self.Xb.copy()
+            tp = opt.t_start + (k - 1) * h
+            try:
+                sim.Xe[:] = Xr
+                sim._eval(tp, True, k - 1)
+            except SimulationError as e:
+                if nrow and LOGT[nrow - 1] == tp:
+                    drop = 1
+                return e, drop
+            try:
+                sim._rk4_step(k - 1, Xr, ())
+            except SimulationError as e:
+                return e, 0
+            sim.S[:] = Sk
+            sim.XD[:] = XDk
+        sim._t = t
+        try:  # does Python raise in stage 0 of step k (before its non-finite check)?
+            sim.Xe[:] = Xk
+            sim._eval(t, True, k)
+        except SimulationError as e:
+            return e, 0
+        sim.S[:] = Sk
+        sim.XD[:] = XDk
+        try:
+            sim._check(t, Xk)
+        except SimulationError as e:
+            return e, 0
+        return SimulationError("non-finite value", t), 0  # pragma: no cover - _check always names one
+
+
+def generated_source(sim: "Simulator") -> str:
+    """The source the compiled path generates for a simulator's diagram (for inspection)."""
+    return Plan(sim).source

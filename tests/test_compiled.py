@@ -1,0 +1,237 @@
+"""The compiled fast path (quadform/compiled.py) against the Python engine.
+
+Every comparison runs one scenario through both engines (``solver.engine`` compiled / python)
+and requires agreement to 1e-9 (in practice the two give the same bits: the kernels are the
+functions the blocks' Python methods call). Horizons are shortened where the Python path is
+slow: Section IV-A in Python takes ~1 s per simulated second, so 2 s (the transient, with the
+guards and the saturation acting) stands for the 20 s run; the benchmark (tools/bench.py) runs
+the full 20 s in both engines. Compilation is cached on disk ($QUADFORM_CACHE or
+~/.cache/quadform), so only a first session pays for it. No timing assertions.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadform
+from quadform import Block, Diagram, Param, ParamError, ScenarioError, SimulationError, Simulator, SolverOptions
+from quadform.compiled import cache_dir, generated_source, why_not
+
+ROOT = Path(__file__).resolve().parents[1]
+IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
+HOVER = ROOT / "scenarios" / "hover_pd.yaml"
+TOL = 1e-9
+
+
+def both(source, overrides=(), **run_kw):
+    """(compiled result or error, python result or error) of one scenario."""
+    out = []
+    for engine in ("compiled", "python"):
+        try:
+            out.append(quadform.run(source, [*overrides, f"solver.engine={engine}"], **run_kw))
+        except SimulationError as e:
+            out.append(e)
+    return out
+
+
+def assert_same_result(rc, rp, tol=TOL):
+    assert rc.meta["engine"] == "compiled" and rp.meta["engine"] == "python"
+    assert rc.t.shape == rp.t.shape and np.array_equal(rc.t, rp.t)
+    assert rc.data.shape == rp.data.shape
+    np.testing.assert_allclose(rc.data, rp.data, rtol=0, atol=tol)
+
+
+def assert_same_summary(a, b, tol=TOL):
+    if isinstance(a, dict):
+        assert set(a) == set(b)
+        for k in a:
+            assert_same_summary(a[k], b[k], tol)
+    elif isinstance(a, float) and isinstance(b, float):
+        assert a == pytest.approx(b, abs=tol, rel=tol) or (math.isnan(a) and math.isnan(b))
+    else:
+        assert a == b
+
+
+# -- agreement -------------------------------------------------------------------------------
+def test_iv_a_trajectories_and_metrics_agree_with_python():
+    rc, rp = both(IV_A, ["time.stop=2"])
+    assert_same_result(rc, rp)
+    assert_same_summary(rc.summary, rp.summary)
+    assert rc.summary["followers"]["R1"]["safe"] and rc.summary["followers"]["R2"]["safe"]
+    assert rc.summary["t_end"] == 2.0
+
+
+def test_hover_pd_agrees_with_python_over_the_full_run():
+    rc, rp = both(HOVER)
+    assert_same_result(rc, rp)
+    assert rc["plant.p"][-1] == pytest.approx([1.0, -1.0, 5.0], abs=0.5)  # it flies (disturbed)
+
+
+def test_sampled_controller_agrees_with_python():
+    """A block with ``sample_time`` (zero-order hold, RK4 of its own between hits) compiles too."""
+    text = HOVER.read_text().replace("ctrl:  {type: pd_hover}", "ctrl:  {type: pd_hover, sample_time: 0.005}")
+    rc, rp = both(text, ["time.stop=2"])
+    assert_same_result(rc, rp)
+
+
+def test_sampled_stateful_controller_agrees_with_python():
+    """The proposed controller (fused kernel, 38 states) run at 200 Hz: held outputs, RK4 update."""
+    text = IV_A.read_text().replace("ctrl:   {type: proposed}", "ctrl:   {type: proposed, sample_time: 0.005}")
+    rc, rp = both(text, ["time.stop=0.5"])
+    assert_same_result(rc, rp)
+
+
+# -- errors ----------------------------------------------------------------------------------
+def assert_same_error(ec, ep):
+    assert isinstance(ec, SimulationError) and isinstance(ep, SimulationError)
+    assert str(ec) == str(ep)
+    assert ec.t == ep.t and ec.block == ep.block
+    assert_same_result(ec.result, ep.result)
+    assert ec.result.error is ec
+
+
+def test_range_violation_gives_the_python_error_and_partial_result():
+    """ERRATA 4's printed form makes R2 lose its leader: the sensor stops the run (status 1 of
+    its kernel, message from its Python method)."""
+    ec, ep = both(IV_A, ["time.stop=1.5", "f2.ctrl.form=as_printed"])
+    assert_same_error(ec, ep)
+    assert "f2.sensor" in str(ec) and "leader lost" in str(ec)
+    assert ec.result.summary["followers"]["R2"]["safe"] is False
+
+
+def test_attitude_lost_gives_the_python_error():
+    """The literal controller (guards off) loses R2's attitude: the controller's own error."""
+    ec, ep = both(IV_A, ["time.stop=2", "f1.ctrl.guards=none", "f2.ctrl.guards=none"])
+    assert_same_error(ec, ep)
+    assert "f2.ctrl" in str(ec) and "attitude lost" in str(ec)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_divergence_gives_the_python_error():
+    """An absurd attitude gain makes the state overflow. Python raises inside a block
+    (math.sin(inf): 'math domain error') where numba only produces inf/NaN; the compiled path
+    finds the non-finite state, replays the step in Python and reports the same error."""
+    ec, ep = both(HOVER, ["time.stop=1", "ctrl.kq=1e300"])
+    assert_same_error(ec, ep)
+    assert ec.result.t.size > 0
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_non_finite_check_gives_the_python_message():
+    ec, ep = both(HOVER, ["time.stop=1", "ctrl.kq=1e300", "ctrl.kp=1e300"])
+    assert_same_error(ec, ep)
+
+
+def test_interrupt_between_chunks_keeps_the_rows_so_far():
+    sc = quadform.load_scenario(HOVER, ["time.stop=2"])
+    calls = []
+
+    def progress(t):
+        calls.append(t)
+        if t >= 1.0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(SimulationError, match="interrupted") as info:
+        sc.simulator().run(sc.meta, progress=progress)
+    res = info.value.result
+    assert res.meta["engine"] == "compiled"
+    assert 1.0 <= res.t[-1] < 2.0 and calls[-1] >= 1.0  # stopped between two chunks, rows up to there kept
+    np.testing.assert_allclose(np.diff(res.t), 0.01)
+    full = quadform.run(HOVER, ["time.stop=2"])
+    np.testing.assert_array_equal(res.data, full.data[:res.t.size])
+
+
+# -- logging ---------------------------------------------------------------------------------
+def test_mcap_log_is_byte_identical_to_the_python_log(tmp_path):
+    pytest.importorskip("foxglove")
+    paths = {}
+    for engine in ("compiled", "python"):
+        paths[engine] = tmp_path / f"{engine}.mcap"
+        res = quadform.run(IV_A, ["time.stop=1", f"solver.engine={engine}"], out=paths[engine])
+        assert res.meta["engine"] == engine
+    assert paths["compiled"].read_bytes() == paths["python"].read_bytes()
+    from quadform.mcaplog.reader import load_mcap
+
+    log = load_mcap(paths["compiled"])
+    assert log is not None
+
+
+# -- choice of engine, fallback, cache ----------------------------------------------------------
+class PlainGain(Block):
+    """A user's block without a kernel."""
+
+    type_name = "plain_gain"
+    params = (Param("k", "float", 1.0),)
+
+    def setup(self, p):
+        self.add_input("u", (), "N")
+        self.add_output("y", (), "N")
+
+    def output(self, t, x, u, p):
+        return (p.k * float(u[0]),)
+
+
+def hover_with_user_block() -> Diagram:
+    from quadform_blocks.disturbance import Disturbance
+    from quadform_blocks.pd import PDPositionController
+    from quadform_blocks.plant import QuadrotorPlant
+    from quadform_blocks.saturation import ThrustSaturation
+    from quadform_blocks.utility import Constant
+
+    d = Diagram("hover_user")
+    for b in (Constant("ref", value=[1.0, -1.0, 5.0], unit="m"), PDPositionController("ctrl"), PlainGain("g"),
+              ThrustSaturation("sat"), QuadrotorPlant("plant"), Disturbance("d"), Disturbance("tau_d", unit="N*m", omega=math.pi)):
+        d.add(b)
+    for c in ("ref.y -> ctrl.p_ref", "plant.p -> ctrl.p", "plant.v -> ctrl.v", "plant.q -> ctrl.q", "plant.dq -> ctrl.dq",
+              "ctrl.F -> g.u", "g.y -> sat.F", "sat.u -> plant.u", "ctrl.tau -> plant.tau", "d.w -> plant.d", "tau_d.w -> plant.tau_d"):
+        src, dst = (s.strip() for s in c.split("->"))
+        d.connect(src, dst)
+    return d
+
+
+def test_user_block_without_kernel_falls_back_to_python():
+    built = hover_with_user_block().build()
+    sim = Simulator(built, SolverOptions(t_stop=0.2, dt=1e-3))
+    assert "block 'g' (PlainGain) has no kernel" in why_not(sim)
+    res = sim.run()
+    assert res.meta["engine"] == "python" and "PlainGain" in res.meta["engine_reason"]
+    ref = quadform.run(HOVER, ["time.stop=0.2", "log.every=0.001"])
+    assert ref.meta["engine"] == "compiled"
+    np.testing.assert_allclose(res["plant.p"], ref["plant.p"], atol=TOL)  # k = 1: the same loop
+    with pytest.raises(ParamError, match="engine 'compiled' requested but block 'g'"):
+        Simulator(built, SolverOptions(t_stop=0.2, dt=1e-3, engine="compiled")).run()
+
+
+def test_engine_option_in_yaml():
+    assert quadform.run(HOVER, ["time.stop=0.01", "solver.engine=python"]).meta["engine"] == "python"
+    assert quadform.run(HOVER, ["time.stop=0.01"]).meta["engine"] == "compiled"  # auto
+    res = quadform.run(HOVER, ["time.stop=0.01", "solver.method=solve_ivp"])
+    assert res.meta["engine"] == "python" and "solve_ivp" in res.meta["engine_reason"]
+    with pytest.raises(ScenarioError, match="solver.engine"):
+        quadform.load_scenario(HOVER, ["solver.engine=fast"])
+
+
+def test_schema_knows_the_engine():
+    import json
+
+    schema = json.loads((ROOT / "quadform" / "schema" / "scenario.schema.json").read_text())
+    assert schema["properties"]["solver"]["properties"]["engine"]["enum"] == ["auto", "compiled", "python"]
+
+
+def test_generated_code_lives_in_the_cache_dir():
+    sc = quadform.load_scenario(HOVER, ["time.stop=0.01"])
+    res = sc.simulator().run(sc.meta)
+    path = Path(res.meta["engine_cache"])
+    assert path.parent == cache_dir() and path.name.startswith("qf_") and path.suffix == ".py"
+    src = path.read_text()
+    assert src == generated_source(sc.simulator()) and "def chunk(" in src and "cache=True" in src
+    assert "plant" in src and "ctrl" in src  # block paths in comments
+
+
+def test_parameters_do_not_change_the_generated_code():
+    a = generated_source(quadform.load_scenario(HOVER).simulator())
+    b = generated_source(quadform.load_scenario(HOVER, ["ctrl.kp=3", "plant.m=5"]).simulator())
+    assert a == b

@@ -1,0 +1,346 @@
+"""Speed of quadform's engines (issue 6): every figure as a table, medians over repeats.
+
+    python tools/bench.py [--repeats 5] [--python-repeats 1] [--quick] [--skip-peers] [--skip-fmu]
+
+1. Section IV-A (leader + 2 followers, proposed controller, 20 s at 1 ms, logged at 100 Hz,
+   summary computed): compiled path cold (a fresh process with an empty cache: numba compiles),
+   first run of a fresh process with the disk cache warm, warm runs; the Python path.
+2. The proposed controller: one evaluation of its kernel inside a compiled loop, and in Python.
+3. Scale: N followers (plant + PD controller + saturation + disturbances, batched blocks) of one
+   leader for 10 s at 1 ms: microseconds per follower-step.
+4. Peers: the same closed loop (quadrotor (1)-(3) under the hover PD controller, the paper's
+   disturbances, 1 ms, 10 s) in quadform (compiled and Python), python-control
+   (``interconnect`` + ``input_output_response``), bdsim and PathSim, timed in one run.
+   Peers are imported lazily ("not installed" otherwise; ``pip install bdsim pathsim``).
+5. The FMU plant (Section IV-A with the exported airframe FMU): Python path only.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import quadform  # noqa: E402
+
+IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
+HOVER = ROOT / "scenarios" / "hover_pd.yaml"
+SWARM = ROOT / "scenarios" / "swarm_pd.yaml"
+FMU = ROOT / "scenarios" / "paper_iv_a_fmu.yaml"
+
+rows: list[tuple[str, str, str]] = []
+
+
+def row(what: str, value: str, note: str = "") -> None:
+    rows.append((what, value, note))
+    print(f"  {what:<58} {value:>16}  {note}", flush=True)
+
+
+def median_time(fn: Callable[[], Any], repeats: int) -> float:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return statistics.median(out)
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+
+    return (f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; Python {platform.python_version()}, "
+            f"numpy {np.__version__}, numba {numba.__version__}; one core used")
+
+
+# -- 1. Section IV-A ------------------------------------------------------------------------
+_COLD = """
+import sys, time
+sys.path.insert(0, {root!r})
+t0 = time.perf_counter()
+import quadform
+r = quadform.run({path!r})
+print(time.perf_counter() - t0, r.meta["engine"])
+"""
+
+
+def fresh_process(path: Path, cache: str | None) -> float:
+    env = dict(os.environ)
+    if cache is not None:
+        env["QUADFORM_CACHE"] = cache
+    out = subprocess.run([sys.executable, "-c", _COLD.format(root=str(ROOT), path=str(path))], env=env,
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert out[1] == "compiled", out
+    return float(out[0])
+
+
+def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
+    print("\n## Section IV-A: leader + 2 followers, 20 s at 1 ms, logged every 10 ms, summary")
+    with tempfile.TemporaryDirectory() as empty:
+        cold = fresh_process(IV_A, empty)
+    row("compiled, cold (new process, empty cache: compiles)", f"{cold:.2f} s", "includes import and numba compilation")
+    quadform.run(IV_A)  # make sure the default cache is warm
+    first = fresh_process(IV_A, None)
+    row("compiled, first run of a new process (disk cache warm)", f"{first:.2f} s", "includes `import quadform`")
+    sc = quadform.load_scenario(IV_A)
+    quadform.run(sc)
+    warm = median_time(lambda: quadform.run(sc), repeats)
+    row("compiled, warm", f"{warm * 1e3:.0f} ms", f"{20.0 / warm:.0f}x real time (target <= 200 ms)")
+    if quick:
+        scp = quadform.load_scenario(IV_A, ["time.stop=2", "solver.engine=python"])
+        py = 10 * median_time(lambda: quadform.run(scp), py_repeats)
+        note = "(2 s run x 10)"
+    else:
+        scp = quadform.load_scenario(IV_A, ["solver.engine=python"])
+        py = median_time(lambda: quadform.run(scp), py_repeats)
+        note = ""
+    row("Python path", f"{py:.2f} s", f"{note} compiled is {py / warm:.0f}x faster")
+    with tempfile.TemporaryDirectory() as d:
+        scm = quadform.load_scenario(IV_A)
+        quadform.run(scm, out=Path(d) / "w.mcap")
+        t_mcap = median_time(lambda: quadform.run(scm, out=Path(d) / "a.mcap"), repeats)
+    row("compiled, warm, with the MCAP log", f"{t_mcap * 1e3:.0f} ms", "foxglove MCAP sink, all ports, scene")
+
+
+# -- 2. proposed controller ------------------------------------------------------------------
+def bench_proposed(repeats: int) -> None:
+    import numba
+
+    from quadform.compiled import _freeze, _register_jitables
+    from quadform_blocks import proposed as pm
+
+    print("\n## Proposed controller: one evaluation (outputs and dx/dt)")
+    _register_jitables()
+    ctrl = pm.ProposedController("c")
+    c = _freeze(ctrl._c)
+    x = ctrl.x0.copy()
+    args = (6.5, 0.9, 1.0, np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.3]), 0.1, 0.05, 0.01,
+            np.array([1.0, 1.0, 1.0]), np.array([0.1, 0.1, 0.1]), np.array([0.05, 0.04, 0.1]), np.array([0.01, 0.02, 0.0]))
+    outs = [np.empty(k) for k in pm.OUTPUT_SIZES]
+    dx = np.empty(x.size)
+    kern = pm.proposed_kernel
+
+    @numba.njit
+    def loop(n, x, l, a, b, vi, ai, psi, dpsi, ddpsi, p, v, q, dq, c, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, dx):
+        s = 0
+        for _ in range(n):
+            s += kern(0.0, x, l, a, b, vi, ai, psi, dpsi, ddpsi, p, v, q, dq, c, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, dx)
+        return s
+
+    loop(1, x, *args, c, *outs, dx)
+    n = 200_000
+    t = median_time(lambda: loop(n, x, *args, c, *outs, dx), repeats)
+    row("kernel inside compiled code", f"{t / n * 1e6:.2f} µs", "per evaluation per follower (target <= 5 µs)")
+    u = tuple(np.asarray(a) for a in args)
+    m = 2000
+
+    def py():
+        for _ in range(m):
+            ctrl._memo_key = None
+            ctrl.output(0.0, x, u, ctrl.p)
+
+    t = median_time(py, repeats)
+    row("Python method (same kernel in CPython)", f"{t / m * 1e6:.1f} µs", "the Python path's cost")
+
+
+# -- 3. scale ----------------------------------------------------------------------------------
+def bench_scale(ns: list[int], repeats: int) -> None:
+    print("\n## Scale: N followers of one leader, 10 s at 1 ms (batched blocks: quadrotor_batch, pd_hover_batch, ...)")
+    for n in ns:
+        sc = quadform.load_scenario(SWARM, [f"swarm.n={n}"])
+        quadform.run(sc)
+        r = max(1, repeats if n < 1000 else min(repeats, 3))
+        t = median_time(lambda: quadform.run(sc), r)
+        row(f"N = {n:<5} compiled, warm", f"{t:.3f} s", f"{t / (n * 10_000) * 1e6:.3f} µs per follower-step")
+
+
+# -- 4. peers ------------------------------------------------------------------------------------
+def closed_loop():
+    """The hover_pd loop as plain Python functions (quadform's kernels, run by CPython)."""
+    from quadform_blocks.pd import PDPositionController, pd_hover_output
+    from quadform_blocks.plant import QuadrotorPlant, plant_derivatives
+    from quadform_blocks.saturation import saturate
+
+    plant, ctrl = QuadrotorPlant("plant"), PDPositionController("ctrl")
+    Pp, Pc = plant.kernel().params, ctrl.kernel().params
+    ref = np.array([1.0, -1.0, 5.0])
+    F, tau = np.empty(1), np.empty(3)
+
+    def control(x):
+        pd_hover_output(0.0, None, ref, x[0:3], x[3:6], x[6:9], x[9:12], Pc, F, tau)
+        return saturate(F[0], 20.0, 100.0), tau.copy()
+
+    def dynamics(t, x, u, tq):
+        d = np.array([math.sin(t), math.sin(t), math.cos(t)])
+        td = np.array([math.sin(math.pi * t), math.sin(math.pi * t), math.cos(math.pi * t)])
+        dx = np.empty(12)
+        plant_derivatives(t, x, u, tq, d, td, Pp, dx)
+        return dx
+
+    return control, dynamics, np.zeros(12)
+
+
+def peer_control(T: float):
+    import control as ct
+
+    control, dynamics, x0 = closed_loop()
+    plant = ct.nlsys(lambda t, x, u, p: dynamics(t, x, u[0], u[1:4]), lambda t, x, u, p: x,
+                     inputs=["F", "t1", "t2", "t3"], outputs=[f"x{i}" for i in range(12)], states=12, name="plant")
+
+    def ctl_out(t, x, u, p):
+        F, tq = control(u)
+        return np.array([F, *tq])
+
+    ctrl = ct.nlsys(None, ctl_out, inputs=[f"x{i}" for i in range(12)], outputs=["F", "t1", "t2", "t3"], name="ctrl")
+    sys_ = ct.interconnect([plant, ctrl], inputs=[], outputs=[f"x{i}" for i in range(12)])
+    ts = np.linspace(0.0, T, int(round(T / 1e-2)) + 1)
+
+    def run():
+        r = ct.input_output_response(sys_, ts, 0, X0=x0, solve_ivp_kwargs={"max_step": 1e-3})
+        return r.outputs[:, -1]
+
+    return run, "interconnect + input_output_response, RK45 with max_step 1 ms"
+
+
+def peer_bdsim(T: float):
+    import bdsim
+
+    control, dynamics, x0 = closed_loop()
+
+    def run():
+        sim = bdsim.BDSim(animation=False, graphics=False, progress=False, banner=False)
+        bd = sim.blockdiagram()
+        integ = bd.INTEGRATOR(x0=x0)
+        clock = bd.TIME()
+        ctl = bd.FUNCTION(lambda x: control(x), nin=1, nout=2)
+        plant = bd.FUNCTION(lambda t, x, F, tq: dynamics(t, x, F, tq), nin=4, nout=1)
+        bd.connect(integ, ctl[0], plant[1])
+        bd.connect(clock, plant[0])
+        bd.connect(ctl[0], plant[2])
+        bd.connect(ctl[1], plant[3])
+        bd.connect(plant, integ)
+        bd.compile(report=False, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # bdsim reports on stdout
+            out = sim.run(bd, T=T, dt=1e-2, max_step=1e-3, solver="RK45")
+        return np.asarray(out.x[-1])
+
+    return run, "INTEGRATOR + FUNCTION blocks, RK45 with max_step 1 ms"
+
+
+def peer_pathsim(T: float):
+    from pathsim import Simulation
+    from pathsim.blocks import ODE
+    from pathsim.solvers import RK4
+
+    control, dynamics, x0 = closed_loop()
+
+    def rhs(x, u, t):
+        F, tq = control(x)
+        return dynamics(t, x, F, tq)
+
+    def run():
+        ode = ODE(rhs, x0.copy())
+        sim = Simulation([ode], [], dt=1e-3, Solver=RK4, log=False)
+        sim.run(T, adaptive=False)
+        return np.asarray(ode.engine.get())
+
+    return run, "one ODE block (its ports are scalars), fixed-step RK4 1 ms"
+
+
+def bench_peers(repeats: int) -> None:
+    T = 10.0
+    print("\n## Peers: quadrotor (1)-(3) + hover PD + disturbances, 1 ms, 10 s")
+    sc = quadform.load_scenario(HOVER)
+    ref = quadform.run(sc)
+    x_ref = np.concatenate([ref[f"plant.{k}"][-1] for k in ("p", "v", "q", "dq")])
+    base = median_time(lambda: quadform.run(sc), repeats)
+    row("quadform, compiled", f"{base * 1e3:.1f} ms", "1.0 (6 blocks, fixed-step RK4, logging 100 Hz)")
+    scp = quadform.load_scenario(HOVER, ["solver.engine=python"])
+    t = median_time(lambda: quadform.run(scp), max(1, repeats // 2))
+    row("quadform, Python path", f"{t:.2f} s", f"{t / base:.0f}x quadform compiled")
+    for name, make in (("python-control", peer_control), ("bdsim", peer_bdsim), ("PathSim", peer_pathsim)):
+        try:
+            run, how = make(T)
+        except ImportError:
+            row(name, "not installed", "")
+            continue
+        try:
+            t0 = time.perf_counter()
+            x_end = run()
+            t = time.perf_counter() - t0
+        except Exception as e:  # a peer's API changed: report, do not stop the benchmark
+            row(name, "failed", f"{type(e).__name__}: {e}"[:80])
+            continue
+        dx = float(np.abs(np.asarray(x_end, dtype=float).ravel()[:12] - x_ref).max())
+        row(name, f"{t:.2f} s", f"{t / base:.0f}x quadform compiled; {how}; max |x(10 s) - quadform's| = {dx:.1e}")
+
+
+# -- 5. FMU --------------------------------------------------------------------------------------
+def bench_fmu(repeats: int) -> None:
+    print("\n## FMU plant (Section IV-A with the exported airframe FMU, Model Exchange), 2 s")
+    try:
+        from quadform.fmu.build import build_fmus
+
+        build_fmus(models=["quadrotor"])
+    except Exception as e:
+        row("FMU", "not built", f"{type(e).__name__}: {e}"[:80])
+        return
+    sc = quadform.load_scenario(FMU, ["time.stop=2"])
+    t_fmu = median_time(lambda: quadform.run(sc), 1)
+    r = quadform.run(sc)
+    scn = quadform.load_scenario(IV_A, ["time.stop=2", "solver.engine=python"])
+    t_nat = median_time(lambda: quadform.run(scn), 1)
+    sc_c = quadform.load_scenario(IV_A, ["time.stop=2"])
+    quadform.run(sc_c)
+    t_c = median_time(lambda: quadform.run(sc_c), repeats)
+    row("FMU plants (engine: " + r.meta["engine"] + ")", f"{t_fmu:.2f} s", f"{t_fmu / t_nat:.2f}x the native Python path")
+    row("native plants, Python path", f"{t_nat:.2f} s", "")
+    row("native plants, compiled", f"{t_c * 1e3:.0f} ms", f"the FMU run is {t_fmu / t_c:.0f}x slower (not in the fast path)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--python-repeats", type=int, default=1, help="repeats of the slow Python-path runs")
+    ap.add_argument("--quick", action="store_true", help="Python path of IV-A on 2 s (x10), N up to 100")
+    ap.add_argument("--skip-peers", action="store_true")
+    ap.add_argument("--skip-fmu", action="store_true")
+    args = ap.parse_args()
+    print(f"# quadform benchmark - {machine()}")
+    print(f"# medians over {args.repeats} repeats (Python-path runs: {args.python_repeats}); cache: {quadform.compiled.cache_dir()}")
+    bench_iv_a(args.repeats, args.python_repeats, args.quick)
+    bench_proposed(args.repeats)
+    bench_scale([1, 10, 100] if args.quick else [1, 10, 100, 1000], args.repeats)
+    if not args.skip_peers:
+        bench_peers(args.repeats)
+    if not args.skip_fmu:
+        bench_fmu(args.repeats)
+    print("\n| figure | value | note |\n|---|---:|---|")
+    for what, value, note in rows:
+        print(f"| {what} | {value} | {note} |")
+
+
+if __name__ == "__main__":
+    import quadform.compiled  # noqa: F401
+
+    main()
