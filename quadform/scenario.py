@@ -614,11 +614,15 @@ def summarize(sc: Scenario) -> Callable[[Result], dict]:
             from quadform_blocks.metrics import formation_summary
 
             out.update(formation_summary(res, sc.formation, t_ss=sc.t_ss))
-            # a sensor that stopped the run saw r_a < l < r_c violated at a sample not logged
-            failed_at = getattr(err, "block", None)
+            # A run stopped by one of a follower's own blocks (its sensor or controller finding
+            # l outside (r_a, r_c), its attitude lost, a non-finite state) did not keep
+            # r_a < l < r_c "for all t": that follower is not safe, whatever the logged samples say.
+            failed_at = getattr(err, "block", None) or ""
             for entry in sc.formation:
-                if failed_at is not None and failed_at == entry.get("sensor"):
+                own = [entry.get(k) for k in ("sensor", "controller", "plant", "saturation") if entry.get(k)]
+                if failed_at and any(failed_at == b or failed_at.startswith(b + ".") for b in own):
                     out["followers"][entry["name"]]["safe"] = False
+                    out["followers"][entry["name"]]["failed"] = str(err)
         return _jsonable(out)
 
     return make

@@ -311,11 +311,12 @@ class Simulator:
             return
         bad = np.flatnonzero(~np.isfinite(X))
         if bad.size:
-            raise SimulationError(f"non-finite state {self.state_names[bad[0]]} ({X[bad[0]]})", t)
+            name = self.state_names[bad[0]]
+            raise SimulationError(f"non-finite state {name} ({X[bad[0]]})", t, block=name.rsplit(".", 1)[0])
         bad = np.flatnonzero(~np.isfinite(self.S))
         if bad.size:
             sig = next(s for s in reversed(self.signals) if s.offset <= bad[0])
-            raise SimulationError(f"non-finite output {sig.path} ({self.S[bad[0]]})", t)
+            raise SimulationError(f"non-finite output {sig.path} ({self.S[bad[0]]})", t, block=sig.block)
         raise SimulationError("non-finite discrete state", t)
 
     def _run_rk4(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
