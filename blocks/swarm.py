@@ -20,7 +20,7 @@ from quadform import Block, Param
 from quadform.errors import ParamError
 from quadform.kernel import Kernel, jitable, py_derivatives, py_output
 
-from .pd import pd_hover_output
+from .pd import PDPositionController, pd_hover_output
 from .plant import CORIOLIS_AS_PRINTED, CORIOLIS_PHYSICAL, STATE_NAMES, plant_derivatives
 from .saturation import saturate
 
@@ -135,15 +135,7 @@ class PDBatchController(Block):
         Param("offsets", "matrix", None, "offset of each vehicle from the leader, n x 3 (default: a ring)", unit="m"),
         Param("ring_radius", "float", 6.0, "radius of the default ring of offsets", unit="m", positive=True),
         Param("ring_dz", "float", -3.0, "height of the default ring relative to the leader", unit="m"),
-        Param("kp", "vector", [2.0, 2.0, 4.0], "position gain", unit="1/s^2", shape=(3,), broadcast=True, low=0.0),
-        Param("kd", "vector", [2.5, 2.5, 4.0], "velocity gain", unit="1/s", shape=(3,), broadcast=True, low=0.0),
-        Param("kq", "vector", [60.0, 60.0, 20.0], "attitude gain", unit="1/s^2", shape=(3,), broadcast=True, low=0.0),
-        Param("kdq", "vector", [14.0, 14.0, 8.0], "attitude-rate gain", unit="1/s", shape=(3,), broadcast=True, low=0.0),
-        Param("m", "float", 4.34, "nominal mass", unit="kg", positive=True),
-        Param("J", "vector", [0.082, 0.0845, 0.1377], "nominal inertia", unit="kg*m^2", shape=(3,), positive=True),
-        Param("g", "float", 9.8, "gravity", unit="m/s^2", low=0.0),
-        Param("psi_d", "float", 0.0, "desired yaw", unit="rad"),
-        Param("max_tilt_deg", "float", 35.0, "limit of the desired roll and pitch", unit="deg", positive=True, high=89.0),
+        *PDPositionController.params,  # the same gains as the single-vehicle controller
     )
 
     def setup(self, p) -> None:
