@@ -82,10 +82,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     close()
     summary = dict(res.summary)
     summary["wall_time_s"] = round(res.wall_time, 4)
+    # which engine ran (compiled or python) is kept out of the log, whose bytes must not depend on it
+    summary["engine"] = res.meta.get("engine")
+    if res.meta.get("engine_reason"):
+        summary["engine_reason"] = res.meta["engine_reason"]
     if args.summary:
         _write_json(args.summary, summary)
     if not args.quiet:
-        print(format_summary(res.summary, res.wall_time))
+        print(format_summary(res.summary, res.wall_time) + f"\n  engine: {res.meta.get('engine')}"
+              + (f" ({res.meta['engine_reason']})" if res.meta.get("engine_reason") else ""))
         if args.out:
             print(f"log: {args.out}")
     return 0
