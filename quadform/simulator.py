@@ -145,10 +145,8 @@ class Simulator:
                 y = s.block.output(t, s.x_view, s.u, s.block.p)
                 for sl, v in zip(s.out, y):
                     S[sl] = v
-            except SimulationError as e:
-                raise _located(e, s.path, t) from None
-            except Exception as e:  # a block bug or a numerical failure inside a block
-                raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.output) failed: {type(e).__name__}: {e}", t) from e
+            except Exception as e:  # a block's own error, a block bug or a numerical failure
+                raise _block_failure(s, "output", t, e)
 
     def _initialize(self, X: np.ndarray) -> None:
         """Let blocks set their initial state from their inputs at t_start (see Block.initialize)."""
@@ -160,10 +158,8 @@ class Simulator:
         for s in self.cont:
             try:
                 k[s.xs] = s.block.derivatives(t, s.x_view, s.u, s.block.p)
-            except SimulationError as e:
-                raise _located(e, s.path, t) from None
             except Exception as e:
-                raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.derivatives) failed: {type(e).__name__}: {e}", t) from e
+                raise _block_failure(s, "derivatives", t, e)
 
     def _advance_held(self, t: float, step: int) -> None:
         """Discrete updates and co-simulation steps at the hits of step ``step`` (time t)."""
@@ -175,10 +171,8 @@ class Simulator:
                     s.block.do_step(t, s.period * self.opt.dt, s.u)  # type: ignore[attr-defined]
                 else:
                     s.x_view[:] = s.block.update(t, s.x_view, s.u, s.block.p)
-            except SimulationError as e:
-                raise _located(e, s.path, t) from None
             except Exception as e:
-                raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}) failed at its sample hit: {type(e).__name__}: {e}", t) from e
+                raise _block_failure(s, "update", t, e)
 
     def _replay(self, s: _Slot, what: str, t: float) -> SimulationError | None:
         """Call one method of one block as the hot loop does; the error it raises, or None.
@@ -193,12 +187,8 @@ class Simulator:
                 s.block.derivatives(t, s.x_view, s.u, s.block.p)
             else:
                 s.block.update(t, s.x_view, s.u, s.block.p)
-        except SimulationError as e:
-            return _located(e, s.path, t)
         except Exception as e:
-            how = f"{type(s.block).__name__}.{what}" if what != "update" else type(s.block).__name__
-            tail = " at its sample hit" if what == "update" else ""
-            return SimulationError(f"block {s.path!r} ({how}) failed{tail}: {type(e).__name__}: {e}", t)
+            return _block_failure(s, what, t, e)
         return None
 
     def engine(self) -> tuple[str, str | None]:
@@ -253,13 +243,6 @@ class Simulator:
             for s in sinks:
                 s.open(self.signals, meta)
                 opened.append(s)
-            # recorded in the result's metadata only (not in the sinks': an MCAP log is the same
-            # whichever engine ran)
-            meta["engine"] = engine
-            if reason is not None:
-                meta["engine_reason"] = reason
-            if compiled is not None:
-                meta["engine_cache"] = str(compiled.path)
             for s in self.slots:
                 s.block.start(opt.t_start)
                 started.append(s.block)
@@ -284,7 +267,14 @@ class Simulator:
                 except Exception:  # never mask the run's own outcome
                     pass
         wall = _time.perf_counter() - wall0
-        result = recorder.result(self.diagram.aliases, meta, wall)
+        # which engine ran goes into the result's metadata only, not into the sinks': an MCAP
+        # log is the same whichever engine ran
+        run_meta = {**meta, "engine": engine}
+        if reason is not None:
+            run_meta["engine_reason"] = reason
+        if compiled is not None:
+            run_meta["engine_cache"] = str(compiled.path)
+        result = recorder.result(self.diagram.aliases, run_meta, wall)
         result.error = error
         summary: dict[str, Any] | None = None
         if summarize is not None and result.t.size:
@@ -427,6 +417,17 @@ class Simulator:
         if n % opt.log_every == 0:
             self._record(sinks, t)
         self.X_final = X
+
+
+def _block_failure(s: _Slot, what: str, t: float, e: Exception) -> SimulationError:
+    """The SimulationError for block ``s`` failing in ``what`` (output/derivatives/update)."""
+    if isinstance(e, SimulationError):
+        return _located(e, s.path, t)
+    how = f"{type(s.block).__name__}.{what}" if what != "update" else type(s.block).__name__
+    tail = " at its sample hit" if what == "update" else ""
+    out = SimulationError(f"block {s.path!r} ({how}) failed{tail}: {type(e).__name__}: {e}", t)
+    out.__cause__ = e
+    return out
 
 
 def _located(e: SimulationError, path: str, t: float) -> SimulationError:

@@ -495,11 +495,8 @@ class FmuCoSimBlock(FmuBlock, CoSimBlock):
         self.sample_time = p.step  # None: the engine step
 
     def start(self, t0: float) -> None:
-        self._last_error = None
-        fmu = self._instantiate(t0)
-        self._fmu = fmu
-        self._bind(fmu)
-        self._u_sent = None
+        super().start(t0)
+        fmu = self._fmu
         v = self.fmu_file.fmi
         if v == 2:
             self._c_step = partial(fmu.dll.fmi2DoStep, fmu.component)
