@@ -54,7 +54,8 @@ QfInstance *qf_new(const char *name, const char *token, int is_cs, int logging_o
     c->k = (double *)calloc(4 * nx, sizeof(double));
     c->xs = (double *)calloc(nx, sizeof(double));
     c->derived = (unsigned char *)calloc(m->nv, 1);
-    if (!c->name || !c->v || !c->x || !c->dx || !c->k || !c->xs || !c->derived) {
+    c->settable = (unsigned char *)calloc(m->nv, 1);
+    if (!c->name || !c->v || !c->x || !c->dx || !c->k || !c->xs || !c->derived || !c->settable) {
         qf_free(c);
         return NULL;
     }
@@ -62,6 +63,7 @@ QfInstance *qf_new(const char *name, const char *token, int is_cs, int logging_o
     for (i = 0; i < m->nv; i++) {
         const char *caus = m->vars[i].causality;
         c->derived[i] = strcmp(caus, "output") == 0 || strcmp(caus, "local") == 0;
+        c->settable[i] = strcmp(caus, "input") == 0 ? QF_SET_INPUT : (strcmp(caus, "parameter") == 0 ? QF_SET_PARAMETER : 0);
     }
     for (i = 0; i < m->nx; i++) c->derived[m->states[i]] = 0; /* states are stored, not computed */
     if (!token || strcmp(token, m->token) != 0) {
@@ -84,6 +86,7 @@ void qf_free(QfInstance *c) {
     free(c->k);
     free(c->xs);
     free(c->derived);
+    free(c->settable);
     free(c);
 }
 
@@ -180,9 +183,9 @@ int qf_set(QfInstance *c, const unsigned vr[], size_t n, const double val[]) {
             return QF_ERROR;
         }
         mv = &c->info->vars[vr[i]];
-        if (strcmp(mv->causality, "input") == 0) {
+        if (c->settable[vr[i]] == QF_SET_INPUT) {
             /* inputs can be set in every mode but terminated */
-        } else if (strcmp(mv->causality, "parameter") == 0) {
+        } else if (c->settable[vr[i]] == QF_SET_PARAMETER) {
             if (c->mode != QF_INSTANTIATED && c->mode != QF_INIT) {
                 qf_log(c, QF_ERROR, "logStatusError", "set: parameter %s (fixed) cannot be changed in %s",
                        mv->name, MODE_NAMES[c->mode]);

@@ -7,6 +7,7 @@
 #include <stddef.h>
 #include "model_api.h"
 
+enum { QF_SET_INPUT = 1, QF_SET_PARAMETER = 2 };
 enum { QF_OK = 0, QF_WARNING = 1, QF_DISCARD = 2, QF_ERROR = 3, QF_FATAL = 4 };
 
 typedef enum {
@@ -29,6 +30,7 @@ typedef struct {
     double *v;              /* v[vr], v[0] = time */
     double *x, *dx, *k, *xs; /* scratch: states, derivatives, RK4 stages (4 nx), stage state */
     unsigned char *derived; /* derived[vr]: computed by the model (non-state outputs, locals) */
+    unsigned char *settable; /* settable[vr]: QF_SET_INPUT, QF_SET_PARAMETER or 0 (from the causality) */
     int init_pending;       /* states must be recomputed from the parameters */
     int dirty;              /* derivatives and outputs are stale */
 } QfInstance;
