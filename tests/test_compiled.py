@@ -235,3 +235,42 @@ def test_parameters_do_not_change_the_generated_code():
     a = generated_source(quadform.load_scenario(HOVER).simulator())
     b = generated_source(quadform.load_scenario(HOVER, ["ctrl.kp=3", "plant.m=5"]).simulator())
     assert a == b
+
+
+def test_borrowed_arrays_are_the_same_memory_without_a_reference_count():
+    """quadform.borrow: what the chunk works in is the caller's memory, slices and tuples too."""
+    import numba
+
+    from quadform.borrow import borrowed
+
+    @numba.njit
+    def fill(a, pair):
+        b, (c, k) = borrowed((a, pair))
+        view = b[1:3]
+        view[:] = 7.0
+        c[0] = k
+        return 0
+
+    a, c = np.zeros(4), np.zeros(2)
+    fill(a, (c, 5.0))
+    assert a.tolist() == [0.0, 7.0, 7.0, 0.0] and c.tolist() == [5.0, 0.0]
+    assert a.flags.owndata and c.flags.owndata  # the originals untouched as objects
+
+
+def test_ccall_calls_a_c_function_by_address():
+    """quadform.ccall: libc's abs(int) and ffsl(long) (first set bit) called from numba by address."""
+    import ctypes
+    import ctypes.util
+
+    import numba
+
+    from quadform.ccall import ccall
+
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    addr = {n: ctypes.cast(getattr(libc, n), ctypes.c_void_p).value for n in ("abs", "ffsl")}
+
+    @numba.njit
+    def call(a_abs, a_ffsl, i, n):
+        return ccall(a_abs, (i,)), ccall(a_ffsl, (n,))
+
+    assert call(addr["abs"], addr["ffsl"], np.int32(-5), np.int64(1 << 40)) == (5, 41)

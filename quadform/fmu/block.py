@@ -32,6 +32,11 @@ engine's RK4 integrates them with the rest of the diagram. Co-Simulation (``FmuC
 ``CoSimBlock``): ``do_step`` calls the FMU's doStep over each communication step with the inputs
 held. Value references are resolved once; each evaluation makes one set and one get call.
 
+Compiled path: a Model Exchange block has a kernel (``quadform.fmu.kernel``) that makes the same
+FMI calls from the generated numba loop, by the C functions' addresses (no Python, no fmpy in
+the loop); both paths share the buffers of what was last sent (t, x, u), so they skip the same
+calls and give the same bits. Co-Simulation blocks run in the Python path.
+
 The FMU's log messages go to the ``logging`` logger ``quadform.fmu``. An FMU call that returns
 Error/Fatal (or Discard/Pending where that is not allowed) raises ``SimulationError`` naming the
 FMU file, the call and the time; unusable input raises a one-line ``QuadformError``.
@@ -52,6 +57,7 @@ import numpy as np
 
 from ..block import ALL_INPUTS, Block, CoSimBlock
 from ..errors import ParamError, QuadformError, SimulationError
+from ..kernel import Kernel
 from ..params import Param
 from .loader import REAL_TYPES, FmuFile, open_fmu, port_name, port_unit, variable_unit
 
@@ -259,21 +265,34 @@ class FmuBlock(Block):
         return tuple(q.name for q in self._in_specs if any(v.name in direct for v in q.variables))
 
     def _buffers(self) -> None:
-        """Value-reference arrays and value buffers, resolved once."""
+        """Value-reference arrays and value buffers, resolved once.
+
+        ``_sent`` holds t, x, u as the FMU has them (``_valid``: which of them are valid);
+        the compiled kernel (``quadform.fmu.kernel``) works in the same arrays.
+        """
         def vr_array(specs: list[_PortSpec]) -> Any:
             vrs = [v.valueReference for s in specs for v in s.variables]
             return (ctypes.c_uint * max(1, len(vrs)))(*vrs), len(vrs)
 
+        def ptr(a: np.ndarray, offset: int = 0) -> Any:
+            return ctypes.cast(a.ctypes.data + 8 * offset, ctypes.POINTER(ctypes.c_double))
+
         self._in_vr, self._n_in = vr_array(self._in_specs)
         self._out_vr, self._n_out = vr_array(self._out_specs)
-        self._ubuf = np.zeros(max(1, self._n_in))
+        nx = self._nx = len(self.fmu_file.md.derivatives) if self.kind == "me" else 0
+        self._sent = np.zeros(1 + nx + self._n_in)
+        self._sent_x, self._sent_u = self._sent[1:1 + nx], self._sent[1 + nx:]
+        self._valid = np.zeros(3, dtype=np.int64)
+        self._fail = np.zeros(2, dtype=np.int64)
+        self._handles = np.zeros(9, dtype=np.int64)
+        self._ustage = np.zeros(max(1, self._n_in))
         self._ybuf = np.zeros(max(1, self._n_out))
-        self._uptr = self._ubuf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        self._yptr = self._ybuf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._dxbuf = np.zeros(max(1, nx))
+        self._uptr, self._xptr = ptr(self._sent, 1 + nx), ptr(self._sent, 1)
+        self._yptr, self._dxptr = ptr(self._ybuf), ptr(self._dxbuf)
         # views into the buffers, one per port (0-d for a scalar port): filled / returned in place
-        self._u_views = _views(self._ubuf, self._in_specs)
+        self._u_views = _views(self._ustage, self._in_specs)
         self._y_views = tuple(_views(self._ybuf, self._out_specs))
-        self._u_sent: bytes | None = None
 
     def _warn_unsupported(self) -> None:
         md = self.fmu_file.md
@@ -291,12 +310,6 @@ class FmuBlock(Block):
         md = self.fmu_file.md
         self._state_names = [d.variable.derivative.name if d.variable.derivative is not None else d.variable.name
                              for d in md.derivatives]
-        nx = len(self._state_names)
-        self._nx = nx
-        self._xbuf = np.zeros(max(1, nx))
-        self._dxbuf = np.zeros(max(1, nx))
-        self._xptr = self._xbuf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        self._dxptr = self._dxbuf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         fmu = self._instantiate(0.0)
         try:
             x0 = self._read_states(fmu, 0.0)
@@ -377,14 +390,13 @@ class FmuBlock(Block):
     def start(self, t0: float) -> None:
         """Instantiate and initialise the FMU at ``t0``; bind the hot-path calls."""
         self._last_error = None
+        self._valid[:] = 0
+        self._fail[:] = 0
         fmu = self._instantiate(t0)
         self._fmu = fmu
         self._bind(fmu)
-        self._u_sent = None
         if self.kind == "me":
             self._x_start = self._read_states(fmu, t0)
-            self._t_sent = np.nan
-            self._x_sent: bytes | None = None
 
     def initialize(self, t0: float, x0: np.ndarray, u: tuple, p: Any) -> np.ndarray:
         """The FMU's own initial states at ``t0`` (read in ``start``; ``x0`` was read at setup, t=0)."""
@@ -407,10 +419,28 @@ class FmuBlock(Block):
             der = "fmi2GetDerivatives" if v == 2 else "fmi3GetContinuousStateDerivatives"
             self._c_get_dx = partial(getattr(dll, der), c, self._dxptr, self._nx)
             self._name_dx = der
+            # the same calls for the compiled kernel: addresses (quadform.fmu.kernel.H_*)
+            from . import kernel as K
+
+            def addr(fn: Any) -> int:
+                return ctypes.cast(fn, ctypes.c_void_p).value or 0
+
+            h = self._handles
+            h[K.H_SET_TIME] = addr(getattr(dll, f"fmi{v}SetTime"))
+            h[K.H_SET_X] = addr(getattr(dll, f"fmi{v}SetContinuousStates"))
+            h[K.H_SET_U] = addr(getattr(dll, self._name_set))
+            h[K.H_GET_Y] = addr(getattr(dll, self._name_get))
+            h[K.H_GET_DX] = addr(getattr(dll, der))
+            h[K.H_VR_IN] = ctypes.addressof(self._in_vr)
+            h[K.H_VR_OUT] = ctypes.addressof(self._out_vr)
+            h[K.H_FMI] = v
+            h[K.H_COMP] = c or 0  # last: nonzero marks the handles as ready
 
     def stop(self) -> None:
         """Terminate and free the instance (also after a failure)."""
         fmu, self._fmu = self._fmu, None
+        self._handles[:] = 0  # before freeing: the compiled kernel can no longer reach the instance
+        self._valid[:] = 0
         if fmu is not None:
             _free(fmu)
         self._c_set_u = self._c_get_y = None  # type: ignore[assignment]
@@ -434,35 +464,50 @@ class FmuBlock(Block):
         self._last_error = None
         return SimulationError(f"FMU {self._where}: {call} returned {label}{msg}", t)
 
-    # -- evaluation (Model Exchange) -----------------------------------------------------------
+    # -- evaluation (Model Exchange); the compiled kernel does the same in quadform.fmu.kernel --
+    def _check_started(self, t: float) -> None:
+        """Raise the failure the compiled kernel recorded, if any; or if not started."""
+        if self._fail[1]:
+            from .kernel import C_NOT_STARTED, call_names
+
+            call, status = int(self._fail[0]), int(self._fail[1])
+            self._fail[:] = 0
+            if call != C_NOT_STARTED:
+                raise self._failure(call_names(self.fmu_file.fmi)[call], status, t)
+        if self._fmu is None:
+            raise SimulationError(f"FMU {self._where}: evaluated before start()", t)
+
     def _send_inputs(self, u: tuple, t: float) -> None:
         if not self._n_in:
             return
         for view, val in zip(self._u_views, u):
             view[...] = val
-        b = self._ubuf.tobytes()
-        if b != self._u_sent:
+        staged = self._ustage[:self._n_in]
+        if not (self._valid[2] and np.array_equal(staged, self._sent_u)):
+            self._valid[2] = 0
+            self._sent_u[:] = staged
             status = self._c_set_u()
             if status > 1:
                 raise self._failure(self._name_set, status, t)
-            self._u_sent = b
+            self._valid[2] = 1
 
     def _sync(self, t: float, x: np.ndarray, u: tuple | None) -> None:
-        if self._fmu is None:
-            raise SimulationError(f"FMU {self._where}: evaluated before start()", t)
-        if t != self._t_sent:
+        self._check_started(t)
+        sent, valid = self._sent, self._valid
+        if not (valid[0] and sent[0] == t):
+            valid[0] = 0
             status = self._c_set_t(t)
             if status > 1:
                 raise self._failure(f"fmi{self.fmu_file.fmi}SetTime", status, t)
-            self._t_sent = t
-        if self._nx:
-            xb = x.tobytes()
-            if xb != self._x_sent:
-                self._xbuf[:] = x
-                status = self._c_set_x()
-                if status > 1:
-                    raise self._failure(f"fmi{self.fmu_file.fmi}SetContinuousStates", status, t)
-                self._x_sent = xb
+            sent[0] = t
+            valid[0] = 1
+        if self._nx and not (valid[1] and np.array_equal(x, self._sent_x)):
+            valid[1] = 0
+            self._sent_x[:] = x
+            status = self._c_set_x()
+            if status > 1:
+                raise self._failure(f"fmi{self.fmu_file.fmi}SetContinuousStates", status, t)
+            valid[1] = 1
         if u is not None:
             self._send_inputs(u, t)
 
@@ -482,7 +527,18 @@ class FmuBlock(Block):
         status = self._c_get_dx()
         if status > 1:
             raise self._failure(self._name_dx, status, t)
-        return self._dxbuf
+        return self._dxbuf[:self._nx]
+
+    def kernel(self) -> Kernel | None:
+        """The compiled-path kernel: the same FMI calls from numba (``quadform.fmu.kernel``)."""
+        from .kernel import FmuMeParams, layout_kernel
+
+        ins = tuple(s.size if s.vector else 0 for s in self._in_specs)
+        outs = tuple(s.size if s.vector else 0 for s in self._out_specs)
+        out_fn, der_fn = layout_kernel(ins, outs)
+        P = FmuMeParams(self._handles, self._sent, self._valid, self._ustage, self._ybuf, self._dxbuf, self._fail,
+                        self._nx, self._n_in, self._n_out, bool(self._out_needs_u))
+        return Kernel(P, output=out_fn, derivatives=der_fn)
 
 
 class FmuCoSimBlock(FmuBlock, CoSimBlock):
@@ -507,9 +563,11 @@ class FmuCoSimBlock(FmuBlock, CoSimBlock):
             self._refs = [ctypes.byref(self._event), ctypes.byref(self._terminate), ctypes.byref(self._early),
                           ctypes.byref(self._last_time)]
 
+    def kernel(self) -> None:
+        return None  # co-simulation blocks run in the Python path
+
     def output(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple:
-        if self._fmu is None:
-            raise SimulationError(f"FMU {self._where}: evaluated before start()", t)
+        self._check_started(t)
         if self._out_needs_u:
             self._send_inputs(u, t)
         return self._outputs(t)
