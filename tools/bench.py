@@ -12,7 +12,12 @@
    disturbances, 1 ms, 10 s) in quadform (compiled and Python), python-control
    (``interconnect`` + ``input_output_response``), bdsim and PathSim, timed in one run.
    Peers are imported lazily ("not installed" otherwise; ``pip install bdsim pathsim``).
-5. The FMU plant (Section IV-A with the exported airframe FMU): Python path only.
+5. The FMU plant: Section IV-A with the exported airframe FMU (Model Exchange, compiled path:
+   FMI calls by address from the generated loop) against the native plant, warm runs of the two
+   interleaved; the FMU's Python path (fmpy) for reference.
+
+BLAS is held to one thread (``OPENBLAS_NUM_THREADS=1``, set before numpy loads): the figures
+are for one core, and a 3x3 product gains nothing from a second thread that spins.
 """
 from __future__ import annotations
 
@@ -30,7 +35,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one core (see the docstring); before numpy loads
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -126,6 +132,7 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
 def bench_proposed(repeats: int) -> None:
     import numba
 
+    from quadform.borrow import borrowed
     from quadform.compiled import _freeze, _register_jitables
     from quadform_blocks import proposed as pm
 
@@ -142,6 +149,9 @@ def bench_proposed(repeats: int) -> None:
 
     @numba.njit
     def loop(n, x, l, a, b, vi, ai, psi, dpsi, ddpsi, p, v, q, dq, c, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, dx):
+        # the arrays borrowed as in the engine's generated loop (quadform.borrow)
+        x, vi, ai, p, v, q, dq, c, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, dx = borrowed(
+            (x, vi, ai, p, v, q, dq, c, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, dx))
         s = 0
         for _ in range(n):
             s += kern(0.0, x, l, a, b, vi, ai, psi, dpsi, ddpsi, p, v, q, dq, c, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11, dx)
@@ -296,8 +306,8 @@ def bench_peers(repeats: int) -> None:
 
 
 # -- 5. FMU --------------------------------------------------------------------------------------
-def bench_fmu(repeats: int) -> None:
-    print("\n## FMU plant (Section IV-A with the exported airframe FMU, Model Exchange), 2 s")
+def bench_fmu(repeats: int, py_repeats: int) -> None:
+    print("\n## FMU plant: Section IV-A with the exported airframe FMU (Model Exchange) as both followers' plants")
     try:
         from quadform.fmu.build import build_fmus
 
@@ -305,17 +315,21 @@ def bench_fmu(repeats: int) -> None:
     except Exception as e:
         row("FMU", "not built", f"{type(e).__name__}: {e}"[:80])
         return
-    sc = quadform.load_scenario(FMU, ["time.stop=2"])
-    t_fmu = median_time(lambda: quadform.run(sc), 1)
-    r = quadform.run(sc)
-    scn = quadform.load_scenario(IV_A, ["time.stop=2", "solver.engine=python"])
-    t_nat = median_time(lambda: quadform.run(scn), 1)
-    sc_c = quadform.load_scenario(IV_A, ["time.stop=2"])
-    quadform.run(sc_c)
-    t_c = median_time(lambda: quadform.run(sc_c), repeats)
-    row("FMU plants (engine: " + r.meta["engine"] + ")", f"{t_fmu:.2f} s", f"{t_fmu / t_nat:.2f}x the native Python path")
-    row("native plants, Python path", f"{t_nat:.2f} s", "")
-    row("native plants, compiled", f"{t_c * 1e3:.0f} ms", f"the FMU run is {t_fmu / t_c:.0f}x slower (not in the fast path)")
+    scs = {"native": quadform.load_scenario(IV_A), "fmu": quadform.load_scenario(FMU)}
+    engine = {k: quadform.run(sc).meta["engine"] for k, sc in scs.items()}
+    times: dict[str, list[float]] = {k: [] for k in scs}
+    for _ in range(max(repeats, 5)):  # interleaved, so that both see the same machine state
+        for k, sc in scs.items():
+            t0 = time.perf_counter()
+            quadform.run(sc)
+            times[k].append(time.perf_counter() - t0)
+    t_nat, t_fmu = (statistics.median(times[k]) for k in ("native", "fmu"))
+    row(f"FMU plants, 20 s (engine: {engine['fmu']}), warm", f"{t_fmu * 1e3:.0f} ms",
+        f"{t_fmu / t_nat:.2f}x the native plants (target <= 1.5x)")
+    row(f"native plants, 20 s (engine: {engine['native']}), warm", f"{t_nat * 1e3:.0f} ms", "interleaved with the FMU runs")
+    scp = quadform.load_scenario(FMU, ["time.stop=2", "solver.engine=python"])
+    t_py = 10 * median_time(lambda: quadform.run(scp), py_repeats)
+    row("FMU plants, Python path (fmpy)", f"{t_py:.1f} s", f"(2 s run x 10) compiled is {t_py / t_fmu:.0f}x faster")
 
 
 def main() -> None:
@@ -334,7 +348,7 @@ def main() -> None:
     if not args.skip_peers:
         bench_peers(args.repeats)
     if not args.skip_fmu:
-        bench_fmu(args.repeats)
+        bench_fmu(args.repeats, args.python_repeats)
     print("\n| figure | value | note |\n|---|---:|---|")
     for what, value, note in rows:
         print(f"| {what} | {value} | {note} |")
