@@ -36,6 +36,7 @@ POS = ["f1.plant.p", "f2.plant.p"]
 
 def test_model_exchange_fmu_reproduces_the_native_run(native):
     me = quadform.run(SCEN_FMU, T)
+    assert me.meta["engine"] == native.meta["engine"] == "compiled"  # the FMU calls from the generated loop
     # the same RK4 integrates the same arithmetic (the C core follows blocks/plant.py term by
     # term); only the floating-point evaluation order may differ: 1e-9 is a generous bound
     assert _diff(me, native, PATHS) < 1e-9
