@@ -8,6 +8,10 @@ changes with every process), so code that uses ``ccall`` can be cached on disk b
 Argument types: numba integers are passed as C integers of their width (an ``int64`` also
 carries a pointer or a ``size_t``: the same register on the 64-bit platforms the project
 builds for), ``float64`` as ``double``. Only usable inside numba-compiled code.
+
+``load_f64 / store_f64 / load_i64 / store_i64(addr[, value])`` read and write a ``double`` /
+``int64_t`` at an integer address: memory shared with C (or a numpy array's buffer, by its
+``ctypes.data``) used without an array object, hence without numba's reference counting.
 """
 from __future__ import annotations
 
@@ -39,3 +43,57 @@ def ccall(typingctx: Any, addr: Any, args: Any) -> Any:
         return builder.call(fptr, [builder.extract_value(llargs[1], i) for i in range(len(arg_types))])
 
     return types.int32(addr, args), codegen
+
+
+def _pointer(builder: Any, addr: Any, ty: ir.Type) -> Any:
+    return builder.inttoptr(addr, ty.as_pointer())
+
+
+@intrinsic
+def load_f64(typingctx: Any, addr: Any) -> Any:
+    """The ``double`` at the integer address ``addr``."""
+    if not isinstance(addr, types.Integer):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.load(_pointer(builder, args[0], ir.DoubleType()))
+
+    return types.float64(addr), codegen
+
+
+@intrinsic
+def store_f64(typingctx: Any, addr: Any, value: Any) -> Any:
+    """Write the ``double`` ``value`` at the integer address ``addr``."""
+    if not isinstance(addr, types.Integer) or not isinstance(value, types.Float):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        builder.store(context.cast(builder, args[1], value, types.float64), _pointer(builder, args[0], ir.DoubleType()))
+        return context.get_dummy_value()
+
+    return types.none(addr, value), codegen
+
+
+@intrinsic
+def load_i64(typingctx: Any, addr: Any) -> Any:
+    """The ``int64_t`` at the integer address ``addr``."""
+    if not isinstance(addr, types.Integer):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.load(_pointer(builder, args[0], ir.IntType(64)))
+
+    return types.int64(addr), codegen
+
+
+@intrinsic
+def store_i64(typingctx: Any, addr: Any, value: Any) -> Any:
+    """Write the integer ``value`` as an ``int64_t`` at the integer address ``addr``."""
+    if not isinstance(addr, types.Integer) or not isinstance(value, types.Integer):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        builder.store(context.cast(builder, args[1], value, types.int64), _pointer(builder, args[0], ir.IntType(64)))
+        return context.get_dummy_value()
+
+    return types.none(addr, value), codegen

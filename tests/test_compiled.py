@@ -274,3 +274,22 @@ def test_ccall_calls_a_c_function_by_address():
         return ccall(a_abs, (i,)), ccall(a_ffsl, (n,))
 
     assert call(addr["abs"], addr["ffsl"], np.int32(-5), np.int64(1 << 40)) == (5, 41)
+
+
+def test_load_and_store_by_address():
+    """quadform.ccall.load_* / store_*: a numpy buffer read and written by its address."""
+    import numba
+
+    from quadform.ccall import load_f64, load_i64, store_f64, store_i64
+
+    @numba.njit
+    def swap_and_count(fa, ia):
+        a, b = load_f64(fa), load_f64(fa + 8)
+        store_f64(fa, b)
+        store_f64(fa + 8, a)
+        store_i64(ia, load_i64(ia) + 1)
+        return a + b
+
+    f, i = np.array([1.5, -2.25]), np.array([41], dtype=np.int64)
+    assert swap_and_count(f.ctypes.data, i.ctypes.data) == -0.75
+    assert f.tolist() == [-2.25, 1.5] and i.tolist() == [42]

@@ -279,15 +279,17 @@ class FmuBlock(Block):
 
         self._in_vr, self._n_in = vr_array(self._in_specs)
         self._out_vr, self._n_out = vr_array(self._out_specs)
+        from . import kernel as K
+
         nx = self._nx = len(self.fmu_file.md.derivatives) if self.kind == "me" else 0
-        self._sent = np.zeros(1 + nx + self._n_in)
+        self._ints = np.zeros(K.N_INTS, dtype=np.int64)  # the kernel's two arrays (quadform.fmu.kernel)
+        self._handles = self._ints[:K.N_HANDLES]
+        self._valid, self._fail = self._ints[K.I_VALID:K.I_VALID + 3], self._ints[K.I_FAIL:K.I_FAIL + 2]
+        self._float_offsets = o_u, o_y, o_dx, n = K.float_layout(nx, self._n_in, self._n_out)
+        self._floats = np.zeros(n)
+        self._sent, self._ustage, self._ybuf, self._dxbuf = (self._floats[:o_u], self._floats[o_u:o_y],
+                                                             self._floats[o_y:o_dx], self._floats[o_dx:])
         self._sent_x, self._sent_u = self._sent[1:1 + nx], self._sent[1 + nx:]
-        self._valid = np.zeros(3, dtype=np.int64)
-        self._fail = np.zeros(2, dtype=np.int64)
-        self._handles = np.zeros(9, dtype=np.int64)
-        self._ustage = np.zeros(max(1, self._n_in))
-        self._ybuf = np.zeros(max(1, self._n_out))
-        self._dxbuf = np.zeros(max(1, nx))
         self._uptr, self._xptr = ptr(self._sent, 1 + nx), ptr(self._sent, 1)
         self._yptr, self._dxptr = ptr(self._ybuf), ptr(self._dxbuf)
         # views into the buffers, one per port (0-d for a scalar port): filled / returned in place
@@ -536,8 +538,10 @@ class FmuBlock(Block):
         ins = tuple(s.size if s.vector else 0 for s in self._in_specs)
         outs = tuple(s.size if s.vector else 0 for s in self._out_specs)
         out_fn, der_fn = layout_kernel(ins, outs)
-        P = FmuMeParams(self._handles, self._sent, self._valid, self._ustage, self._ybuf, self._dxbuf, self._fail,
-                        self._nx, self._n_in, self._n_out, bool(self._out_needs_u))
+        o_u, o_y, o_dx, _ = self._float_offsets
+        # addresses: the block keeps the arrays for as long as it lives (the kernel runs inside its run)
+        P = FmuMeParams(int(self._ints.ctypes.data), int(self._floats.ctypes.data), self._nx, self._n_in, self._n_out,
+                        bool(self._out_needs_u), o_u, o_y, o_dx)
         return Kernel(P, output=out_fn, derivatives=der_fn)
 
 

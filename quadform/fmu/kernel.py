@@ -10,8 +10,10 @@ the block's Python methods do through fmpy, call for call:
                  changed), fmiXGetReal/GetFloat64 of the outputs
 ``derivatives``  the same three sets, then fmi2GetDerivatives / fmi3GetContinuousStateDerivatives
 
-The values last sent to the FMU (``sent``: t, x, u) and which of them are valid live in arrays
-that the block's Python methods use as well, so both paths skip the same calls and either can
+The values last sent to the FMU (``sent``: t, x, u) and which of them are valid live in two
+arrays (layout below) that the block owns and its Python methods use as well; the kernel
+reaches them by address, without array objects (numba's reference counting of arrays cost
+more than the FMI calls), so both paths skip the same calls and either can
 take over from the other (the compiled path replays a failing call's block in Python). A call
 that returns Error/Fatal (or Discard) records (call, status) in ``fail`` and returns nonzero;
 the block's Python method, called by the engine with the same inputs, then raises the
@@ -31,128 +33,155 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
-# handles[...]: addresses, filled at start (0: not started)
+# The block's state for the kernel lives in two arrays, which the kernel reaches by address
+# (quadform.ccall.load_* / store_*: numba counts the references of every array it passes,
+# which would cost more than the FMI calls themselves):
+#   ints   int64:   handles (addresses, filled at start, 0: not started), then valid[3]
+#                   (t, x, u sent and valid), then fail[2] (call, status; 0 = no failure)
+#   floats float64: sent = t, x, u as the FMU holds them | the inputs of this evaluation,
+#                   packed (ustage) | outputs (ybuf) | derivatives (dxbuf)
 H_COMP, H_SET_TIME, H_SET_X, H_SET_U, H_GET_Y, H_GET_DX, H_VR_IN, H_VR_OUT, H_FMI = range(9)
 N_HANDLES = 9
-# fail[0]: which call failed (index into CALLS), fail[1]: its FMI status (0 = no failure)
+I_VALID, I_FAIL = N_HANDLES, N_HANDLES + 3
+N_INTS = N_HANDLES + 5
+# which call failed (index into call_names)
 C_NOT_STARTED, C_SET_TIME, C_SET_X, C_SET_U, C_GET_Y, C_GET_DX = range(6)
 
 
 def call_names(fmi: int) -> tuple[str, ...]:
-    """Names of the calls of ``fail[0]`` for FMI version ``fmi``."""
+    """Names of the calls of the fail code for FMI version ``fmi``."""
     if fmi == 2:
         return ("start", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2SetReal", "fmi2GetReal", "fmi2GetDerivatives")
     return ("start", "fmi3SetTime", "fmi3SetContinuousStates", "fmi3SetFloat64", "fmi3GetFloat64",
             "fmi3GetContinuousStateDerivatives")
 
 
-class FmuMeParams(NamedTuple):
-    """Kernel parameters of an ME FMU block (arrays shared with the block's Python methods)."""
+def float_layout(nx: int, n_in: int, n_out: int) -> tuple[int, int, int, int]:
+    """Offsets of ustage, ybuf, dxbuf in ``floats``, and its length."""
+    o_u = 1 + nx + n_in
+    o_y = o_u + max(1, n_in)
+    o_dx = o_y + max(1, n_out)
+    return o_u, o_y, o_dx, o_dx + max(1, nx)
 
-    handles: np.ndarray  # int64[N_HANDLES]
-    sent: np.ndarray  # float64[1 + nx + n_in]: t, x, u as the FMU holds them
-    valid: np.ndarray  # int64[3]: sent t, x, u valid
-    ustage: np.ndarray  # float64[max(1, n_in)]: the inputs of this evaluation, packed
-    ybuf: np.ndarray  # float64[max(1, n_out)]
-    dxbuf: np.ndarray  # float64[max(1, nx)]
-    fail: np.ndarray  # int64[2]
+
+class FmuMeParams(NamedTuple):
+    """Kernel parameters of an ME FMU block: the addresses of its two arrays (owned by the block)."""
+
+    ints: int  # address of int64[N_INTS]
+    floats: int  # address of float64[float_layout(...)[3]]
     nx: int
     n_in: int
     n_out: int
     out_needs_u: bool
+    o_u: int  # offsets in floats (float_layout)
+    o_y: int
+    o_dx: int
+
+
+def geti(P: Any, k: int) -> int:
+    return load_i64(P.ints + 8 * k)
+
+
+def seti(P: Any, k: int, v: int) -> None:
+    store_i64(P.ints + 8 * k, v)
+
+
+def getf(P: Any, k: int) -> float:
+    return load_f64(P.floats + 8 * k)
+
+
+def setf(P: Any, k: int, v: float) -> None:
+    store_f64(P.floats + 8 * k, v)
 
 
 def _fail(P: Any, call: int, status: int) -> int:
-    P.fail[0] = call
-    P.fail[1] = status if status != 0 else 5
+    seti(P, I_FAIL, call)
+    seti(P, I_FAIL + 1, status if status != 0 else 5)
     return 1
 
 
 def _sync(t: float, x: Any, P: Any, with_u: bool) -> int:
     """Send t, x (and the staged inputs) where they differ from what the FMU holds."""
-    h, sent, valid = P.handles, P.sent, P.valid
-    comp = h[H_COMP]
+    comp = geti(P, H_COMP)
     if comp == 0:
         return _fail(P, C_NOT_STARTED, 5)
-    if valid[0] == 0 or sent[0] != t:
-        st = ccall(h[H_SET_TIME], (comp, t))
+    if geti(P, I_VALID) == 0 or getf(P, 0) != t:
+        st = ccall(geti(P, H_SET_TIME), (comp, t))
         if st > 1:
-            valid[0] = 0
+            seti(P, I_VALID, 0)
             return _fail(P, C_SET_TIME, st)
-        sent[0] = t
-        valid[0] = 1
+        setf(P, 0, t)
+        seti(P, I_VALID, 1)
     nx = P.nx
     if nx > 0:
-        same = valid[1] != 0
+        same = geti(P, I_VALID + 1) != 0
         for i in range(nx):
-            if sent[1 + i] != x[i]:
+            if getf(P, 1 + i) != x[i]:
                 same = False
         if not same:
-            valid[1] = 0
+            seti(P, I_VALID + 1, 0)
             for i in range(nx):
-                sent[1 + i] = x[i]
-            st = ccall(h[H_SET_X], (comp, np.int64(sent.ctypes.data) + 8, np.int64(nx)))
+                setf(P, 1 + i, x[i])
+            st = ccall(geti(P, H_SET_X), (comp, P.floats + 8, np.int64(nx)))
             if st > 1:
                 return _fail(P, C_SET_X, st)
-            valid[1] = 1
-    if with_u and P.n_in > 0:
-        n_in, o = P.n_in, 1 + nx
-        us = P.ustage
-        same = valid[2] != 0
+            seti(P, I_VALID + 1, 1)
+    n_in = P.n_in
+    if with_u and n_in > 0:
+        o, ou = 1 + nx, P.o_u
+        same = geti(P, I_VALID + 2) != 0
         for i in range(n_in):
-            if sent[o + i] != us[i]:
+            if getf(P, o + i) != getf(P, ou + i):
                 same = False
         if not same:
-            valid[2] = 0
+            seti(P, I_VALID + 2, 0)
             for i in range(n_in):
-                sent[o + i] = us[i]
-            ptr = np.int64(sent.ctypes.data) + 8 * o
-            if h[H_FMI] == 2:
-                st = ccall(h[H_SET_U], (comp, h[H_VR_IN], np.int64(n_in), ptr))
+                setf(P, o + i, getf(P, ou + i))
+            fn, vr, ptr = geti(P, H_SET_U), geti(P, H_VR_IN), P.floats + 8 * o
+            if geti(P, H_FMI) == 2:
+                st = ccall(fn, (comp, vr, np.int64(n_in), ptr))
             else:
-                st = ccall(h[H_SET_U], (comp, h[H_VR_IN], np.int64(n_in), ptr, np.int64(n_in)))
+                st = ccall(fn, (comp, vr, np.int64(n_in), ptr, np.int64(n_in)))
             if st > 1:
                 return _fail(P, C_SET_U, st)
-            valid[2] = 1
+            seti(P, I_VALID + 2, 1)
     return 0
 
 
 def fmu_me_output(t: float, x: Any, P: Any) -> int:
-    """Outputs into ``P.ybuf`` (inputs already staged in ``P.ustage``)."""
+    """Outputs into ybuf (the inputs already staged)."""
     st = _sync(t, x, P, P.out_needs_u)
     if st != 0:
         return st
     n = P.n_out
     if n > 0:
-        h = P.handles
-        ptr = np.int64(P.ybuf.ctypes.data)
-        if h[H_FMI] == 2:
-            s = ccall(h[H_GET_Y], (h[H_COMP], h[H_VR_OUT], np.int64(n), ptr))
+        fn, comp, vr, ptr = geti(P, H_GET_Y), geti(P, H_COMP), geti(P, H_VR_OUT), P.floats + 8 * P.o_y
+        if geti(P, H_FMI) == 2:
+            s = ccall(fn, (comp, vr, np.int64(n), ptr))
         else:
-            s = ccall(h[H_GET_Y], (h[H_COMP], h[H_VR_OUT], np.int64(n), ptr, np.int64(n)))
+            s = ccall(fn, (comp, vr, np.int64(n), ptr, np.int64(n)))
         if s > 1:
             return _fail(P, C_GET_Y, s)
     return 0
 
 
 def fmu_me_derivatives(t: float, x: Any, P: Any, dx: Any) -> int:
-    """dx/dt into ``dx`` (inputs already staged in ``P.ustage``)."""
+    """dx/dt into ``dx`` (the inputs already staged)."""
     st = _sync(t, x, P, True)
     if st != 0:
         return st
     nx = P.nx
     if nx > 0:
-        h = P.handles
-        s = ccall(h[H_GET_DX], (h[H_COMP], np.int64(P.dxbuf.ctypes.data), np.int64(nx)))
+        o = P.o_dx
+        s = ccall(geti(P, H_GET_DX), (geti(P, H_COMP), P.floats + 8 * o, np.int64(nx)))
         if s > 1:
             return _fail(P, C_GET_DX, s)
-        dxb = P.dxbuf
         for i in range(nx):
-            dx[i] = dxb[i]
+            dx[i] = getf(P, o + i)
     return 0
 
 
-_CORE = (_fail, _sync, fmu_me_output, fmu_me_derivatives)
+_CORE = (geti, seti, getf, setf, _fail, _sync, fmu_me_output, fmu_me_derivatives)
 _registered = False
 _lock = threading.Lock()
 _layouts: dict[tuple, tuple[Callable, Callable]] = {}
@@ -163,22 +192,23 @@ def _register() -> None:
     if not _registered:
         from numba.extending import register_jitable
 
-        from ..ccall import ccall
+        from .. import ccall as C
 
-        globals()["ccall"] = ccall
+        globals().update(ccall=C.ccall, load_f64=C.load_f64, store_f64=C.store_f64, load_i64=C.load_i64,
+                         store_i64=C.store_i64)
         for fn in _CORE:
             register_jitable(fn)
         _registered = True
 
 
 def _pack_lines(ins: tuple[int, ...]) -> list[str]:
-    out, o = [], 0
+    out, o = ["    o = P.o_u"], 0
     for j, n in enumerate(ins):
         if n == 0:  # a scalar port arrives as a float
-            out.append(f"    us[{o}] = u{j}")
+            out.append(f"    setf(P, o + {o}, u{j})")
             o += 1
         else:
-            out += [f"    for i in range({n}):", f"        us[{o} + i] = u{j}[i]"]
+            out += [f"    for i in range({n}):", f"        setf(P, o + {o} + i, u{j}[i])"]
             o += n
     return out
 
@@ -194,19 +224,19 @@ def layout_source(ins: tuple[int, ...], outs: tuple[int, ...]) -> tuple[str, str
     y = "".join(f", y{j}" for j in range(len(outs)))
     L = [f"def {name_out}(t, x{u}, P{y}):",
          f"    # FMU kernel, inputs {ins}, outputs {outs} (0: scalar port), generated by quadform.fmu.kernel",
-         "    us = P.ustage", *_pack_lines(ins),
+         *_pack_lines(ins),
          "    st = fmu_me_output(t, x, P)",
          "    if st != 0:",
          "        return st",
-         "    yb = P.ybuf"]
+         "    oy = P.o_y"]
     o = 0
     for j, n in enumerate(outs):
         m = max(n, 1)
-        L += [f"    for i in range({m}):", f"        y{j}[i] = yb[{o} + i]"]
+        L += [f"    for i in range({m}):", f"        y{j}[i] = getf(P, oy + {o} + i)"]
         o += m
     L += ["    return 0", "", "",
           f"def {name_der}(t, x{u}, P, dx):",
-          "    us = P.ustage", *_pack_lines(ins),
+          *_pack_lines(ins),
           "    return fmu_me_derivatives(t, x, P, dx)", ""]
     return "\n".join(L), name_out, name_der
 
@@ -223,7 +253,7 @@ def layout_kernel(ins: tuple[int, ...], outs: tuple[int, ...]) -> tuple[Callable
 
         src, name_out, name_der = layout_source(ins, outs)
         ns: dict[str, Any] = {"fmu_me_output": fmu_me_output, "fmu_me_derivatives": fmu_me_derivatives,
-                              "__name__": __name__}
+                              "getf": getf, "setf": setf, "__name__": __name__}
         exec(compile(src, f"<quadform.fmu.kernel {name_out}>", "exec"), ns)
         fns = (ns[name_out], ns[name_der])
         for fn in fns:
