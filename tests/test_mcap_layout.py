@@ -6,13 +6,49 @@ import os
 import re
 
 import pytest
+from google.protobuf import descriptor_pb2, descriptor_pool
+from google.protobuf.descriptor import FieldDescriptor
+from mcap.reader import make_reader
 
 from quadform.mcaplog import McapSink, read_mcap
 from quadform.mcaplog.layout import build_layout, default_layout
 from test_mcap_support import ROOT, formation, run
 
-FIELDS = {"quadform.Scalar": {"value"}, "quadform.Vector3": {"x", "y", "z"}, "quadform.Vector": {"data"},
-          "quadform.FormationSafety": {"distance", "margin_avoidance", "margin_measurement"}}
+
+def message_paths(path: str) -> dict[str, set[str]]:
+    """topic -> every Plot message path of its protobuf schema (``p.x``, ``F``, ``eta1[]``),
+    from the schemas stored in the file."""
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    out = {}
+    for ch in summary.channels.values():
+        schema = summary.schemas[ch.schema_id]
+        if not schema.name.startswith("quadform."):
+            continue
+        pool = descriptor_pool.DescriptorPool()
+        for fd in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+            pool.Add(fd)
+        paths = set()
+
+        def walk(desc, prefix):
+            for fld in desc.fields:
+                name = prefix + fld.name
+                if fld.type == FieldDescriptor.TYPE_MESSAGE:
+                    walk(fld.message_type, name + ".")
+                elif fld.is_repeated:
+                    paths.add(name + "[]")
+                else:
+                    paths.add(name)
+        walk(pool.FindMessageTypeByName(schema.name), "")
+        out[ch.topic] = paths
+    return out
+
+
+def _split(p: str) -> tuple[str, str]:
+    """``/f1/plant.q.x`` -> (``/f1/plant``, ``q.x``); ``/f1/ctrl.eta1[0]`` -> (..., ``eta1[]``)."""
+    m = re.fullmatch(r"(/[^.]+)\.([A-Za-z_][A-Za-z0-9_.]*?)(\[\d+\])?", p)
+    assert m, p
+    return m.group(1), m.group(2) + ("[]" if m.group(3) else "")
 
 
 def _paths(layout: dict) -> list[str]:
@@ -32,10 +68,10 @@ def test_shipped_layout_is_the_default_layout():
     assert sorted(_panels_in_tree(shipped["layout"])) == sorted(shipped["configById"])
     assert shipped["configById"]["3D!scene"]["followTf"] == "world"
     paths = _paths(shipped)
-    for expected in ("/f1/plant/q.x", "/f2/plant/q.z", "/formation/R2.distance", "/formation/R1.margin_avoidance",
-                     "/f2/sat/u.value", "/f2/ctrl/tau.y", "/f1/sensor/e1.x"):
+    for expected in ("/f1/plant.q.x", "/f2/plant.q.z", "/formation/R2.distance", "/formation/R1.margin_avoidance",
+                     "/f2/sat.u", "/f2/ctrl.tau.y", "/f1/sensor.e1.x"):
         assert expected in paths
-    assert not any(p.startswith("/f1/ctrl/e1") for p in paths)  # errors from the sensors only
+    assert not any(p.startswith("/f1/ctrl.e1") for p in paths)  # errors from the sensors only
 
 
 def test_shipped_layout_fits_the_paper_scenario(tmp_path):
@@ -48,9 +84,10 @@ def test_shipped_layout_fits_the_paper_scenario(tmp_path):
     path = str(tmp_path / "iva.mcap")
     run_scenario(load_scenario(scen, ["time.stop=0.05"]), out=path)
     log = read_mcap(path)
+    fields = message_paths(path)
     for p in _paths(default_layout()):
-        topic, field = re.fullmatch(r"(/[^.]+)\.([a-z_]+)(?:\[\d+\])?", p).groups()
-        assert topic in log.topics and field in FIELDS[log.topics[topic].schema], p
+        topic, field = _split(p)
+        assert topic in fields and field in fields[topic], p
     for topic in default_layout()["configById"]["3D!scene"]["topics"]:
         assert log.topics[topic].messages > 0
 
@@ -63,12 +100,11 @@ def test_layout_of_a_log_uses_its_topics_and_fields(tmp_path):
     layout = build_layout(log.result.signals, log.meta)
     paths = _paths(layout)
     assert paths
+    fields = message_paths(path)
+    assert fields["/plant1"] >= {"t", "p.x", "p.y", "p.z", "q.z", "dq.x"} and fields["/sat1"] >= {"u", "saturated"}
     for p in paths:
-        m = re.fullmatch(r"(/[^.]+)\.([a-z_]+)(\[\d+\])?", p)
-        assert m, p
-        topic, field = m.group(1), m.group(2)
-        assert topic in log.topics, p
-        assert field in FIELDS[log.topics[topic].schema], p
+        topic, field = _split(p)
+        assert topic in fields and field in fields[topic], p
     titles = {cfg.get("title") for cfg in layout["configById"].values()}
     assert {"Distances to the leader [m]", "Euler angles [rad]", "Thrust [N]", "Torques [N*m]"} <= titles
     for topic in layout["configById"]["3D!scene"]["topics"]:

@@ -83,12 +83,12 @@ def test_live_sink_serves_the_topics_on_loopback():
                 msg = json.loads(data)
                 if msg.get("op") == "advertise":
                     channels.update({c["topic"]: c for c in msg["channels"]})
-        for topic, schema in (("/plant1/p", "quadform.Vector3"), ("/raw/plant1", "quadform.RawRow"),
+        for topic, schema in (("/plant1", "quadform.Quadrotor"), ("/sat1", "quadform.ThrustSaturation"),
                               ("/formation/R1", "quadform.FormationSafety"), ("/tf", "foxglove.FrameTransforms"),
                               ("/scene/models", "foxglove.SceneUpdate")):
             assert channels[topic]["schemaName"] == schema and channels[topic]["encoding"] == "protobuf"
         client.send_text(json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": 7, "channelId": channels["/plant1/p"]["id"]}, {"id": 8, "channelId": channels["/tf"]["id"]}]}))
+            {"id": 7, "channelId": channels["/plant1"]["id"]}, {"id": 8, "channelId": channels["/tf"]["id"]}]}))
         S = np.arange(sim.S.size, dtype=float) * 0.5
         p_off = next(s.offset for s in sim.signals if s.path == "plant1.p")
         got: dict[int, tuple[int, bytes]] = {}
@@ -109,8 +109,9 @@ def test_live_sink_serves_the_topics_on_loopback():
         assert set(got) == {7, 8}, "no message data received"
         ts, payload = got[7]
         assert ts % 1_000_000 == 0  # simulation time in ns of one of the rows
-        assert payload == b"\x09" + struct.pack("<d", S[p_off]) + b"\x11" + struct.pack("<d", S[p_off + 1]) \
-            + b"\x19" + struct.pack("<d", S[p_off + 2])
+        vec3 = b"".join(bytes([tag]) + struct.pack("<d", x) for tag, x in zip(b"\x09\x11\x19", S[p_off:p_off + 3]))
+        assert payload[0] == 0x09 and round(struct.unpack_from("<d", payload, 1)[0] * 1e9) == ts  # t, then p, v, q, dq
+        assert payload[9:38] == b"\x12\x1b" + vec3 and payload[38:40] == b"\x1a\x1b" and len(payload) == 9 + 4 * 29
         assert b"world" in got[8][1] and b"plant1" in got[8][1]
     finally:
         sink.close(None, None)

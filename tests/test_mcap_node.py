@@ -105,8 +105,8 @@ def test_typescript_reader_validates_and_decodes(tmp_path, node_reader):
     assert out["recordTypes"]["Chunk"] > 1 and out["recordTypes"]["Footer"] == 1
     topics = out["topics"]
     n = res.t.size
-    expect = {"/plant1/p": ("quadform.Vector3", n), "/sat1/u": ("quadform.Scalar", n), "/leader/psi": ("quadform.Scalar", n),
-              "/raw/plant1": ("quadform.RawRow", n), "/formation/R2": ("quadform.FormationSafety", n),
+    expect = {"/plant1": ("quadform.Quadrotor", n), "/sat1": ("quadform.ThrustSaturation", n), "/leader": ("quadform.LeaderExpr", n),
+              "/F1": ("quadform.Constant_2", n), "/formation/R2": ("quadform.FormationSafety", n),
               "/tf": ("foxglove.FrameTransforms", 31), "/scene/dynamic": ("foxglove.SceneUpdate", 31),
               "/scene/models": ("foxglove.SceneUpdate", 2), "/scene/paths": ("foxglove.SceneUpdate", 2)}
     for topic, (schema, count) in expect.items():
@@ -115,13 +115,15 @@ def test_typescript_reader_validates_and_decodes(tmp_path, node_reader):
     log = read_mcap(path)
     assert {t: v["count"] for t, v in topics.items()} == {t: v.messages for t, v in log.topics.items()}
     assert int(out["messageCount"]) == out["recordTypes"]["Message"] == sum(v.messages for v in log.topics.values())
-    # decoded values are the run's values
-    p0, p_end = res["plant1.p"][0], res["plant1.p"][-1]
-    assert [topics["/plant1/p"]["first"][c] for c in "xyz"] == list(p0)
-    assert [topics["/plant1/p"]["last"][c] for c in "xyz"] == list(p_end)
-    raw = topics["/raw/plant1"]["last"]
-    assert raw["t"] == res.t[-1] and raw["data"] == list(res.data[-1, res.info("plant1.p").offset:res.info("plant1.dq").slice.stop])
-    assert topics["/plant1/p"]["metadata"]["unit"] == "m" and topics["/plant1/p"]["firstLogTime"] == "0"
+    # decoded values are the run's values (protobufjs, with the schema in the file)
+    for which, r in (("first", 0), ("last", -1)):
+        plant = topics["/plant1"][which]
+        assert plant["t"] == res.t[r] and sorted(plant) == ["dq", "p", "q", "t", "v"]
+        for port in ("p", "v", "q", "dq"):
+            assert [plant[port][c] for c in "xyz"] == list(res[f"plant1.{port}"][r]), port
+        assert topics["/sat1"][which] == {"t": res.t[r], "u": res["sat1.u"][r], "saturated": res["sat1.saturated"][r]}
+        assert topics["/leader"][which]["psi"] == res["leader.psi"][r]
+    assert topics["/plant1"]["metadata"]["unit.p"] == "m" and topics["/plant1"]["firstLogTime"] == "0"
     tf = topics["/tf"]["last"]["transforms"]
     assert [x["child_frame_id"] for x in tf] == ["plant1", "plant2", "leader"] and tf[0]["parent_frame_id"] == "world"
     ents = {e["id"]: e for e in topics["/scene/dynamic"]["last"]["entities"]}

@@ -60,24 +60,36 @@ def test_metadata_and_attachments(logged):
 
 
 def test_topics_schemas_and_log_times(logged):
+    """A third-party reader (mcap + mcap-protobuf-support) decodes every block message with the
+    schema in the file: t and the ports, exact."""
     res, path, _ = logged
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
-        assert topics["/plant1/p"] == "quadform.Vector3" and topics["/sat1/u"] == "quadform.Scalar"
-        assert topics["/raw/plant1"] == "quadform.RawRow" and topics["/formation/R1"] == "quadform.FormationSafety"
-        assert topics["/tf"] == "foxglove.FrameTransforms" and topics["/scene/models"] == "foxglove.SceneUpdate"
+        assert topics == {"/leader": "quadform.LeaderExpr", "/zero3": "quadform.Constant", "/zero_tau": "quadform.Constant",
+                          "/plant1": "quadform.Quadrotor", "/F1": "quadform.Constant_2", "/tau1": "quadform.Constant",
+                          "/sat1": "quadform.ThrustSaturation", "/plant2": "quadform.Quadrotor", "/F2": "quadform.Constant_2",
+                          "/tau2": "quadform.Constant", "/sat2": "quadform.ThrustSaturation",
+                          "/formation/R1": "quadform.FormationSafety", "/formation/R2": "quadform.FormationSafety",
+                          "/tf": "foxglove.FrameTransforms", "/scene/models": "foxglove.SceneUpdate",
+                          "/scene/dynamic": "foxglove.SceneUpdate", "/scene/paths": "foxglove.SceneUpdate"}
+        plant = next(c for c in summary.channels.values() if c.topic == "/plant1")
+        assert plant.metadata["block"] == "plant1" and plant.metadata["unit.p"] == "m" and plant.metadata["unit.dq"] == "rad/s"
+        assert [r["path"] for r in json.loads(plant.metadata["signals"])] == ["plant1.p", "plant1.v", "plant1.q", "plant1.dq"]
         counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
-        assert counts["/plant1/p"] == counts["/raw/sat2"] == counts["/formation/R2"] == res.t.size
+        assert counts["/plant1"] == counts["/sat2"] == counts["/formation/R2"] == res.t.size
         assert counts["/tf"] == 61 and counts["/scene/dynamic"] == 61  # 30 Hz over 2 s, both ends
         assert counts["/scene/models"] == counts["/scene/paths"] == 3  # 1 Hz
-        times, pz, dist, tfs, models = [], [], [], [], []
-        for _, ch, msg, dec in reader.iter_decoded_messages(topics=["/plant1/p", "/formation/R1", "/tf", "/scene/models"]):
-            if ch.topic == "/plant1/p":
+        times, plant1, sat1, dist, tfs, models = [], [], [], [], [], []
+        for _, ch, msg, dec in reader.iter_decoded_messages(topics=["/plant1", "/sat1", "/formation/R1", "/tf", "/scene/models"]):
+            if ch.topic == "/plant1":
                 times.append(msg.log_time)
                 assert msg.publish_time == msg.log_time
-                pz.append(dec.z)
+                plant1.append([dec.t, dec.p.x, dec.p.y, dec.p.z, dec.v.x, dec.v.y, dec.v.z, dec.q.x, dec.q.y, dec.q.z,
+                               dec.dq.x, dec.dq.y, dec.dq.z])
+            elif ch.topic == "/sat1":
+                sat1.append([dec.t, dec.u, dec.saturated])
             elif ch.topic == "/formation/R1":
                 dist.append((dec.distance, dec.margin_avoidance, dec.margin_measurement))
             elif ch.topic == "/tf":
@@ -85,7 +97,8 @@ def test_topics_schemas_and_log_times(logged):
             else:
                 models.append(dec)
     assert times == [int(round(t * 1e9)) for t in res.t]
-    assert np.array(pz).tobytes() == res["plant1.p"][:, 2].tobytes()
+    assert np.array(plant1).tobytes() == np.c_[res.t, res["plant1.p"], res["plant1.v"], res["plant1.q"], res["plant1.dq"]].tobytes()
+    assert np.array(sat1).tobytes() == np.c_[res.t, res["sat1.u"], res["sat1.saturated"]].tobytes()
     d = np.linalg.norm(res["plant1.p"] - res["leader.p"], axis=1)
     np.testing.assert_allclose(np.array(dist), np.c_[d, d - 2.0, 15.0 - d], rtol=0, atol=1e-12)
     # transforms: world -> plant1 at t = 1 s is the plant's position and ZYX attitude
@@ -122,18 +135,93 @@ def test_two_runs_give_byte_identical_files(tmp_path):
     assert data == open(c, "rb").read()
 
 
-def test_port_selection_and_raw_groups(tmp_path):
+def test_port_selection_logs_only_the_selected_ports(tmp_path):
+    from quadform.mcaplog import McapLogError
+
     built, meta = formation()
     path = str(tmp_path / "sel.mcap")
-    res = run(built, meta, [McapSink(path, ports=["plant*.p", "sat1.*"], raw_groups="run", scene=False)], t_stop=0.3)
+    res = run(built, meta, [McapSink(path, ports=["plant*.p", "sat1.*"], scene=False)], t_stop=0.3)
     log = read_mcap(path)
     assert log.result.paths() == ["plant1.p", "sat1.u", "sat1.saturated", "plant2.p"]  # the run's order
     for p in log.result.paths():
         assert log.result[p].tobytes() == res[p].tobytes()
-    assert [t for t in log.topics if t.startswith("/raw")] == ["/raw"]
-    assert not any(t.startswith("/scene") or t == "/tf" for t in log.topics)
+    assert list(log.topics) == ["/plant1", "/sat1", "/plant2", "/formation/R1", "/formation/R2"]
+    assert log.topics["/plant1"].schema == log.topics["/plant2"].schema == "quadform.Quadrotor"
+    assert [r["path"] for r in json.loads(log.topics["/plant1"].metadata["signals"])] == ["plant1.p"]
+    with open(path, "rb") as f:
+        _, _, _, dec = next(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/plant1"]))
+    assert [f.name for f in dec.DESCRIPTOR.fields] == ["t", "p"]  # the message holds p only
     with pytest.raises(ValueError, match="matches no signal"):
         run(built, meta, [McapSink(str(tmp_path / "bad.mcap"), ports=["nope.*"])], t_stop=0.01)
+    with pytest.raises(McapLogError, match="raw_groups='run' is no longer an option"):
+        McapSink(str(tmp_path / "raw.mcap"), raw_groups="run")
+
+
+def test_one_message_per_block_and_link_per_row(tmp_path):
+    """No per-port messages: each logged row is one message per block with logged ports and one
+    per formation link; the scene adds its own (30 Hz and 1 Hz)."""
+    built, meta = formation()
+    path = str(tmp_path / "count.mcap")
+    res = run(built, meta, [McapSink(path)], t_stop=1.0)
+    log = read_mcap(path)
+    blocks = {s.block for s in res.signals}
+    per_row = len(blocks) + len(meta["formation"])
+    scene = {t: v.messages for t, v in log.topics.items() if t == "/tf" or t.startswith("/scene/")}
+    assert scene == {"/tf": 31, "/scene/dynamic": 31, "/scene/models": 2, "/scene/paths": 2}
+    assert sum(v.messages for v in log.topics.values()) == per_row * res.t.size + sum(scene.values())
+    assert len(log.topics) == per_row + 4 and per_row == 13
+    # with a port selection, only the blocks with selected ports
+    path = str(tmp_path / "count_sel.mcap")
+    res = run(built, meta, [McapSink(path, ports=["plant*.*", "leader.p"], scene=False)], t_stop=0.2)
+    log = read_mcap(path)
+    assert sum(v.messages for v in log.topics.values()) == (3 + 2) * res.t.size
+
+
+def test_a_port_named_t_is_a_clear_error(tmp_path):
+    from quadform import Block, Diagram
+    from quadform.mcaplog import McapLogError
+
+    class Clock(Block):
+        type_name = "clock"
+
+        def setup(self, p) -> None:
+            self.add_output("t", (), "s", "time", depends=())
+
+        def output(self, t, x, u, p):
+            return (t,)
+
+    d = Diagram("clock")
+    d.add(Clock("clk"))
+    with pytest.raises(McapLogError, match=r"output port clk\.t is named 't'.*ports="):
+        run(d.build(), {}, [McapSink(str(tmp_path / "t.mcap"))], t_stop=0.01)
+
+
+def test_logs_of_the_first_format_still_read(tmp_path):
+    """A log written before the block topics (a topic per port plus /raw/<block> RawRow rows)
+    reads back bit for bit."""
+    import foxglove
+
+    from quadform.mcaplog import metadata as md
+    from quadform.mcaplog import schemas
+
+    rng = np.random.default_rng(5)
+    t = np.arange(4) * 0.25
+    p, u = rng.normal(size=(4, 3)), rng.normal(size=(4, 1))
+    sigs = [{"path": "b.p", "shape": [3], "unit": "m", "description": "position"}, {"path": "b.u", "shape": [], "unit": "N", "description": ""}]
+    path = str(tmp_path / "v1.mcap")
+    ctx = foxglove.Context()
+    w = foxglove.open_mcap(path, context=ctx)
+    w.write_metadata(md.RUN, {"format": "quadform-mcap/1", "signals": json.dumps(sigs)})
+    raw = foxglove.Channel("/raw/b", schema=foxglove.Schema(name=schemas.RAW_ROW, encoding="protobuf", data=b""),
+                           message_encoding="protobuf", context=ctx, metadata={"block": "b", "signals": json.dumps(sigs)})
+    blob = schemas.RowEncoder([schemas.raw_layout(0, [1, 2, 3, 4])]).encode(np.c_[t, p, u])
+    for r in range(4):
+        raw.log(blob[r * len(blob) // 4:(r + 1) * len(blob) // 4], log_time=int(t[r] * 1e9))
+    w.write_metadata(md.OUTCOME, md.outcome(None, 4, 0.0, 0.75))
+    w.close()
+    res = load_mcap(path)
+    assert res.t.tobytes() == t.tobytes() and res["b.p"].tobytes() == p.tobytes() and res["b.u"].tobytes() == u[:, 0].tobytes()
+    assert res.info("b.p").port.unit == "m"
 
 
 def test_log_every_and_no_formation_degrades_gracefully(tmp_path):

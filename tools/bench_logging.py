@@ -1,17 +1,25 @@
 """How much of a run's wall time goes to MCAP logging (McapSink).
 
-Runs the same diagram without and with ``McapSink`` (alternating, best of ``--repeat``) and
-prints a table: wall times, the logging share of the run ((with - without) / with), the time
-spent inside the sink measured directly, file size and cost per logged row.
+First the paper's Section IV-A (``scenarios/paper_iv_a.yaml``, 20 s logged every 10 ms):
+``quadform.run(sc)`` against ``quadform.run(sc, out=path)``, medians of ``--iv-a-repeat`` warm
+runs (and the same with lz4 and without compression), the messages written, and where the
+sink's time goes in instrumented runs: encoding the block and formation messages (numpy, and
+the lists handed to foxglove), ``Channel.log`` of every message (foxglove-sdk, compression
+included), building the scene messages, and the rest (copying rows, opening and closing the
+file). Target: the whole IV-A run with its log <= 200 ms, the log <= ~40 ms of it.
 
-    python tools/bench_logging.py                      # leader + 3 PD followers, 10 s, dt 1 ms
+Then a built-in diagram without and with ``McapSink`` (alternating, best of ``--repeat``), as a
+table: wall times, the logging share of the run ((with - without) / with), the time spent
+inside the sink measured directly, file size and cost per logged row.
+
+    python tools/bench_logging.py                      # IV-A; leader + 3 PD followers, 10 s, dt 1 ms
+    python tools/bench_logging.py --iv-a-only
     python tools/bench_logging.py --followers 5 --log-every 10
     python tools/bench_logging.py --scenario scenarios/paper_iv_a.yaml --set time.stop=5
     python tools/bench_logging.py --factory mypkg.bench:make   # make() -> (built, SolverOptions, meta)
 
 The built-in diagram stands in for the real scenario: a leader, and per follower a quadrotor
 plant, a thrust saturation, constant disturbances and a PD position/attitude controller block.
-Target for the real scenario: a logging share under 15 %.
 """
 from __future__ import annotations
 
@@ -19,6 +27,7 @@ import argparse
 import importlib
 import math
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -152,6 +161,100 @@ def measure(make, repeat: int, sink_kw: dict[str, Any], tmp: str) -> dict[str, f
     return {"rows": rows, "without": best_without, "with": best_with, "sink": sink_s, "size": size}
 
 
+IV_A = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenarios", "paper_iv_a.yaml")
+
+
+def _median_ms(xs: list[float]) -> float:
+    return 1e3 * statistics.median(xs)
+
+
+def _message_counts(path: str) -> dict[str, int]:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    return {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+
+
+def _split(sc: Any, path: str) -> dict[str, float]:
+    """Milliseconds spent in the parts of the sink during one run (methods wrapped with timers)."""
+    import quadform
+    from quadform.mcaplog import scene, topics
+
+    spent = dict.fromkeys(("flush", "log", "scene", "queue"), 0.0)
+    patched = [(topics.Publisher, "flush", "flush"), (topics.Publisher, "_send", "log"),
+               (scene.SceneBuilder, "transforms", "scene"), (scene.SceneBuilder, "dynamic", "scene"),
+               (topics.Publisher, "_queue_scene", "queue")]
+    originals = [getattr(cls, name) for cls, name, _ in patched]
+
+    def timed(fn, key):
+        def wrapper(*a, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[key] += time.perf_counter() - t0
+        return wrapper
+
+    for (cls, name, key), fn in zip(patched, originals):
+        setattr(cls, name, timed(fn, key))
+    sink = Timed(McapSink(path, ports=sc.log_ports))
+    try:
+        quadform.run(sc, sinks=[sink])
+    finally:
+        for (cls, name, _), fn in zip(patched, originals):
+            setattr(cls, name, fn)
+    out = {"encode": spent["flush"] - spent["log"] - spent["scene"], "Channel.log": spent["log"],
+           "scene": spent["scene"] + spent["queue"]}
+    out["other"] = sink.seconds - sum(out.values())
+    out["sink"] = sink.seconds
+    return {k: 1e3 * v for k, v in out.items()}
+
+
+def iv_a(repeat: int, tmp: str) -> None:
+    """The IV-A figures (see the module docstring)."""
+    import quadform
+
+    sc = quadform.load_scenario(IV_A)
+    path = os.path.join(tmp, "iv_a.mcap")
+    variants = {"compression=lz4": {"compression": "lz4"}, "compression=None": {"compression": None}}
+    quadform.run(sc)
+    quadform.run(sc, out=path)  # warm: compiled kernels, imports, first file
+    without, with_log = [], []
+    other: dict[str, list[float]] = {k: [] for k in variants}
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = quadform.run(sc)
+        without.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        quadform.run(sc, out=path)
+        with_log.append(time.perf_counter() - t0)
+        for label, kw in variants.items():
+            t0 = time.perf_counter()
+            quadform.run(sc, sinks=[McapSink(os.path.join(tmp, f"{label}.mcap"), ports=sc.log_ports, **kw)])
+            other[label].append(time.perf_counter() - t0)
+    counts = _message_counts(path)
+    rows = res.t.size
+    scene = sum(n for t, n in counts.items() if t == "/tf" or t.startswith("/scene/"))
+    per_row = [t for t, n in counts.items() if n == rows]
+    total = sum(counts.values())
+    splits = [_split(sc, path) for _ in range(5)]
+    split = {k: statistics.median(d[k] for d in splits) for k in splits[0]}
+    a, b = _median_ms(without), _median_ms(with_log)
+    print(f"Section IV-A ({os.path.basename(IV_A)}): {rows} logged rows, medians of {repeat} warm runs (min in brackets)")
+    print(f"  quadform.run(sc)            {a:8.1f} ms  [{1e3 * min(without):.1f}]")
+    print(f"  quadform.run(sc, out=path)  {b:8.1f} ms  [{1e3 * min(with_log):.1f}]   logging {b - a:.1f} ms "
+          f"({100 * (b - a) / b:.1f} % of the run), zstd (the default), file {os.path.getsize(path) / 1e6:.2f} MB")
+    for label, xs in other.items():
+        c, size = _median_ms(xs), os.path.getsize(os.path.join(tmp, f"{label}.mcap"))
+        print(f"  same, {label:<20}  {c:8.1f} ms  [{1e3 * min(xs):.1f}]   logging {c - a:.1f} ms, file {size / 1e6:.2f} MB")
+    print(f"  messages: {total} = {len(per_row)} per row ({', '.join(per_row[:3])}, ...) x {rows} rows + {scene} scene; "
+          f"{len(counts)} topics")
+    print("  time in the sink (medians of 5 instrumented runs): " + ", ".join(
+        f"{k} {v:.1f} ms" for k, v in split.items()), flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--followers", type=int, default=3)
@@ -163,9 +266,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], help="scenario override KEY=VALUE (with --scenario)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--factory", help="module:function returning (built diagram, SolverOptions, meta) for a real scenario")
+    ap.add_argument("--iv-a-repeat", type=int, default=7, help="warm runs of Section IV-A (medians)")
+    ap.add_argument("--iv-a-only", action="store_true", help="only the Section IV-A figures")
+    ap.add_argument("--no-iv-a", action="store_true", help="skip the Section IV-A figures")
     args = ap.parse_args(argv)
-    configs: list[tuple[str, dict[str, Any]]] = [("per-block raw", {}), ("single raw", {"raw_groups": "run"}),
-                                                 ("no scene", {"scene": False})]
+    if not args.no_iv_a and os.path.exists(IV_A):
+        with tempfile.TemporaryDirectory() as tmp:
+            iv_a(max(1, args.iv_a_repeat), tmp)
+        if args.iv_a_only:
+            return 0
+        print()
+    configs: list[tuple[str, dict[str, Any]]] = [("all", {}), ("no scene", {"scene": False})]
     print("share = (with - without) / with, best of --repeat; in sink = time inside McapSink / wall time with it")
     print(f"{'diagram':<28} {'log every':>9} {'sink':<14} {'rows':>7} {'w/o [s]':>8} {'with [s]':>8} "
           f"{'share':>6} {'in sink':>7} {'us/row':>7} {'file MB':>8}")

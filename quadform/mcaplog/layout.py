@@ -22,19 +22,20 @@ _ERR = re.compile(r"^e(\d*|_.*|rr.*|rror.*)$")
 
 
 def _components(s: SignalInfo) -> list[tuple[str, str]]:
-    """(message path suffix, label suffix) of each entry of a port."""
+    """(message path suffix, label suffix) of each entry of a port, in its block's message."""
+    name = s.port.name
     if s.port.shape == ():
-        return [(".value", "")]
-    if s.port.size == 3:
-        return [(f".{c}", f".{c}") for c in "xyz"]
-    return [(f".data[{i}]", f"[{i}]") for i in range(s.port.size)]
+        return [(f".{name}", "")]
+    if s.port.shape == (3,):
+        return [(f".{name}.{c}", f".{c}") for c in "xyz"]
+    return [(f".{name}[{i}]", f"[{i}]") for i in range(s.port.size)]
 
 
 def _series(s: SignalInfo, names: Sequence[str] | None = None) -> list[dict[str, Any]]:
     out = []
     for i, (suffix, lab) in enumerate(_components(s)):
         label = f"{s.path}{'.' + names[i] if names else lab}"
-        out.append({"value": topic_of(s.path) + suffix, "enabled": True, "timestampMethod": "receiveTime", "label": label})
+        out.append({"value": topic_of(s.block) + suffix, "enabled": True, "timestampMethod": "receiveTime", "label": label})
     return out
 
 

@@ -8,13 +8,14 @@ from __future__ import annotations
 import json
 import os
 import platform
+from functools import lru_cache
 from importlib import metadata as _im
 from pathlib import PurePath
 from typing import Any
 
 import numpy as np
 
-FORMAT = "quadform-mcap/1"
+FORMAT = "quadform-mcap/2"  # /1: a topic per port and /raw/<block> RawRow rows
 # metadata record names
 RUN, VERSIONS, META, PARAMS, GUARDS, OUTCOME, SUMMARY = (
     "quadform", "quadform.versions", "quadform.meta", "quadform.params", "quadform.guards",
@@ -24,8 +25,8 @@ PARAMS_JSON, GUARDS_JSON, SUMMARY_JSON = "params.json", "guards.json", "summary.
 _HIDDEN = ("scenario_text",)  # stored as an attachment, not in quadform.meta
 
 
-def versions() -> dict[str, str]:
-    """Versions of Python and of the packages that wrote the log."""
+@lru_cache(maxsize=1)
+def _versions() -> tuple[tuple[str, str], ...]:
     import quadform
 
     out = {"python": platform.python_version(), "numpy": np.__version__, "quadform": quadform.__version__}
@@ -34,7 +35,12 @@ def versions() -> dict[str, str]:
             out[dist] = _im.version(dist)
         except _im.PackageNotFoundError:
             out[dist] = "not installed"
-    return out
+    return tuple(out.items())
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the packages that wrote the log (looked up once a process)."""
+    return dict(_versions())
 
 
 def sanitize(obj: Any, keep_paths: bool = False) -> Any:
@@ -65,13 +71,14 @@ def dumps(obj: Any) -> str:
 
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, str]:
-    """``{"a": {"b": 1}}`` -> ``{"a.b": "1"}``: a record Foxglove shows key by key."""
+    """``{"a": {"b": 1}}`` -> ``{"a.b": "1"}``: a record Foxglove shows key by key (of a
+    ``sanitize``d object)."""
     if isinstance(obj, dict) and obj:
         out: dict[str, str] = {}
         for k, v in obj.items():
             out.update(flatten(v, f"{prefix}.{k}" if prefix else str(k)))
         return out
-    return {prefix or "value": obj if isinstance(obj, str) else dumps(obj)}
+    return {prefix or "value": obj if isinstance(obj, str) else json.dumps(obj, separators=(",", ":"), allow_nan=True)}
 
 
 def scenario_name(meta: dict[str, Any], override: str | None = None) -> str | None:

@@ -1,8 +1,10 @@
 """Reading a quadform MCAP log back: ``load_mcap(path) -> Result``, bit for bit.
 
-The arrays come from the ``/raw/<block>`` channels (exact float64 time and values); signal
-paths, shapes, units and descriptions from the channel metadata; run metadata, summary and
-outcome from the metadata records and attachments. The file is read sequentially with the
+The arrays come from the block channels ``/<block>`` (exact float64 time and values, decoded
+with numpy from the fixed layout that the channel's ``signals`` metadata describes; logs of the
+first format, with ``/raw/<block>`` RawRow channels, are read too); signal paths, shapes, units
+and descriptions from the channel metadata; run metadata, summary and outcome from the
+metadata records and attachments. The file is read sequentially with the
 ``mcap`` library's stream reader with CRC validation, so a file cut short by SIGKILL is read up
 to its last complete chunk (``load_truncated``).
 """
@@ -111,8 +113,8 @@ def read_mcap(path: str | os.PathLike[str], *, allow_truncated: bool = False) ->
     truncated = not st.footer
     if error is not None and (finished_magic or not truncated):
         raise McapLogError(f"{path}: corrupt MCAP file ({type(error).__name__}: {error})")
-    if md.RUN not in st.metadata and not st.raw:
-        raise McapLogError(f"{path}: not a quadform log (no '{md.RUN}' metadata and no /raw channels)")
+    if md.RUN not in st.metadata and not st.data:
+        raise McapLogError(f"{path}: not a quadform log (no '{md.RUN}' metadata and no block channels)")
     if truncated and not allow_truncated:
         raise TruncatedLogError(f"{path}: the file is truncated (not finished by its writer, e.g. the run was killed); "
                                 "read its complete chunks with quadform.mcaplog.load_truncated(path)")
@@ -136,7 +138,7 @@ class _State:
         self.schemas: dict[int, str] = {}
         self.channels: dict[int, Channel] = {}
         self.topics: dict[int, TopicInfo] = {}
-        self.raw: dict[int, list[bytes]] = {}
+        self.data: dict[int, list[bytes]] = {}  # data channel (block or RawRow) -> its messages
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: dict[str, bytes] = {}
         self.chunks = 0
@@ -157,16 +159,16 @@ def _scan(reader: StreamReader, st: _State) -> None:
 def _record(rec: Any, st: _State) -> None:
     if isinstance(rec, Message):
         st.topics[rec.channel_id].messages += 1
-        raw = st.raw.get(rec.channel_id)
-        if raw is not None:
-            raw.append(rec.data)
+        msgs = st.data.get(rec.channel_id)
+        if msgs is not None:
+            msgs.append(rec.data)
     elif isinstance(rec, Channel):
         if rec.id not in st.channels:
             st.channels[rec.id] = rec
             name = st.schemas.get(rec.schema_id, "")
             st.topics[rec.id] = TopicInfo(rec.topic, name, rec.message_encoding, 0, dict(rec.metadata))
-            if name == schemas.RAW_ROW:
-                st.raw[rec.id] = []
+            if "signals" in rec.metadata and rec.message_encoding == "protobuf":  # a block (or RawRow) channel
+                st.data[rec.id] = []
     elif isinstance(rec, Schema):
         st.schemas.setdefault(rec.id, rec.name)
     elif isinstance(rec, Metadata):
@@ -179,24 +181,20 @@ def _record(rec: Any, st: _State) -> None:
         st.footer = True
 
 
-def _decode_raw(topic: str, msgs: list[bytes], n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(t, values) of RawRow messages with n values each, checked against the fixed layout."""
-    head = schemas.raw_header(n)
-    size = len(head) + 8 * n
-    if not msgs:
-        return np.zeros(0), np.zeros((0, n))
-    blob = b"".join(msgs)
-    if len(blob) != size * len(msgs):
-        raise McapLogError(f"{topic}: raw rows are not {size} bytes each (expected {n} values)")
-    a = np.frombuffer(blob, np.uint8).reshape(len(msgs), size)
-    tmpl = np.frombuffer(head, np.uint8)
-    mask = np.ones(len(head), bool)
-    mask[1:9] = False
-    if not (a[:, :len(head)][:, mask] == tmpl[mask]).all():
-        raise McapLogError(f"{topic}: a raw row does not have the quadform.RawRow layout")
-    t = a[:, 1:9].copy().view("<f8").reshape(-1).astype(float)
-    v = a[:, len(head):].copy().view("<f8").reshape(len(msgs), n).astype(float)
-    return t, v
+def _decode(topic: str, schema: str, sigs: list[dict[str, Any]], msgs: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
+    """(t, values) of the messages of a block channel (or a RawRow one), checked against the
+    fixed layout of its signals: all of them decoded in one numpy pass."""
+    n, shapes = 0, []
+    for rec in sigs:
+        size = _size(rec)
+        shapes.append((tuple(rec["shape"]), list(range(1 + n, 1 + n + size))))
+        n += size
+    layout = schemas.raw_layout(0, list(range(1, 1 + n))) if schema == schemas.RAW_ROW else schemas.block_layout(0, shapes)
+    try:
+        v = schemas.RowEncoder([layout]).decode(b"".join(msgs), topic)
+    except ValueError as e:
+        raise McapLogError(str(e)) from None
+    return v[:, 0], v[:, 1:]
 
 
 def _increasing(t: np.ndarray) -> np.ndarray:
@@ -208,29 +206,28 @@ def _increasing(t: np.ndarray) -> np.ndarray:
 
 
 def _assemble(path: str, st: _State, truncated: bool) -> tuple[Result, str]:
-    groups: list[tuple[str, list[dict[str, Any]], list[bytes]]] = []
-    for cid, msgs in st.raw.items():
+    decoded = []
+    for cid, msgs in st.data.items():
         ch = st.channels[cid]
         try:
             sigs = json.loads(ch.metadata["signals"])
-        except (KeyError, ValueError):
-            raise McapLogError(f"{path}: raw channel {ch.topic} has no 'signals' metadata") from None
-        groups.append((ch.topic, sigs, msgs))
-    decoded = []
-    for topic, sigs, msgs in groups:
-        n = sum(_size(rec) for rec in sigs)
-        t, v = _decode_raw(topic, msgs, n)
+            ok = all({"path", "shape"} <= set(r) for r in sigs)
+        except (ValueError, TypeError):
+            ok = False
+        if not ok:
+            raise McapLogError(f"{path}: channel {ch.topic} has bad 'signals' metadata")
+        t, v = _decode(f"{path}: {ch.topic}", st.schemas.get(ch.schema_id, ""), sigs, msgs)
         keep = _increasing(t)  # a row logged twice by an interrupted writer counts once
         decoded.append((sigs, t[keep], v[keep]))
     counts = [len(t) for _, t, _ in decoded]
     m = min(counts, default=0)
     status = (st.metadata.get(md.OUTCOME) or {}).get("status")
     if len(set(counts)) > 1 and not truncated and status == "ok":
-        raise McapLogError(f"{path}: raw channels have different numbers of rows: {counts}")
+        raise McapLogError(f"{path}: block channels have different numbers of rows: {counts}")
     t = decoded[0][1][:m] if decoded else np.zeros(0)
     for sigs, tc, _ in decoded[1:]:
         if not np.array_equal(tc[:m], t):
-            raise McapLogError(f"{path}: raw channels disagree on the time of their rows")
+            raise McapLogError(f"{path}: block channels disagree on the time of their rows")
     columns: dict[str, tuple[dict[str, Any], np.ndarray]] = {}  # path -> (record, (m, size) values)
     for sigs, _, v in decoded:
         j = 0
@@ -239,7 +236,7 @@ def _assemble(path: str, st: _State, truncated: bool) -> tuple[Result, str]:
             columns[rec["path"]] = (rec, v[:m, j:j + size])
             j += size
     # the writer's signal list (written when the log was opened) fixes the order, and names the
-    # signals of raw channels that never got a message (a run that failed before its first row)
+    # signals of block channels that never got a message (a run that failed before its first row)
     records = _stored_signals(st) or [rec for rec, _ in columns.values()]
     infos: list[SignalInfo] = []
     cols: list[np.ndarray] = []
@@ -248,7 +245,7 @@ def _assemble(path: str, st: _State, truncated: bool) -> tuple[Result, str]:
         port = Port(rec["path"].rsplit(".", 1)[1], tuple(rec["shape"]), rec["unit"], rec.get("description", ""))
         got = columns.get(rec["path"])
         if got is None and m:
-            raise McapLogError(f"{path}: no raw data for signal {rec['path']}")
+            raise McapLogError(f"{path}: no data for signal {rec['path']}")
         infos.append(SignalInfo(rec["path"], off, port))
         cols.append(got[1] if got is not None else np.zeros((0, port.size)))
         off += port.size

@@ -10,35 +10,44 @@ entries of the signal buffer (see ``SignalInfo.offset``).
 * formation link (optional, ``meta["formation"]``): ``name``, ``leader``, the follower's plant
   (``follower`` or ``plant``), ``r_a``, ``r_c`` and the thrust signal (``thrust``, or
   ``<saturation>.u`` when a ``saturation`` block is named).
+
+``/tf`` and ``/scene/dynamic`` (30 Hz) are encoded for a whole batch of rows at once, like the
+block messages: numpy computes their numbers and fills a fixed-layout template, and only the
+timestamp and the length prefixes around it are joined per message (``_Entities``); the 1 Hz
+``/scene/models`` and ``/scene/paths`` are built from foxglove-sdk message objects.
 """
 from __future__ import annotations
 
 import math
+import struct
 import warnings
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any, Sequence
 
 import numpy as np
 from foxglove.messages import (
-    ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
-    LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
-    TextPrimitive, Timestamp, Vector3,
+    Color, CubePrimitive, CylinderPrimitive, LinePrimitive, Point3, Pose, Quaternion, SceneEntity,
+    SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp, Vector3,
 )
 
 from ..result import SignalInfo
+from .schemas import Layout, RowEncoder, _tag, _varint, fixed_fields
 
 WORLD = "world"
 PALETTE = [(0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),
            (0.58, 0.4, 0.74), (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.5, 0.5, 0.5)]
-_ARROW_UP = Quaternion(x=0.0, y=-math.sqrt(0.5), z=0.0, w=math.sqrt(0.5))  # +x -> +z
+_ARROW_UP_XYZW = (0.0, -math.sqrt(0.5), 0.0, math.sqrt(0.5))  # +x -> +z
 _IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+_LINK_OK, _LINK_BAD, _THRUST = (0.2, 0.85, 0.3, 1.0), (1.0, 0.1, 0.1, 1.0), (1.0, 0.6, 0.0, 1.0)  # rgba
 
 
-def euler_zyx_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of R = Rz(psi) Ry(theta) Rx(phi), the rotation of the plant's R(q)."""
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+def euler_zyx_to_quaternion(phi: Any, theta: Any, psi: Any) -> tuple[Any, Any, Any, Any]:
+    """(x, y, z, w) of R = Rz(psi) Ry(theta) Rx(phi), the rotation of the plant's R(q);
+    for numbers or, element by element, for arrays."""
+    cr, sr = np.cos(0.5 * phi), np.sin(0.5 * phi)
+    cp, sp = np.cos(0.5 * theta), np.sin(0.5 * theta)
+    cy, sy = np.cos(0.5 * psi), np.sin(0.5 * psi)
     return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
             cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
@@ -183,8 +192,74 @@ def _v(row: np.ndarray, cols: list[int]) -> tuple[float, float, float]:
     return float(row[cols[0]]), float(row[cols[1]]), float(row[cols[2]])
 
 
+def _size(items: Layout) -> int:
+    return sum(8 if isinstance(it, int) else len(it) for it in items)
+
+
+def _sub(field: int, items: Layout) -> Layout:
+    """A submessage field with fixed-layout content."""
+    return [_tag(field, 2) + _varint(_size(items)), *items]
+
+
+def _string(field: int, text: str) -> bytes:
+    data = text.encode()
+    return _tag(field, 2) + _varint(len(data)) + data
+
+
+def _doubles(field0: int, values: Sequence[float]) -> bytes:
+    """Constant ``double`` fields field0, field0 + 1, ..."""
+    return b"".join(_tag(field0 + i, 1) + struct.pack("<d", v) for i, v in enumerate(values))
+
+
+@lru_cache(maxsize=256)  # /tf and /scene/dynamic of a row share it
+def _timestamp_field(ns: int) -> bytes:
+    """Field 1, a ``google.protobuf.Timestamp`` (seconds, nanos varints), of ns >= 0."""
+    sec, nanos = divmod(ns, 1_000_000_000)
+    body = (b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nanos) if nanos else b"")
+    return b"\x0a" + _varint(len(body)) + body
+
+
+class _Entities:
+    """A message of repeated entities (``FrameTransforms.transforms`` = 1, ``SceneUpdate.entities``
+    = 2), each its timestamp (field 1) and then a fixed layout over the columns of a number
+    matrix with one row per message. The timestamp is a few varint bytes, so the messages are
+    encoded in groups of one timestamp length: one numpy pass fills the layouts and the
+    timestamps of a group, and each message is then one slice of its group's bytes."""
+
+    def __init__(self, field: int, entities: list[Layout]) -> None:
+        self._field, self._entities = field, entities
+        self._by_length: dict[int, tuple[RowEncoder, np.ndarray]] = {}
+
+    def _layout(self, k: int) -> tuple[RowEncoder, np.ndarray]:
+        """Encoder of the messages with a k-byte timestamp field, and where those bytes go."""
+        got = self._by_length.get(k)
+        if got is None:
+            heads = [_tag(self._field, 2) + _varint(k + _size(items)) for items in self._entities]
+            enc = RowEncoder([[h, bytes(k), *items] for h, items in zip(heads, self._entities)])
+            where = np.array([a + len(h) + j for (a, _), h in zip(enc.bounds, heads) for j in range(k)], np.intp)
+            got = self._by_length[k] = (enc, where)
+        return got
+
+    def encode(self, numbers: np.ndarray, ns: Sequence[int]) -> list[bytes]:
+        stamps = [_timestamp_field(t) for t in ns]
+        groups: dict[int, list[int]] = {}
+        for r, ts in enumerate(stamps):
+            groups.setdefault(len(ts), []).append(r)
+        out = [b""] * len(stamps)
+        for k, rows in groups.items():
+            enc, where = self._layout(k)
+            a = enc.encode_array(numbers[rows])
+            ts = np.frombuffer(b"".join([stamps[r] for r in rows]), np.uint8).reshape(len(rows), k)
+            a[:, where] = np.tile(ts, len(self._entities))
+            blob, size = a.tobytes(), enc.row_size
+            for j, r in enumerate(rows):
+                out[r] = blob[j * size:(j + 1) * size]
+        return out
+
+
 class SceneBuilder:
-    """Builds the ``/tf`` and ``/scene/*`` messages of one row."""
+    """Builds the encoded ``/tf`` and ``/scene/*`` messages: ``transforms`` and ``dynamic`` for
+    many rows at once (see ``_Entities``), ``models`` and ``paths`` for one."""
 
     def __init__(self, cast: Cast, options: SceneOptions | None = None) -> None:
         self.cast, self.opt = cast, options or SceneOptions()
@@ -192,27 +267,68 @@ class SceneBuilder:
         self.trails: dict[str, list[Point3]] = {x.path: [] for x in self._movers}
         self._trail_dt = 1.0 / self.opt.trail_rate
         self._next_trail = -math.inf
+        # FrameTransform {timestamp 1, parent 2, child 3, translation 4, rotation 5}: 7 numbers each
+        frames = [*cast.vehicles, *cast.leaders]
+        self._tf = _Entities(1, [[_string(2, WORLD), _string(3, x.path), *_sub(4, fixed_fields([7 * i, 7 * i + 1, 7 * i + 2])),
+                                  *_sub(5, fixed_fields([7 * i + 3, 7 * i + 4, 7 * i + 5, 7 * i + 6]))]
+                                 for i, x in enumerate(frames)])
+        # SceneEntity {timestamp 1, frame_id 2, id 3, frame_locked 5, arrows 7, lines 11}
+        ents: list[Layout] = []
+        for j, k in enumerate(cast.links):  # 10 numbers: leader p, follower p, rgba
+            c = 10 * j
+            line = [_doubles(3, [0.04]), *_sub(5, fixed_fields([c, c + 1, c + 2])), *_sub(5, fixed_fields([c + 3, c + 4, c + 5])),
+                    *_sub(6, fixed_fields([c + 6, c + 7, c + 8, c + 9]))]  # thickness, points, color
+            ents.append([_string(2, WORLD), _string(3, f"link/{k.name}"), *_sub(11, line)])
+        self._thrusters = [v for v in cast.vehicles if v.thrust is not None]
+        for i, v in enumerate(self._thrusters):  # 1 number: the shaft length
+            pose = _sub(1, [*_sub(1, []), *_sub(2, [_doubles(1, _ARROW_UP_XYZW)])])
+            arrow = [*pose, _tag(2, 1), 10 * len(cast.links) + i, _doubles(3, [0.05, 0.15, 0.12]), *_sub(6, [_doubles(1, _THRUST)])]
+            ents.append([_string(2, v.path), _string(3, f"thrust/{v.path}"), _tag(5, 0) + b"\x01", *_sub(7, arrow)])
+        self._dyn = _Entities(2, ents)
+        self._models: _Entities | None = None
 
-    def transforms(self, row: np.ndarray, ns: int) -> FrameTransforms:
-        ts = _ts(ns)
-        out = []
+    def transforms(self, rows: np.ndarray, ns: Sequence[int]) -> list[bytes]:
+        """``foxglove.FrameTransforms`` of each row: world -> every vehicle (position, ZYX
+        attitude) and leader (position, yaw)."""
+        zero, one = np.zeros(rows.shape[0]), np.ones(rows.shape[0])
+        cols: list[Any] = []
         for v in self.cast.vehicles:
-            x, y, z = _v(row, v.p)
-            qx, qy, qz, qw = euler_zyx_to_quaternion(*_v(row, v.q)) if v.q else (0.0, 0.0, 0.0, 1.0)
-            out.append(FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=v.path,
-                                      translation=Vector3(x=x, y=y, z=z), rotation=Quaternion(x=qx, y=qy, z=qz, w=qw)))
+            cols += [rows[:, c] for c in v.p]
+            cols += euler_zyx_to_quaternion(*(rows[:, c] for c in v.q)) if v.q else (zero, zero, zero, one)
         for ld in self.cast.leaders:
-            x, y, z = _v(row, ld.p)
-            psi = float(row[ld.psi]) if ld.psi is not None else 0.0
-            out.append(FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=ld.path,
-                                      translation=Vector3(x=x, y=y, z=z),
-                                      rotation=Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi), w=math.cos(0.5 * psi))))
-        return FrameTransforms(transforms=out)
+            half = 0.5 * rows[:, ld.psi] if ld.psi is not None else zero
+            cols += [*(rows[:, c] for c in ld.p), zero, zero, np.sin(half), np.cos(half)]
+        return self._tf.encode(np.column_stack(cols) if cols else np.zeros((rows.shape[0], 0)), ns)
 
-    def models(self, ns: int) -> SceneUpdate:
-        """Frame-locked models: quadrotors (a '+' of arms, rotors, body), leaders and the
-        avoidance (r_a) and measurement (r_c) spheres around each leader."""
-        ts, a = _ts(ns), self.opt.arm
+    def dynamic(self, rows: np.ndarray, ns: Sequence[int]) -> list[bytes]:
+        """``foxglove.SceneUpdate`` of each row: leader -> follower links (green inside
+        r_a < l < r_c, red outside) and thrust arrows."""
+        cols: list[Any] = []
+        for k in self.cast.links:
+            pl, pf = rows[:, k.leader.p], rows[:, k.follower.p]
+            dist = np.sqrt(np.einsum("ij,ij->i", pf - pl, pf - pl))
+            ok = ~((dist <= k.r_a) | (dist >= k.r_c))
+            cols += [*pl.T, *pf.T, *np.where(ok[None, :], np.array(_LINK_OK)[:, None], np.array(_LINK_BAD)[:, None])]
+        for v in self._thrusters:
+            u = rows[:, v.thrust]
+            cols.append(np.where(u > 0.0, u, 0.0) * self.opt.thrust_scale)
+        return self._dyn.encode(np.column_stack(cols) if cols else np.zeros((rows.shape[0], 0)), ns)
+
+    def models(self, ns: int) -> bytes:
+        """``foxglove.SceneUpdate``: frame-locked models (the same every time but for the time)."""
+        if self._models is None:  # each entity without its timestamp, as foxglove encodes it
+            ents = []
+            for e in self._model_entities():
+                data = SceneUpdate(entities=[e]).encode()  # field 2: tag, varint length, entity
+                i = 1 + next(j for j, b in enumerate(data[1:]) if b < 0x80) + 1
+                ents.append([data[i:]])
+            self._models = _Entities(2, ents)
+        return self._models.encode(np.zeros((1, 0)), [ns])[0]
+
+    def _model_entities(self) -> list[SceneEntity]:
+        """Quadrotors (a '+' of arms, rotors, body), leaders and the avoidance (r_a) and
+        measurement (r_c) spheres around each leader."""
+        a = self.opt.arm
         ents = []
         for v in self.cast.vehicles:
             c = v.color
@@ -225,7 +341,7 @@ class SceneBuilder:
                       for x, y in ((a, 0.0), (-a, 0.0), (0.0, a), (0.0, -a))]
             label = TextPrimitive(pose=_pose(z=0.6 * a), billboard=True, font_size=14.0, scale_invariant=True,
                                   color=_color((1.0, 1.0, 1.0)), text=v.path)
-            ents.append(SceneEntity(timestamp=ts, frame_id=v.path, id=f"vehicle/{v.path}", frame_locked=True,
+            ents.append(SceneEntity(frame_id=v.path, id=f"vehicle/{v.path}", frame_locked=True,
                                     cubes=arms, cylinders=rotors, texts=[label]))
         seen: set[tuple[str, float, float]] = set()
         for ld in self.cast.leaders:
@@ -240,29 +356,14 @@ class SceneBuilder:
                         spheres.append(SpherePrimitive(pose=_pose(), size=Vector3(x=2 * r, y=2 * r, z=2 * r), color=_color(rgb, alpha)))
             label = TextPrimitive(pose=_pose(z=0.6 * a), billboard=True, font_size=14.0, scale_invariant=True,
                                   color=_color((1.0, 0.84, 0.0)), text=ld.path)
-            ents.append(SceneEntity(timestamp=ts, frame_id=ld.path, id=f"leader/{ld.path}", frame_locked=True,
+            ents.append(SceneEntity(frame_id=ld.path, id=f"leader/{ld.path}", frame_locked=True,
                                     spheres=spheres, texts=[label]))
-        return SceneUpdate(entities=ents)
+        return ents
 
-    def dynamic(self, row: np.ndarray, ns: int) -> SceneUpdate:
-        """Leader -> follower links (green inside r_a < l < r_c, red outside) and thrust arrows."""
-        ts = _ts(ns)
-        ents = []
-        for k in self.cast.links:
-            pf, pl = _v(row, k.follower.p), _v(row, k.leader.p)
-            dist = math.dist(pf, pl)
-            ok = not (dist <= k.r_a or dist >= k.r_c)
-            line = LinePrimitive(thickness=0.04, points=[Point3(x=pl[0], y=pl[1], z=pl[2]), Point3(x=pf[0], y=pf[1], z=pf[2])],
-                                 color=_color((0.2, 0.85, 0.3) if ok else (1.0, 0.1, 0.1)))
-            ents.append(SceneEntity(timestamp=ts, frame_id=WORLD, id=f"link/{k.name}", lines=[line]))
-        for v in self.cast.vehicles:
-            if v.thrust is None:
-                continue
-            length = max(0.0, float(row[v.thrust])) * self.opt.thrust_scale
-            arrow = ArrowPrimitive(pose=_pose(q=_ARROW_UP), shaft_length=length, shaft_diameter=0.05,
-                                   head_length=0.15, head_diameter=0.12, color=_color((1.0, 0.6, 0.0)))
-            ents.append(SceneEntity(timestamp=ts, frame_id=v.path, id=f"thrust/{v.path}", frame_locked=True, arrows=[arrow]))
-        return SceneUpdate(entities=ents)
+    @property
+    def next_trail(self) -> float:
+        """The simulation time of the next trail point (``sample_trails`` does nothing before)."""
+        return self._next_trail
 
     def sample_trails(self, row: np.ndarray) -> None:
         """Append the current positions to the trails at ``trail_rate`` (simulation time)."""
@@ -278,8 +379,8 @@ class SceneBuilder:
                 self.trails[k] = self.trails[k][::2]
             self._trail_dt *= 2.0
 
-    def paths(self, row: np.ndarray, ns: int) -> SceneUpdate:
-        """The leader's path and the vehicles' trails so far (world frame)."""
+    def paths(self, row: np.ndarray, ns: int) -> bytes:
+        """``foxglove.SceneUpdate``: the leader's path and the vehicles' trails so far (world frame)."""
         ts = _ts(ns)
         ents = []
         colors = {ld.path: (1.0, 0.84, 0.0) for ld in self.cast.leaders} | {v.path: v.color for v in self.cast.vehicles}
@@ -289,4 +390,4 @@ class SceneBuilder:
             line = LinePrimitive(thickness=0.03 if name in {ld.path for ld in self.cast.leaders} else 0.015,
                                  points=[*pts, Point3(x=px, y=py, z=pz)], color=_color(colors[name], 0.8))
             ents.append(SceneEntity(timestamp=ts, frame_id=WORLD, id=f"path/{name}", lines=[line]))
-        return SceneUpdate(entities=ents)
+        return SceneUpdate(entities=ents).encode()

@@ -1,55 +1,94 @@
-"""The quadform protobuf messages of a log, and how one row of them is encoded at once.
+"""The quadform protobuf messages of a log, and how rows of them are encoded and decoded at once.
 
-All quadform messages consist of ``double`` fields only, so each one has a fixed layout and
-is encoded without a protobuf runtime: constant tag bytes and little-endian float64 values
-(protobuf's wire format for ``double``). Every field is written, zeros included, which is
-valid protobuf. Messages (package ``quadform``)::
+Every quadform message has a fixed layout, so it is encoded without a protobuf runtime: constant
+tag and length bytes and little-endian float64 values (protobuf's wire format for ``double``).
+Every field is written, zeros included, which is valid protobuf. Messages (package ``quadform``)::
 
-    Scalar          { double value = 1; }                      scalar port
-    Vector3         { double x = 1; double y = 2; double z = 3; }   3-vector port
-    Vector          { repeated double data = 1; }              other vector ports (packed)
-    RawRow          { double t = 1; repeated double data = 2; }     all logged outputs of a block
-    FormationSafety { double distance = 1; double margin_avoidance = 2;
-                      double margin_measurement = 3; }         l, l - r_a, r_c - l
+    Vector3         { double x = 1; double y = 2; double z = 3; }         (types.proto)
+    FormationSafety { double distance = 1; double margin_avoidance = 2;   l, l - r_a, r_c - l
+                      double margin_measurement = 3; }                    (types.proto)
+    <Block>         { double t = 1; <port 1> = 2; <port 2> = 3; ... }     one per block layout
 
-The schema of every channel is the serialized ``FileDescriptorSet`` of this one file, as
-Foxglove expects for ``protobuf`` channels.
+A block message has the exact simulation time ``t`` and one field per logged port, named after
+it: ``double`` (scalar), ``quadform.Vector3`` (3-vector, a 27-byte submessage) or packed
+``repeated double`` (any other size). The schema of a channel is a serialized
+``FileDescriptorSet`` (types.proto, plus the block's own file), as Foxglove expects.
+``RawRow`` is the time-and-values row of the first log format; only the reader still uses it.
 """
 from __future__ import annotations
 
+import re
 from functools import lru_cache
+from typing import Sequence
 
 import numpy as np
 
 PACKAGE = "quadform"
-SCALAR, VECTOR3, VECTOR, RAW_ROW, SAFETY = (f"{PACKAGE}.{n}" for n in ("Scalar", "Vector3", "Vector", "RawRow", "FormationSafety"))
+VECTOR3, SAFETY, RAW_ROW = f"{PACKAGE}.Vector3", f"{PACKAGE}.FormationSafety", f"{PACKAGE}.RawRow"
+TYPES_PROTO = "quadform/types.proto"
+_TYPES = {"Vector3": ("x", "y", "z"), "FormationSafety": ("distance", "margin_avoidance", "margin_measurement")}
 
-_FIELDS: dict[str, list[tuple[str, bool]]] = {  # message -> [(field, repeated)], numbered from 1
-    "Scalar": [("value", False)],
-    "Vector3": [("x", False), ("y", False), ("z", False)],
-    "Vector": [("data", True)],
-    "RawRow": [("t", False), ("data", True)],
-    "FormationSafety": [("distance", False), ("margin_avoidance", False), ("margin_measurement", False)],
-}
+Shape = tuple[int, ...]
+
+
+def _d():  # the descriptor protos, imported late (protobuf is only needed to build schemas)
+    from google.protobuf import descriptor_pb2
+
+    return descriptor_pb2
+
+
+def _double(m, name: str, number: int, repeated: bool = False) -> None:
+    d = _d().FieldDescriptorProto
+    m.field.add(name=name, number=number, type=d.TYPE_DOUBLE, json_name=name,
+                label=d.LABEL_REPEATED if repeated else d.LABEL_OPTIONAL)
+
+
+def _types_file():
+    f = _d().FileDescriptorProto(name=TYPES_PROTO, package=PACKAGE, syntax="proto3")
+    for msg, fields in _TYPES.items():
+        m = f.message_type.add(name=msg)
+        for i, name in enumerate(fields, 1):
+            _double(m, name, i)
+    return f
 
 
 @lru_cache(maxsize=1)
-def descriptor_set() -> bytes:
-    """Serialized ``google.protobuf.FileDescriptorSet`` describing the messages above."""
-    from google.protobuf import descriptor_pb2 as d
-
-    fds = d.FileDescriptorSet()
-    f = fds.file.add(name="quadform/log.proto", package=PACKAGE, syntax="proto3")
-    for msg, fields in _FIELDS.items():
-        m = f.message_type.add(name=msg)
-        for i, (name, repeated) in enumerate(fields, 1):
-            m.field.add(name=name, number=i, type=d.FieldDescriptorProto.TYPE_DOUBLE,
-                        label=d.FieldDescriptorProto.LABEL_REPEATED if repeated else d.FieldDescriptorProto.LABEL_OPTIONAL,
-                        json_name=name)
+def types_descriptor_set() -> bytes:
+    """Serialized ``FileDescriptorSet`` of types.proto: the schema of ``/formation/*``."""
+    fds = _d().FileDescriptorSet()
+    fds.file.append(_types_file())
     return fds.SerializeToString(deterministic=True)
 
 
+def block_descriptor_set(name: str, ports: Sequence[tuple[str, Shape]]) -> bytes:
+    """Serialized ``FileDescriptorSet`` of the block message ``quadform.<name>`` with these ports."""
+    d = _d()
+    fds = d.FileDescriptorSet()
+    fds.file.append(_types_file())
+    f = fds.file.add(name=f"quadform/{name}.proto", package=PACKAGE, syntax="proto3", dependency=[TYPES_PROTO])
+    m = f.message_type.add(name=name)
+    _double(m, "t", 1)
+    for number, (port, shape) in enumerate(ports, 2):
+        if shape == (3,):
+            m.field.add(name=port, number=number, type=d.FieldDescriptorProto.TYPE_MESSAGE, type_name=f".{VECTOR3}",
+                        label=d.FieldDescriptorProto.LABEL_OPTIONAL, json_name=port)
+        else:
+            _double(m, port, number, repeated=shape != ())
+    return fds.SerializeToString(deterministic=True)
+
+
+def message_name(kind: str) -> str:
+    """A protobuf message name from a block type: ``thrust_saturation`` -> ``ThrustSaturation``."""
+    name = "".join(w[:1].upper() + w[1:] for w in re.split(r"[^A-Za-z0-9]+", kind))
+    return name if re.match(r"[A-Za-z]", name) else "Block" + name
+
+
+_SMALL = [bytes((i,)) for i in range(128)]
+
+
 def _varint(n: int) -> bytes:
+    if n < 128:
+        return _SMALL[n]
     out = bytearray()
     while True:
         b = n & 0x7F
@@ -68,7 +107,7 @@ Layout = list[Item]
 
 
 def fixed_fields(cols: list[int]) -> Layout:
-    """``double`` fields 1..n holding the given columns (Scalar, Vector3, FormationSafety)."""
+    """``double`` fields 1..n holding the given columns (Vector3, FormationSafety)."""
     out: Layout = []
     for i, c in enumerate(cols, 1):
         out += [_tag(i, 1), c]
@@ -80,29 +119,30 @@ def packed(field: int, cols: list[int]) -> Layout:
     return [_tag(field, 2) + _varint(8 * len(cols)), *cols]
 
 
-def signal_layout(cols: list[int]) -> tuple[str, Layout]:
-    """Schema name and layout of the plot message of a port with these columns."""
-    if len(cols) == 1:
-        return SCALAR, fixed_fields(cols)
-    if len(cols) == 3:
-        return VECTOR3, fixed_fields(cols)
-    return VECTOR, packed(1, cols)
+def block_layout(t_col: int, ports: Sequence[tuple[Shape, list[int]]]) -> Layout:
+    """Layout of a block message: ``t`` from column t_col, then each port (shape, its columns)."""
+    out: Layout = [_tag(1, 1), t_col]
+    for number, (shape, cols) in enumerate(ports, 2):
+        if shape == ():
+            out += [_tag(number, 1), cols[0]]
+        elif shape == (3,):
+            out += [_tag(number, 2) + _varint(27), *fixed_fields(cols)]
+        else:
+            out += packed(number, cols)
+    return out
 
 
 def raw_layout(t_col: int, cols: list[int]) -> Layout:
+    """Layout of a ``RawRow`` of the first log format (``t`` = 1, packed ``data`` = 2)."""
     return [_tag(1, 1), t_col, *packed(2, cols)]
-
-
-def raw_header(n: int) -> bytes:
-    """Bytes of a RawRow message of n values before t, and between t and the values."""
-    return _tag(1, 1) + b"\0" * 8 + _tag(2, 2) + _varint(8 * n)
 
 
 class RowEncoder:
     """Encodes a fixed list of messages for many rows of a value matrix in one numpy pass.
 
     ``encode(V)`` returns one bytes object: row r's messages are at
-    ``r * row_size + bounds[j][0] : r * row_size + bounds[j][1]``.
+    ``r * row_size + bounds[j][0] : r * row_size + bounds[j][1]``. ``decode`` is the inverse
+    for one message whose layout names the columns 0..n-1.
     """
 
     def __init__(self, messages: list[Layout]) -> None:
@@ -126,10 +166,31 @@ class RowEncoder:
         self._cols = np.array(cols, dtype=np.intp)
 
     def encode(self, V: np.ndarray) -> bytes:
+        return self.encode_array(V).tobytes()
+
+    def encode_array(self, V: np.ndarray) -> np.ndarray:
+        """The (n, row_size) bytes of ``encode`` as an array."""
         n = V.shape[0]
         out = np.empty((n, self.row_size), np.uint8)
         out[:] = self._template
         if self._cols.size:
             vals = np.ascontiguousarray(V[:, self._cols], dtype="<f8")
             out[:, self._pos] = vals.view(np.uint8).reshape(n, -1)
-        return out.tobytes()
+        return out
+
+    def decode(self, blob: bytes, what: str) -> np.ndarray:
+        """(n, columns) float64 values of n messages of ``row_size`` bytes each, laid end to end.
+
+        Raises ValueError naming ``what`` if a message is not of this layout.
+        """
+        if len(blob) % max(self.row_size, 1):
+            raise ValueError(f"{what}: messages are not {self.row_size} bytes each")
+        a = np.frombuffer(blob, np.uint8).reshape(-1, self.row_size)
+        const = np.ones(self.row_size, bool)
+        const[self._pos] = False
+        if not (a[:, const] == self._template[const]).all():
+            raise ValueError(f"{what}: a message does not have the layout of its channel")
+        vals = np.ascontiguousarray(a[:, self._pos]).view("<f8").astype(float)
+        out = np.empty((a.shape[0], int(self._cols.max(initial=-1)) + 1))
+        out[:, self._cols] = vals
+        return out

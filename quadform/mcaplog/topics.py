@@ -5,12 +5,11 @@ Topic convention (the same for an MCAP file and for the live WebSocket server):
 ========================  ===========================  =====================================
 topic                     schema                       content, Plot message path
 ========================  ===========================  =====================================
-``/<block>/<port>``       ``quadform.Scalar``          scalar port: ``/plant1/u.value``
-                          ``quadform.Vector3``         3-vector: ``/plant1/p.x`` ``.y`` ``.z``
-                          ``quadform.Vector``          other sizes: ``/ctrl/k.data[0]``
-``/raw/<block>``          ``quadform.RawRow``          ``t`` [s, float64] and ``data``: every
-                                                       logged output of the block, in order
-                                                       (``/raw``: all of them, ``raw_groups="run"``)
+``/<block>``              ``quadform.<Type>``          one message per logged row: ``t`` [s,
+                                                       exact float64] and every logged port
+                                                       of the block: ``/f1/ctrl.F`` (scalar),
+                                                       ``/f1/plant.p.x`` ``.y`` ``.z``
+                                                       (3-vector), ``/f1/ctrl.eta1[0]`` (other)
 ``/formation/<name>``     ``quadform.FormationSafety`` ``.distance`` l, ``.margin_avoidance``
                                                        l - r_a, ``.margin_measurement`` r_c - l
 ``/tf``                   ``foxglove.FrameTransforms`` world -> each vehicle and leader
@@ -20,14 +19,19 @@ topic                     schema                       content, Plot message pat
 ``/scene/paths``          ``foxglove.SceneUpdate``     leader path and vehicle trails (1 Hz)
 ========================  ===========================  =====================================
 
-A nested block path ``follower1.plant`` becomes ``/follower1/plant``. 3-vectors are always
-``x, y, z`` = entries 0, 1, 2 (for Euler angles q: phi, theta, psi). Every channel carries the
-unit and description of its port in its metadata. The log time of a message is the simulation
-time in ns; the raw rows keep the exact float64 time and values.
+A nested block path ``follower1.plant`` becomes ``/follower1/plant``. The message of a block
+(``quadform.schemas``) is named after its type (``quadrotor`` -> ``quadform.Quadrotor``, with a
+suffix ``_2``... when blocks of one type log different ports); its fields are ``t`` = 1 and the
+ports = 2, 3, ... in port order: ``double`` (scalar), ``quadform.Vector3`` (3-vector, ``x, y,
+z`` = entries 0, 1, 2; for Euler angles q: phi, theta, psi) or packed ``repeated double``.
+The channel metadata holds the block path, its signals (JSON: path, shape, unit, description;
+what ``load_mcap`` decodes with) and ``unit.<port>``. The log time of a message is the
+simulation time in ns; ``t`` keeps it exactly.
 
 Writing is batched: ``write`` copies the signal buffer into a preallocated block of rows;
-every ``batch_rows`` rows one numpy pass encodes all signal messages of the block and each is
-handed to the context (one call per message, no per-message Python objects besides bytes).
+every ``batch_rows`` rows one numpy pass encodes all block and formation messages (another one
+the /tf and /scene/dynamic messages, ``scene``) and all are handed to the context in one
+C-level loop (one call per message, no per-message Python objects besides bytes).
 """
 from __future__ import annotations
 
@@ -40,7 +44,7 @@ from typing import Any, Sequence
 
 import foxglove
 import numpy as np
-from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+from foxglove.messages import FrameTransforms, SceneUpdate
 
 from ..result import SignalInfo
 from . import schemas
@@ -48,13 +52,9 @@ from .errors import McapLogError
 from .scene import Cast, SceneBuilder, SceneOptions, find_cast, safety_columns
 
 
-def topic_of(path: str) -> str:
-    """``"follower1.plant.p"`` -> ``"/follower1/plant/p"``."""
-    return "/" + path.replace(".", "/")
-
-
-def raw_topic(block: str) -> str:
-    return "/raw/" + block.replace(".", "/")
+def topic_of(block: str) -> str:
+    """``"follower1.plant"`` -> ``"/follower1/plant"``."""
+    return "/" + block.replace(".", "/")
 
 
 def select(signals: Sequence[SignalInfo], ports: Sequence[str] | None) -> list[SignalInfo]:
@@ -80,6 +80,43 @@ def _next_tick(t: float, rate: float) -> float:
     return (math.floor(t * rate + 1e-9) + 1 - 1e-9) / rate
 
 
+def message_names(blocks: dict[str, list[SignalInfo]], types: dict[str, Any]) -> dict[str, str]:
+    """The message name of each block (without ``quadform.``): from its type in ``meta["blocks"]``
+    (or its own name), ``_2``, ``_3``... added for another port layout under the same name."""
+    taken: dict[str, Any] = {"Vector3": None, "FormationSafety": None, "RawRow": None}  # name -> ports
+    out = {}
+    for block, sigs in blocks.items():
+        base = schemas.message_name(str(types.get(block) or block.rsplit(".", 1)[-1]))
+        ports = tuple((s.port.name, s.port.shape) for s in sigs)
+        name, i = base, 1
+        while name in taken and taken[name] != ports:
+            i += 1
+            name = f"{base}_{i}"
+        taken[name] = ports
+        out[block] = name
+    return out
+
+
+def _merge(pending: list[tuple[int, Any, Any]], k: int, lts: list[int], bases: list[Any], msgs: list[bytes],
+           times: list[int]) -> tuple[list[Any], list[bytes], list[int]]:
+    """The k-per-row message lists with the pending (row, base, message)s, in row order, put
+    after the messages of their row."""
+    out_b: list[Any] = []
+    out_m: list[bytes] = []
+    out_t: list[int] = []
+    done = 0
+    for r, base, m in pending:
+        j = (r + 1) * k
+        out_b += bases[done:j]
+        out_m += msgs[done:j]
+        out_t += times[done:j]
+        out_b.append(base)
+        out_m.append(m)
+        out_t.append(lts[r])
+        done = max(done, j)
+    return out_b + bases[done:], out_m + msgs[done:], out_t + times[done:]
+
+
 class Publisher:
     """Creates the channels of a run in ``ctx`` and logs rows to them (see module docstring)."""
 
@@ -95,82 +132,76 @@ class Publisher:
         static_rate: float = 1.0,
         scene: bool = True,
         scene_options: SceneOptions | None = None,
-        raw_groups: str = "block",
     ) -> None:
-        if raw_groups not in ("block", "run"):
-            raise McapLogError(f"McapSink: raw_groups must be 'block' or 'run', got {raw_groups!r}")
         self.signals = list(signals)
         self.selected = select(self.signals, ports)
         width = 1 + sum(s.port.size for s in self.signals)
         self._buf = np.zeros((max(1, batch_rows), width))
         self._n = 0  # rows in the buffer
-        self._done_rows = self._done_pending = 0  # progress of an interrupted flush
         self._origin: float | None = None
         self.rows = 0
         self.t_first: float | None = None
         self.t_last: float | None = None
-        fds = schemas.descriptor_set()
-        sch = {name: foxglove.Schema(name=name, encoding="protobuf", data=fds)
-               for name in (schemas.SCALAR, schemas.VECTOR3, schemas.VECTOR, schemas.RAW_ROW, schemas.SAFETY)}
         self.channels: list[Any] = []
         layouts: list[schemas.Layout] = []
         topics: dict[str, str] = {}
 
-        def channel(topic: str, schema: str, what: str, metadata: dict[str, str]) -> foxglove.Channel:
+        def channel(topic: str, schema: foxglove.Schema, what: str, metadata: dict[str, str]) -> foxglove.Channel:
             if topic in topics:
                 raise McapLogError(f"McapSink: topic {topic} of {what} is also the topic of {topics[topic]}; rename a block")
             topics[topic] = what
-            ch = foxglove.Channel(topic, schema=sch[schema], message_encoding="protobuf", context=ctx, metadata=metadata)
+            ch = foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=ctx, metadata=metadata)
             self.channels.append(ch)
             return ch
 
         logs: list[foxglove.Channel] = []
+        self.blocks: dict[str, list[SignalInfo]] = {}  # block path -> its logged signals, in order
         for s in self.selected:
-            cols = [1 + s.offset + i for i in range(s.port.size)]
-            name, lay = schemas.signal_layout(cols)
-            logs.append(channel(topic_of(s.path), name, f"signal {s.path}",
-                                {"signal": s.path, "unit": s.port.unit, "description": s.port.description,
-                                 "shape": json.dumps(list(s.port.shape))}))
-            layouts.append(lay)
-        self.groups: dict[str, list[SignalInfo]] = {}  # raw topic -> its signals
-        for s in self.selected:
-            self.groups.setdefault(raw_topic(s.block) if raw_groups == "block" else "/raw", []).append(s)
-        for topic, sigs in self.groups.items():
-            cols = [1 + s.offset + i for s in sigs for i in range(s.port.size)]
-            block = sigs[0].block if raw_groups == "block" else ""
-            logs.append(channel(topic, schemas.RAW_ROW, f"raw rows {topic}",
-                                {"block": block, "signals": json.dumps([signal_record(s) for s in sigs])}))
-            layouts.append(schemas.raw_layout(0, cols))
+            self.blocks.setdefault(s.block, []).append(s)
+        names = message_names(self.blocks, dict(meta.get("blocks") or {}))
+        block_schemas: dict[str, foxglove.Schema] = {}
+        for block, sigs in self.blocks.items():
+            bad = next((s for s in sigs if s.port.name == "t"), None)
+            if bad is not None:
+                raise McapLogError(f"McapSink: output port {bad.path} is named 't', the time field of the block's "
+                                   "message; rename the port or leave it out of the log (ports=[...])")
+            name = names[block]
+            if name not in block_schemas:
+                fds = schemas.block_descriptor_set(name, [(s.port.name, s.port.shape) for s in sigs])
+                block_schemas[name] = foxglove.Schema(name=f"{schemas.PACKAGE}.{name}", encoding="protobuf", data=fds)
+            md = {"block": block, "signals": json.dumps([signal_record(s) for s in sigs])}
+            md.update({f"unit.{s.port.name}": s.port.unit for s in sigs})
+            logs.append(channel(topic_of(block), block_schemas[name], f"block {block}", md))
+            layouts.append(schemas.block_layout(0, [(s.port.shape, [1 + s.offset + i for i in range(s.port.size)])
+                                                    for s in sigs]))
+        safety = foxglove.Schema(name=schemas.SAFETY, encoding="protobuf", data=schemas.types_descriptor_set())
         self.cast: Cast = find_cast(self.signals, meta)  # also without the scene: the formation topics
         self._links = self.cast.links
         for j, k in enumerate(self._links):
-            logs.append(channel(f"/formation/{k.name}", schemas.SAFETY, f"formation link {k.name}",
+            logs.append(channel(f"/formation/{k.name}", safety, f"formation link {k.name}",
                                 {"follower": k.follower.path, "leader": k.leader.path, "r_a": repr(k.r_a), "r_c": repr(k.r_c),
                                  "unit": "m", "fields": "distance l; margin_avoidance l - r_a; margin_measurement r_c - l"}))
             layouts.append(schemas.fixed_fields([width + 3 * j, width + 3 * j + 1, width + 3 * j + 2]))
         self._enc = schemas.RowEncoder(layouts)
         self._bases = [ch.base for ch in logs]
-        self._log: Any = type(self._bases[0]).log if self._bases else None
         # message boundaries in the encoded blob of a full batch (messages are contiguous)
         starts = [a for a, _ in self._enc.bounds]
         size = self._enc.row_size
         self._edges: list[int] = [r * size + a for r in range(self._buf.shape[0]) for a in starts] + [self._buf.shape[0] * size]
-        # scene
+        # scene: raw channels with foxglove's schemas, fed with encoded messages like the rest
         self._scene: SceneBuilder | None = None
-        self._pending: list[tuple[int, Any, Any]] = []  # (row in batch, channel, message)
+        self._next_scene = math.inf  # no scene message or trail point due before this time
+        self._pending: list[tuple[int, Any, bytes | None]] = []  # (row in batch, channel base, message)
         if scene and not self.cast.empty:
-            for topic in ("/tf", "/scene/models", "/scene/dynamic", "/scene/paths"):
-                channel_guard = topics.setdefault(topic, "scene")
-                if channel_guard != "scene":
-                    raise McapLogError(f"McapSink: topic {topic} is taken by {channel_guard}; rename a block")
+            tf, update = FrameTransforms.get_schema(), SceneUpdate.get_schema()
+            self._tf, self._models, self._dyn, self._paths = (
+                channel(topic, sch, "the scene", {}).base for topic, sch in
+                (("/tf", tf), ("/scene/models", update), ("/scene/dynamic", update), ("/scene/paths", update)))
             self._scene = SceneBuilder(self.cast, scene_options)
-            self._tf = FrameTransformsChannel("/tf", context=ctx)
-            self._models = SceneUpdateChannel("/scene/models", context=ctx)
-            self._dyn = SceneUpdateChannel("/scene/dynamic", context=ctx)
-            self._paths = SceneUpdateChannel("/scene/paths", context=ctx)
-            self.channels += [self._tf, self._models, self._dyn, self._paths]
             self._rates = (scene_rate, static_rate)
             self._next_t = [-math.inf, -math.inf]  # no tick before these times
+            self._next_scene = -math.inf
+        self._log: Any = type(self.channels[0].base).log if self.channels else None
 
     # -- writing ----------------------------------------------------------------------------
     def ns(self, t: float) -> int:
@@ -178,6 +209,7 @@ class Publisher:
         return int(round((t - self._origin) * 1e9))
 
     def write(self, t: float, values: np.ndarray) -> None:
+        """Buffer one row (the time, then the signal buffer); flush when the batch is full."""
         if self._origin is None:
             self._origin = min(0.0, t)  # log times are >= 0 (MCAP times are unsigned)
             self.t_first = t
@@ -188,34 +220,36 @@ class Publisher:
         self._n = i + 1
         self.rows += 1
         self.t_last = t
-        if self._scene is not None:
+        if t >= self._next_scene:
             self._queue_scene(i, row, t)
-        if self._n == self._buf.shape[0]:
+        if i + 1 == len(self._buf):
             self.flush()
 
     def _queue_scene(self, i: int, row: np.ndarray, t: float) -> None:
-        """Build the scene messages due at this row (at most one per tick of each rate)."""
+        """Note the scene messages due at this row (at most one per tick of each rate): /tf and
+        /scene/dynamic are encoded at the flush, for all rows at once; the 1 Hz ones now."""
         sc = self._scene
         assert sc is not None
         sc.sample_trails(row)
         nxt = self._next_t
         if t >= nxt[0]:
             nxt[0] = _next_tick(t, self._rates[0])
-            ns = self.ns(t)
-            self._pending.append((i, self._tf, sc.transforms(row, ns)))
+            self._pending.append((i, self._tf, None))
             if self.cast.links or any(v.thrust is not None for v in self.cast.vehicles):
-                self._pending.append((i, self._dyn, sc.dynamic(row, ns)))
+                self._pending.append((i, self._dyn, None))
         if t >= nxt[1]:
             nxt[1] = _next_tick(t, self._rates[1])
             ns = self.ns(t)
             self._pending.append((i, self._models, sc.models(ns)))
             self._pending.append((i, self._paths, sc.paths(row, ns)))
+        self._next_scene = min(nxt[0], nxt[1], sc.next_trail)
 
     def flush(self) -> None:
-        """Encode and log the buffered rows (in row order, scene messages after their row).
+        """Encode and log the buffered rows, in row order, scene messages after their row.
 
-        Resumable: if an exception (KeyboardInterrupt) stops it half-way, the next call goes on
-        from the first row not yet logged, so no row is logged twice or lost.
+        All messages of the batch go to the context in one C-level loop (no Python code runs
+        between them, so SIGINT is handled before or after it, not half-way), and the buffer is
+        emptied after it: an interrupted flush is done again by the next call.
         """
         n = self._n
         if n == 0:
@@ -226,27 +260,34 @@ class Publisher:
         blob = self._enc.encode(V)
         assert self._origin is not None
         lts = np.rint((V[:, 0] - self._origin) * 1e9).astype(np.int64)
-        pending = self._pending
-        while self._done_pending < len(pending):
-            r, ch, msg = pending[self._done_pending]
-            if self._done_rows <= r:
-                self._log_rows(blob, lts, self._done_rows, r + 1)
-                self._done_rows = r + 1
-            self._done_pending += 1
-            ch.log(msg, log_time=int(lts[r]))
-        self._log_rows(blob, lts, self._done_rows, n)
-        self._done_rows = self._done_pending = 0
-        pending.clear()
-        self._n = 0
-
-    def _log_rows(self, blob: bytes, lts: np.ndarray, r0: int, r1: int) -> None:
-        """Log the signal messages of rows r0..r1-1: one C-level map over all of them."""
-        if r1 <= r0 or self._log is None:
-            return
         k, e = len(self._bases), self._edges
-        i0, i1 = r0 * k, r1 * k
-        msgs = [blob[a:b] for a, b in zip(e[i0:i1], e[i0 + 1:i1 + 1])]
-        deque(map(self._log, self._bases * (r1 - r0), msgs, np.repeat(lts[r0:r1], k).tolist(), repeat(None)), maxlen=0)
+        bases = self._bases * n
+        msgs = [blob[a:b] for a, b in zip(e[:n * k], e[1:n * k + 1])]
+        times = np.repeat(lts, k).tolist()
+        pending = self._pending
+        if pending:
+            if self._scene is not None:
+                self._encode_scene(V, lts)
+            bases, msgs, times = _merge(pending, k, lts.tolist(), bases, msgs, times)
+        self._send(bases, msgs, times)
+        self._n = 0
+        pending.clear()
+
+    def _encode_scene(self, V: np.ndarray, lts: np.ndarray) -> None:
+        """Fill in the /tf and /scene/dynamic messages of the batch, each kind in one pass."""
+        sc, pending = self._scene, self._pending
+        assert sc is not None
+        for base, encode in ((self._tf, sc.transforms), (self._dyn, sc.dynamic)):
+            idx = [j for j, (_, b, m) in enumerate(pending) if b is base and m is None]
+            if idx:
+                rows = [pending[j][0] for j in idx]
+                for j, m in zip(idx, encode(V[rows], lts[rows].tolist())):
+                    pending[j] = (pending[j][0], base, m)
+
+    def _send(self, bases: list[Any], msgs: list[bytes], times: list[int]) -> None:
+        """``base.log(msg, time)`` for each message: one C-level map, no Python per message."""
+        if bases:
+            deque(map(self._log, bases, msgs, times, repeat(None)), maxlen=0)
 
     def close(self) -> None:
         self.flush()

@@ -23,7 +23,7 @@ from ..result import SignalInfo
 from . import metadata as md
 from .errors import McapLogError
 from .scene import SceneOptions
-from .topics import Publisher, signal_record
+from .topics import Publisher, signal_record, topic_of
 
 
 class McapSink:
@@ -33,10 +33,11 @@ class McapSink:
     all. ``scene_rate``: rate [Hz of simulation time] of ``/tf`` and ``/scene/dynamic``.
     ``scenario_name``: the name under which the scenario file is stored (default: the file
     name of ``meta["scenario_file"]``). ``keep_paths``: keep absolute paths found in ``meta``.
-    ``scene``: also write ``/tf`` and ``/scene/*`` for Foxglove's 3D panel. ``raw_groups``:
-    one ``/raw/<block>`` channel per block (default) or a single ``/raw`` (``"run"``, fewer
-    messages per row). ``batch_rows``: rows encoded per numpy pass. ``chunk_size`` (bytes before
-    compression) and ``flush_every`` (s of simulation time) bound what a SIGKILL can lose.
+    ``scene``: also write ``/tf`` and ``/scene/*`` for Foxglove's 3D panel. ``batch_rows``:
+    rows encoded per numpy pass. ``chunk_size`` (bytes before compression) and ``flush_every``
+    (s of simulation time) bound what a SIGKILL can lose. A logged row is one message per block
+    with logged ports (``/<block>``) and per formation link, plus the scene at its own rates.
+    (``raw_groups`` is gone: every block's one message holds its exact values.)
     """
 
     def __init__(
@@ -51,17 +52,20 @@ class McapSink:
         chunk_size: int = 1 << 20,
         flush_every: float | None = 10.0,
         batch_rows: int = 256,
-        raw_groups: str = "block",
+        raw_groups: Any = None,
         compression: str | None = "zstd",
         compression_level: int = 1,
         scenario_name: str | None = None,
         keep_paths: bool = False,
     ) -> None:
+        if raw_groups is not None:
+            raise McapLogError(f"McapSink: raw_groups={raw_groups!r} is no longer an option: each block is now logged as "
+                               "one message holding its exact values (the /raw topics are gone); drop the argument")
         if compression not in ("zstd", "lz4", None):
             raise McapLogError(f"McapSink: compression must be 'zstd', 'lz4' or None, got {compression!r}")
         self.path = os.fspath(path)
         self._opts: dict[str, Any] = dict(ports=ports, scene=scene, scene_rate=scene_rate, static_rate=static_rate,
-                          scene_options=scene_options, batch_rows=batch_rows, raw_groups=raw_groups)
+                          scene_options=scene_options, batch_rows=batch_rows)
         self._chunk_size, self._flush_every = chunk_size, flush_every
         self._compression, self._level = compression, compression_level
         self._scenario_name, self._keep_paths = scenario_name, keep_paths
@@ -82,8 +86,8 @@ class McapSink:
             raise McapLogError(f"McapSink: cannot create {self.path}: {e.strerror or e}") from None
         self._ctx, self._pub, self.closed = ctx, pub, False
         name = md.scenario_name(meta, self._scenario_name)
-        raw_of = {s.path: topic for topic, sigs in pub.groups.items() for s in sigs}
-        recs = md.open_records(meta, [dict(signal_record(s), raw=raw_of[s.path]) for s in pub.selected], name, self._keep_paths)
+        recs = md.open_records(meta, [dict(signal_record(s), topic=topic_of(s.block)) for s in pub.selected], name,
+                               self._keep_paths)
         for rec_name, rec in recs:
             self._writer.write_metadata(rec_name, rec)
         for att_name, media, data in md.open_attachments(meta, name, self._keep_paths):
