@@ -59,7 +59,7 @@ Consts = namedtuple("Consts", [
     "k1_bar", "k2", "k3", "gamma1", "gamma2", "Lambda1", "Gamma1", "Gamma2", "Gamma3",
     "sigma1", "sigma2", "sigma3", "N", "width", "m", "g", "l_d", "alpha_d", "beta_d", "r_a", "r_c",
     "psi_d", "rbf_input", "C1", "C2", "C3", "chi3_tau", "cross_transpose", "ff_derivative",
-    "zeta3_min", "tan_tilt_max", "accel_max", "rate_max",
+    "zeta3_min", "tan_tilt_max", "accel_max", "rate_max", "work",
 ])
 
 
@@ -141,8 +141,9 @@ def proposed_kernel(t, x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v
     N = c.N
     o1, o2, o3 = 11, 11 + 3 * N, 11 + 6 * N  # W1, W2, W3 (N x 3 each, row-major) in x
     n3 = c.C3.shape[1]
-    # the one allocation: Upsilon1, p_j' - p_i', e1' (15), then the networks' inputs and outputs
-    work = np.empty(15 + CHI1_DIM + CHI2_DIM + n3 + 3 * N)
+    # scratch (c.work, allocated once with the block: no allocation per evaluation): Upsilon1,
+    # p_j' - p_i', e1' (15), then the networks' inputs and outputs
+    work = c.work
     eb10, eb11 = x[0], x[1]  # eta_bar1
     phi, theta, psi = q[0], q[1], q[2]
 
@@ -497,6 +498,7 @@ class ProposedController(Block):
             math.tan(math.radians(p.max_tilt_deg)) if (on and p.max_tilt_deg > 0) else 0.0,
             p.accel_max if (on and p.accel_max > 0) else math.inf,
             p.max_rate if (on and p.max_rate > 0) else math.inf,
+            np.empty(15 + CHI1_DIM + CHI2_DIM + dim3 + 3 * p.N),
         )
 
     def guard_settings(self) -> dict:
