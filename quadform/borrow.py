@@ -29,6 +29,8 @@ def _borrow(context: Any, builder: Any, ty: Any, value: Any) -> Any:
     if isinstance(ty, types.BaseTuple):
         items = [_borrow(context, builder, t, builder.extract_value(value, i)) for i, t in enumerate(ty.types)]
         return context.make_tuple(builder, ty, items)
+    if context.enable_nrt:  # anything else is returned as a new reference (a no-op for numbers)
+        context.nrt.incref(builder, ty, value)
     return value
 
 

@@ -293,3 +293,18 @@ def test_load_and_store_by_address():
     f, i = np.array([1.5, -2.25]), np.array([41], dtype=np.int64)
     assert swap_and_count(f.ctypes.data, i.ctypes.data) == -0.75
     assert f.tolist() == [-2.25, 1.5] and i.tolist() == [42]
+
+
+def test_borrowed_passes_other_values_through():
+    """Numbers, and reference-counted values that are not arrays (a string), come back as they are."""
+    import numba
+
+    from quadform.borrow import borrowed
+
+    @numba.njit
+    def f(t):
+        n, s, a = borrowed(t)
+        return n + a[0], s + "!"
+
+    for _ in range(3):  # a reference miscount would free the string
+        assert f((2, "ok", np.ones(1))) == (3.0, "ok!")
