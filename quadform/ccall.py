@@ -49,51 +49,38 @@ def _pointer(builder: Any, addr: Any, ty: ir.Type) -> Any:
     return builder.inttoptr(addr, ty.as_pointer())
 
 
-@intrinsic
-def load_f64(typingctx: Any, addr: Any) -> Any:
-    """The ``double`` at the integer address ``addr``."""
-    if not isinstance(addr, types.Integer):
-        return None
+def _load(nb_type: Any, ll_type: ir.Type, name: str) -> Any:
+    """An intrinsic ``name(addr)``: the value of ``ll_type`` at the integer address ``addr``."""
+    def load(typingctx: Any, addr: Any) -> Any:
+        if not isinstance(addr, types.Integer):
+            return None
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.load(_pointer(builder, args[0], ir.DoubleType()))
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            return builder.load(_pointer(builder, args[0], ll_type))
 
-    return types.float64(addr), codegen
+        return nb_type(addr), codegen
 
-
-@intrinsic
-def store_f64(typingctx: Any, addr: Any, value: Any) -> Any:
-    """Write the ``double`` ``value`` at the integer address ``addr``."""
-    if not isinstance(addr, types.Integer) or not isinstance(value, types.Float):
-        return None
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        builder.store(context.cast(builder, args[1], value, types.float64), _pointer(builder, args[0], ir.DoubleType()))
-        return context.get_dummy_value()
-
-    return types.none(addr, value), codegen
+    load.__name__ = load.__qualname__ = name
+    return intrinsic(load)
 
 
-@intrinsic
-def load_i64(typingctx: Any, addr: Any) -> Any:
-    """The ``int64_t`` at the integer address ``addr``."""
-    if not isinstance(addr, types.Integer):
-        return None
+def _store(nb_type: Any, ll_type: ir.Type, kind: type, name: str) -> Any:
+    """An intrinsic ``name(addr, value)``: write ``value`` (a numba ``kind``) as ``ll_type`` at ``addr``."""
+    def store(typingctx: Any, addr: Any, value: Any) -> Any:
+        if not isinstance(addr, types.Integer) or not isinstance(value, kind):
+            return None
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.load(_pointer(builder, args[0], ir.IntType(64)))
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            builder.store(context.cast(builder, args[1], value, nb_type), _pointer(builder, args[0], ll_type))
+            return context.get_dummy_value()
 
-    return types.int64(addr), codegen
+        return types.none(addr, value), codegen
+
+    store.__name__ = store.__qualname__ = name
+    return intrinsic(store)
 
 
-@intrinsic
-def store_i64(typingctx: Any, addr: Any, value: Any) -> Any:
-    """Write the integer ``value`` as an ``int64_t`` at the integer address ``addr``."""
-    if not isinstance(addr, types.Integer) or not isinstance(value, types.Integer):
-        return None
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        builder.store(context.cast(builder, args[1], value, types.int64), _pointer(builder, args[0], ir.IntType(64)))
-        return context.get_dummy_value()
-
-    return types.none(addr, value), codegen
+load_f64 = _load(types.float64, ir.DoubleType(), "load_f64")
+load_i64 = _load(types.int64, ir.IntType(64), "load_i64")
+store_f64 = _store(types.float64, ir.DoubleType(), types.Float, "store_f64")
+store_i64 = _store(types.int64, ir.IntType(64), types.Integer, "store_i64")

@@ -59,6 +59,7 @@ from ..block import ALL_INPUTS, Block, CoSimBlock
 from ..errors import ParamError, QuadformError, SimulationError
 from ..kernel import Kernel
 from ..params import Param
+from . import kernel as K
 from .loader import REAL_TYPES, FmuFile, open_fmu, port_name, port_unit, variable_unit
 
 log = logging.getLogger("quadform.fmu")
@@ -279,8 +280,6 @@ class FmuBlock(Block):
 
         self._in_vr, self._n_in = vr_array(self._in_specs)
         self._out_vr, self._n_out = vr_array(self._out_specs)
-        from . import kernel as K
-
         nx = self._nx = len(self.fmu_file.md.derivatives) if self.kind == "me" else 0
         self._ints = np.zeros(K.N_INTS, dtype=np.int64)  # the kernel's two arrays (quadform.fmu.kernel)
         self._handles = self._ints[:K.N_HANDLES]
@@ -422,8 +421,6 @@ class FmuBlock(Block):
             self._c_get_dx = partial(getattr(dll, der), c, self._dxptr, self._nx)
             self._name_dx = der
             # the same calls for the compiled kernel: addresses (quadform.fmu.kernel.H_*)
-            from . import kernel as K
-
             def addr(fn: Any) -> int:
                 return ctypes.cast(fn, ctypes.c_void_p).value or 0
 
@@ -470,12 +467,10 @@ class FmuBlock(Block):
     def _check_started(self, t: float) -> None:
         """Raise the failure the compiled kernel recorded, if any; or if not started."""
         if self._fail[1]:
-            from .kernel import C_NOT_STARTED, call_names
-
             call, status = int(self._fail[0]), int(self._fail[1])
             self._fail[:] = 0
-            if call != C_NOT_STARTED:
-                raise self._failure(call_names(self.fmu_file.fmi)[call], status, t)
+            if call != K.C_NOT_STARTED:
+                raise self._failure(K.call_names(self.fmu_file.fmi)[call], status, t)
         if self._fmu is None:
             raise SimulationError(f"FMU {self._where}: evaluated before start()", t)
 
@@ -533,14 +528,12 @@ class FmuBlock(Block):
 
     def kernel(self) -> Kernel | None:
         """The compiled-path kernel: the same FMI calls from numba (``quadform.fmu.kernel``)."""
-        from .kernel import FmuMeParams, layout_kernel
-
         ins = tuple(s.size if s.vector else 0 for s in self._in_specs)
         outs = tuple(s.size if s.vector else 0 for s in self._out_specs)
-        out_fn, der_fn = layout_kernel(ins, outs)
+        out_fn, der_fn = K.layout_kernel(ins, outs)
         o_u, o_y, o_dx, _ = self._float_offsets
         # addresses: the block keeps the arrays for as long as it lives (the kernel runs inside its run)
-        P = FmuMeParams(int(self._ints.ctypes.data), int(self._floats.ctypes.data), self._nx, self._n_in, self._n_out,
+        P = K.FmuMeParams(int(self._ints.ctypes.data), int(self._floats.ctypes.data), self._nx, self._n_in, self._n_out,
                         bool(self._out_needs_u), o_u, o_y, o_dx)
         return Kernel(P, output=out_fn, derivatives=der_fn)
 

@@ -96,8 +96,16 @@ def setf(P: Any, k: int, v: float) -> None:
 
 def _fail(P: Any, call: int, status: int) -> int:
     seti(P, I_FAIL, call)
-    seti(P, I_FAIL + 1, status if status != 0 else 5)
+    seti(P, I_FAIL + 1, status)
     return 1
+
+
+def _values(P: Any, fn: int, vr: int, n: int, ptr: int) -> int:
+    """fmi2SetReal/GetReal(c, vr, n, values) or fmi3SetFloat64/GetFloat64(c, vr, n, values, n)."""
+    comp = geti(P, H_COMP)
+    if geti(P, H_FMI) == 2:
+        return ccall(fn, (comp, vr, np.int64(n), ptr))
+    return ccall(fn, (comp, vr, np.int64(n), ptr, np.int64(n)))
 
 
 def _sync(t: float, x: Any, P: Any, with_u: bool) -> int:
@@ -137,11 +145,7 @@ def _sync(t: float, x: Any, P: Any, with_u: bool) -> int:
             seti(P, I_VALID + 2, 0)
             for i in range(n_in):
                 setf(P, o + i, getf(P, ou + i))
-            fn, vr, ptr = geti(P, H_SET_U), geti(P, H_VR_IN), P.floats + 8 * o
-            if geti(P, H_FMI) == 2:
-                st = ccall(fn, (comp, vr, np.int64(n_in), ptr))
-            else:
-                st = ccall(fn, (comp, vr, np.int64(n_in), ptr, np.int64(n_in)))
+            st = _values(P, geti(P, H_SET_U), geti(P, H_VR_IN), n_in, P.floats + 8 * o)
             if st > 1:
                 return _fail(P, C_SET_U, st)
             seti(P, I_VALID + 2, 1)
@@ -155,11 +159,7 @@ def fmu_me_output(t: float, x: Any, P: Any) -> int:
         return st
     n = P.n_out
     if n > 0:
-        fn, comp, vr, ptr = geti(P, H_GET_Y), geti(P, H_COMP), geti(P, H_VR_OUT), P.floats + 8 * P.o_y
-        if geti(P, H_FMI) == 2:
-            s = ccall(fn, (comp, vr, np.int64(n), ptr))
-        else:
-            s = ccall(fn, (comp, vr, np.int64(n), ptr, np.int64(n)))
+        s = _values(P, geti(P, H_GET_Y), geti(P, H_VR_OUT), n, P.floats + 8 * P.o_y)
         if s > 1:
             return _fail(P, C_GET_Y, s)
     return 0
@@ -181,7 +181,7 @@ def fmu_me_derivatives(t: float, x: Any, P: Any, dx: Any) -> int:
     return 0
 
 
-_CORE = (geti, seti, getf, setf, _fail, _sync, fmu_me_output, fmu_me_derivatives)
+_CORE = (geti, seti, getf, setf, _fail, _values, _sync, fmu_me_output, fmu_me_derivatives)
 _registered = False
 _lock = threading.Lock()
 _layouts: dict[tuple, tuple[Callable, Callable]] = {}
