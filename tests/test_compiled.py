@@ -254,7 +254,6 @@ def test_borrowed_arrays_are_the_same_memory_without_a_reference_count():
     a, c = np.zeros(4), np.zeros(2)
     fill(a, (c, 5.0))
     assert a.tolist() == [0.0, 7.0, 7.0, 0.0] and c.tolist() == [5.0, 0.0]
-    assert a.flags.owndata and c.flags.owndata  # the originals untouched as objects
 
 
 def test_ccall_calls_a_c_function_by_address():

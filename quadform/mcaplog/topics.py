@@ -248,8 +248,9 @@ class Publisher:
         """Encode and log the buffered rows, in row order, scene messages after their row.
 
         All messages of the batch go to the context in one C-level loop (no Python code runs
-        between them, so SIGINT is handled before or after it, not half-way), and the buffer is
-        emptied after it: an interrupted flush is done again by the next call.
+        between them, so SIGINT is handled before or after it, not half-way). An interrupt while
+        encoding leaves the batch for the next call; the buffer is emptied just before the send,
+        so an interrupt arriving during the send (raised right after it) does not log it twice.
         """
         n = self._n
         if n == 0:
@@ -269,9 +270,10 @@ class Publisher:
             if self._scene is not None:
                 self._encode_scene(V, lts)
             bases, msgs, times = _merge(pending, k, lts.tolist(), bases, msgs, times)
-        self._send(bases, msgs, times)
+        # emptied before the send: a SIGINT during it is raised after it, with the batch done
         self._n = 0
         pending.clear()
+        self._send(bases, msgs, times)
 
     def _encode_scene(self, V: np.ndarray, lts: np.ndarray) -> None:
         """Fill in the /tf and /scene/dynamic messages of the batch, each kind in one pass."""
