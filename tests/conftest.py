@@ -1,12 +1,11 @@
-"""Shared helpers for the test suite."""
+"""Fixtures shared by the whole suite; helpers live in ``tests/support/``."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ROOT / "scenarios"
+from tests.support.paths import ROOT
 
 
 @pytest.fixture

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Per-step cost of the FMU block against the native plant, in the same small closed loop.
 
-The loop is ``quadform.fmu.testing.closed_loop``: a hover PD controller around one airframe,
+The loop is ``tests.support.fmu.closed_loop``: a hover PD controller around one airframe,
 either QuadrotorPlant + ThrustSaturation (native, (1)-(3) in numpy) or the quadrotor FMU hosted
 by FmuBlock (Model Exchange: the engine's RK4 integrates the FMU's states, 4 evaluations per step;
 Co-Simulation: one doStep per step, RK4 inside the FMU). Reported: wall time of
@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from quadform import Simulator, SolverOptions
 from quadform.fmu.build import build_fmus
-from quadform.fmu.testing import closed_loop
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the checkout: tests.support
+from tests.support.fmu import closed_loop  # noqa: E402
 
 
 def time_runs(configs: list[tuple[str, object]], steps: int, dt: float, repeats: int) -> dict[str, tuple[list[float], object]]:
@@ -46,7 +49,7 @@ def time_blocks(fmus: dict, steps: int, repeats: int) -> list[tuple[str, float]]
     from quadform_blocks.saturation import ThrustSaturation
 
     from quadform.fmu.block import FmuBlock, FmuCoSimBlock
-    from quadform.fmu.testing import QUADROTOR_PORT_MAP
+    from tests.support.fmu import QUADROTOR_PORT_MAP
 
     rng = np.random.default_rng(0)
     xs = rng.normal(scale=0.1, size=(steps, 4, 12))

@@ -10,7 +10,7 @@ import pytest
 import quadform
 from quadform.fmu.build import build_fmus
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import ROOT
 SCEN = ROOT / "scenarios/paper_iv_a.yaml"
 SCEN_FMU = ROOT / "scenarios/paper_iv_a_fmu.yaml"
 T_STOP, T_SS = 12.0, 8.0  # the saturated climb and turn-in, then 4 s of the paper's steady state

@@ -15,7 +15,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from quadform.mcaplog import McapSink, load_mcap, read_mcap
 from quadform.mcaplog.scene import euler_zyx_to_quaternion
-from test_mcap_support import ROOT, TESTS, formation, run
+from tests.support.mcap import ROOT, TESTS, formation, run
 
 
 @pytest.fixture(scope="module")
@@ -126,7 +126,7 @@ def test_two_runs_give_byte_identical_files(tmp_path):
     # and one from another process, in another working directory
     c = str(tmp_path / "sub" / "c.mcap")
     os.makedirs(os.path.dirname(c))
-    code = (f"import sys; sys.path.insert(0, {TESTS!r}); from test_mcap_support import run_formation_to\n"
+    code = (f"import sys; sys.path.insert(0, {ROOT!r}); from tests.support.mcap import run_formation_to\n"
             f"run_formation_to({c!r}, 0.5, chunk_size={64 * 1024})")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=os.path.dirname(c), capture_output=True)
     data = open(a, "rb").read()

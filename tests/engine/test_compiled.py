@@ -20,7 +20,7 @@ import quadform
 from quadform import Block, Diagram, Param, ParamError, ScenarioError, SimulationError, Simulator, SolverOptions
 from quadform.compiled import cache_dir, generated_source, why_not
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import ROOT
 IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
 HOVER = ROOT / "scenarios" / "hover_pd.yaml"
 TOL = 1e-9

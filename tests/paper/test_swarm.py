@@ -21,7 +21,7 @@ from quadform_blocks.saturation import ThrustSaturation
 from quadform_blocks.swarm import ring_offsets
 from quadform_blocks.utility import Constant, Sum
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import ROOT
 SWARM = ROOT / "scenarios" / "swarm_pd.yaml"
 STEP = 0.1
 

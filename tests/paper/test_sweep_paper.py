@@ -6,7 +6,7 @@ from pathlib import Path
 import quadform
 from quadform.sweep import expand, load_sweep, read_table, run_sweep
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import ROOT
 METRICS = ("rms_e1_ss", "rms_e1", "l_min", "l_max", "safe", "rms_tau", "max_tilt_deg", "thrust_saturated_s")
 
 

@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 
 from quadform.mcaplog import McapSink, read_mcap
 from quadform.mcaplog.layout import build_layout, default_layout
-from test_mcap_support import ROOT, formation, run
+from tests.support.mcap import ROOT, formation, run
 
 
 def message_paths(path: str) -> dict[str, set[str]]:

@@ -16,7 +16,7 @@ import pytest
 
 from quadform import Simulator, SolverOptions
 from quadform.mcaplog import LiveSink
-from test_mcap_support import DT, formation
+from tests.support.mcap import DT, formation
 
 
 class WsClient:

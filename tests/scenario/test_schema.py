@@ -10,7 +10,7 @@ import yaml
 
 from quadform.schema import schema_path
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import ROOT
 SCHEMA = json.loads(schema_path().read_text())
 SCENARIOS = [p for p in sorted((ROOT / "scenarios").glob("*.yaml")) if "scenario" not in yaml.safe_load(p.read_text())]
 

@@ -4,7 +4,7 @@
   Model Exchange with the engine's arithmetic, doStep for Co-Simulation);
 * ``ecospy`` (a C++ co-simulation engine from PyPI; needs Debian's ``libtbb12``), FMI 2 and 3 CS.
 
-Both drive the inputs a + b sin(w t) of ``quadform.fmu.testing.WAVES`` (libm ``sin`` on both
+Both drive the inputs a + b sin(w t) of ``tests.support.fmu.WAVES`` (libm ``sin`` on both
 sides), so agreement is to rounding.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 
 from quadform import Simulator, SolverOptions
 from quadform.fmu.build import REPO, build_fmus, find_compiler, fmi_headers
-from quadform.fmu.testing import WAVES, fmu_vs_native
+from tests.support.fmu import WAVES, fmu_vs_native
 
 OUTPUTS = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
 INPUTS = {"F": ["F"], "tau": ["tau_1", "tau_2", "tau_3"], "d": ["d_1", "d_2", "d_3"],

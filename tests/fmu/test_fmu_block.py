@@ -26,7 +26,7 @@ from quadform_blocks.utility import Constant
 from quadform import Diagram, Simulator, SolverOptions
 from quadform.fmu.block import FmuBlock, FmuCoSimBlock
 from quadform.fmu.build import build_fmus
-from quadform.fmu.testing import QUADROTOR_PORT_MAP, WAVES, closed_loop, fmu_vs_native
+from tests.support.fmu import QUADROTOR_PORT_MAP, WAVES, closed_loop, fmu_vs_native
 
 PORTS = ("p", "v", "q", "dq")
 T = 3.0
@@ -158,7 +158,7 @@ def test_several_instances_are_independent_and_runs_repeat(fmus):
     d = Diagram("two")
     src = {}
     for name, (unit, terms) in WAVES.items():
-        from quadform.fmu.testing import Wave
+        from tests.support.fmu import Wave
 
         d.add(Wave(f"{name}_src", terms=terms, unit=unit))
         src[name] = f"{name}_src.y"

@@ -5,6 +5,10 @@ feeds the loader random and mutated documents: only clean errors, never another 
 """
 from __future__ import annotations
 
+from tests.support.paths import DATA as DATA_DIR
+
+from tests.support.paths import SCENARIOS as SCENARIOS_DIR
+
 import copy
 import re
 import subprocess
@@ -20,8 +24,8 @@ from quadform.cli import main
 from quadform.errors import QuadformError
 from quadform.scenario import load_scenario
 
-BAD = sorted((Path(__file__).parent / "data" / "bad").glob("*.yaml"))
-GOOD = Path(__file__).resolve().parents[1] / "scenarios" / "hover_pd.yaml"
+BAD = sorted((DATA_DIR / "bad").glob("*.yaml"))
+GOOD = SCENARIOS_DIR / "hover_pd.yaml"
 
 
 def expectation(path: Path) -> tuple[int | None, str]:

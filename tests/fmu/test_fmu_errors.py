@@ -16,7 +16,7 @@ from quadform import Diagram, Simulator, SolverOptions
 from quadform.errors import ParamError, QuadformError, SimulationError
 from quadform.fmu.block import FmuBlock, FmuCoSimBlock
 from quadform.fmu.build import build_fmus
-from quadform.fmu.testing import QUADROTOR_PORT_MAP
+from tests.support.fmu import QUADROTOR_PORT_MAP
 
 PM_PORTS = {"inputs": {"thrust": "thrust_in"},
             "outputs": {"r": ["body.r_0[1]", "body.r_0[2]", "body.r_0[3]"]}}

@@ -5,6 +5,8 @@ followers, runs of 0.1-0.4 s) so that the whole file takes seconds.
 """
 from __future__ import annotations
 
+from tests.support.paths import DATA as DATA_DIR
+
 import csv
 import dataclasses
 import json
@@ -32,8 +34,8 @@ from quadform.sweep import (
     sweep_report,
 )
 
-DATA = Path(__file__).parent / "data" / "sweep"
-ROOT = Path(__file__).resolve().parents[1]
+DATA = DATA_DIR / "sweep"
+from tests.support.paths import ROOT
 BAD = sorted((DATA / "bad").glob("*.yaml"))
 
 

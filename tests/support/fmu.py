@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import Block, Diagram, Param
+from quadform import Block, Diagram, Param
 
 #: port map that gives the quadrotor FMU the ports of QuadrotorPlant, with F in place of u(F)
 QUADROTOR_PORT_MAP: dict[str, dict[str, Any]] = {
@@ -113,7 +113,7 @@ def fmu_vs_native(fmu_path: str | Path, kind: str = "me", step: float | None = N
     from quadform_blocks.plant import QuadrotorPlant
     from quadform_blocks.saturation import ThrustSaturation
 
-    from .block import FmuBlock
+    from quadform.fmu.block import FmuBlock
 
     d = Diagram("fmu_vs_native")
     src = add_waves(d)
@@ -140,7 +140,7 @@ def closed_loop(plant: str, fmu_path: str | Path | None = None, kind: str = "me"
     from quadform_blocks.saturation import ThrustSaturation
     from quadform_blocks.utility import Constant
 
-    from .block import FmuBlock
+    from quadform.fmu.block import FmuBlock
 
     d = Diagram(f"loop_{plant}")
     d.add(HoverPD("ctrl"))

@@ -12,7 +12,7 @@ import pytest
 from quadform.errors import SimulationError
 from quadform.mcaplog import McapSink, TruncatedLogError, load_mcap, load_truncated, read_mcap
 from quadform.mcaplog.cli import main as cli_main
-from test_mcap_support import ROOT, child, formation, run, wait_for_line
+from tests.support.mcap import ROOT, child, formation, run, wait_for_line
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 

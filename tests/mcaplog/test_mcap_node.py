@@ -14,7 +14,7 @@ import subprocess
 import pytest
 
 from quadform.mcaplog import McapSink, read_mcap
-from test_mcap_support import TESTS, formation, run
+from tests.support.mcap import TESTS, formation, run
 
 NODE_DIR = os.path.join(TESTS, ".node")
 PACKAGES = ["@mcap/core@^2.2", "@mcap/support@^1.1"]
