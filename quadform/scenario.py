@@ -42,10 +42,13 @@ from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioEr
 from .params import Param
 from .result import Result
 from .simulator import Sink, Simulator, SolverOptions
-from .yamlio import LDict, LList, eval_number, load_yaml
+from .layering import format_resolved, load_layers, materialize, merge, override_layer, prune_wires, read_file, replace_block_layer, resolve_doc
+from .yamlio import LDict, LList, eval_number, load_yaml, origin
 
 TOP_KEYS = ("name", "description", "time", "solver", "blocks", "connections", "subsystems", "log", "formation", "summary")
 BLOCK_KEYS = ("type", "params", "sample_time", "description")
+#: an instance of a subsystem may also patch the subsystem's blocks/connections, for itself only
+INSTANCE_KEYS = ("blocks", "connections")
 SUBSYSTEM_KEYS = ("inputs", "outputs", "params", "blocks", "connections", "description")
 TIME_KEYS = ("stop", "step", "start")
 SOLVER_KEYS = ("method", "ivp_method", "rtol", "atol", "max_step", "check_finite", "engine")
@@ -79,35 +82,62 @@ class Scenario:
 # loading
 # ----------------------------------------------------------------------------------------
 def load_scenario(source: str | Path | dict, overrides: Iterable[str] | dict = (), *, base_dir: str | Path | None = None) -> Scenario:
-    """Load a scenario from a file path, YAML text (containing a newline) or a dict.
+    """Load a scenario from a file path, a shipped scenario's name, YAML text (containing a
+    newline) or a dict, with all its layers (``extends:``, ``use:``; see ``quadform.layering``).
 
-    ``overrides`` are ``"path=value"`` strings as given to ``--set`` (or a dict path -> value).
+    ``overrides`` are ``"path=value"`` strings as given to ``--set`` (or a dict path -> value):
+    each is one more layer on top.
     """
+    from .shipped import find_scenario
+
     if isinstance(source, dict):
-        file, text, doc = "<dict>", yaml.safe_dump(_plain(source), sort_keys=False), copy.deepcopy(source)
+        file = "<dict>"
+        top = materialize(load_yaml(yaml.safe_dump(_plain(source), sort_keys=False), file), "")
         base = Path(base_dir) if base_dir else Path.cwd()
+        doc = _top_mapping(top, file)
+        doc = resolve_doc(doc, base, find_scenario, file)
     elif isinstance(source, str) and "\n" in source:
-        file, text = "<text>", source
-        doc = load_yaml(text, file)
+        file = "<text>"
         base = Path(base_dir) if base_dir else Path.cwd()
+        doc = resolve_doc(_top_mapping(load_yaml(source, file), file), base, find_scenario, file)
     else:
         path = Path(source)
+        if not path.exists() and find_scenario(str(source)) is not None:
+            path = find_scenario(str(source))  # type: ignore[assignment]
         file = str(path)
-        if not path.is_file():
-            raise ScenarioError("no such scenario file" if not path.exists() else "not a file", file)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
-            raise ScenarioError(f"cannot read: {e}", file) from None
-        doc = load_yaml(text, file)
+        top = read_file(path)
+        _top_mapping(top, file)
         base = Path(base_dir) if base_dir else path.resolve().parent
+        doc = load_layers(path, find_scenario)
+    items = list(overrides.items()) if isinstance(overrides, dict) else [parse_override(o, file) for o in overrides]
+    for key, value in items:
+        doc = merge(doc, _override_layer(key, value, doc), "")
+    for spec in [doc, *((doc.get("subsystems") or {}).values() if isinstance(doc.get("subsystems"), dict) else ())]:
+        prune_wires(spec)
+    ctx = _Ctx(file, base)
+    text = format_resolved(doc, with_origins=False)
+    return _build_scenario(doc, ctx, text)
+
+
+def _top_mapping(doc: Any, file: str) -> Any:
     if not isinstance(doc, dict):
         raise ScenarioError(f"a scenario must be a mapping with keys {', '.join(TOP_KEYS)}; got {type(doc).__name__}", file, getattr(doc, "line", 1))
-    ov = dict(parse_override(o, file) for o in overrides) if not isinstance(overrides, dict) else dict(overrides)
-    ctx = _Ctx(file, base)
-    for key, value in ov.items():
-        _apply_override(doc, key, value, ctx)
-    return _build_scenario(doc, ctx, text)
+    return doc
+
+
+def _override_layer(key: str, value: Any, doc: dict) -> dict:
+    label = f"--set {key}={_short_value(value)}"
+    if "." not in key and not any(c in key for c in "*?") and key not in TOP_KEYS:
+        if not (isinstance(value, dict) and "type" in value):
+            raise ScenarioError(f"{label}: expected block.param (e.g. f1.ctrl.k1_bar=5), section.key (time.stop=5) "
+                                f"or block={{type: ..., params: ...}} to replace a block")
+        return replace_block_layer(key, value, doc, label)
+    return override_layer(key, value, doc, label, TOP_KEYS)
+
+
+def _short_value(value: Any) -> str:
+    text = json.dumps(_plain(value), default=str)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def parse_override(item: str, file: str = "--set") -> tuple[str, Any]:
@@ -127,52 +157,20 @@ def parse_override(item: str, file: str = "--set") -> tuple[str, Any]:
 
 @dataclass
 class _Ctx:
+    """Where the top file is; errors are located at the layer that wrote the value at fault."""
+
     file: str
     base: Path
 
     def err(self, msg: str, node: Any = None, key: Any = None) -> ScenarioError:
-        line = None
-        if isinstance(node, LDict):
-            line = node.line_of(key) if key is not None else node.line
-        elif isinstance(node, LList):
-            line = node.line_of(key) if isinstance(key, int) else node.line
-        elif isinstance(node, int):
-            line = node
-        return ScenarioError(msg, self.file, line)
+        if isinstance(node, int) and not isinstance(node, bool):
+            return ScenarioError(msg, self.file, node)
+        f, line = origin(node, key)
+        return ScenarioError(msg, f or self.file, line or None)
 
     def where(self, node: Any, key: Any = None) -> str:
-        if isinstance(node, (LDict, LList)):
-            line = node.line_of(key) if key is not None else node.line
-            return f"{self.file}:{line}"
-        return self.file
-
-
-def _apply_override(doc: dict, key: str, value: Any, ctx: _Ctx) -> None:
-    head, _, rest = key.partition(".")
-    if head in ("time", "solver", "log", "summary"):
-        section = doc.setdefault(head, LDict())
-        if not isinstance(section, dict) or not rest or "." in rest:
-            raise ScenarioError(f"--set {key}: expected {head}.<key>", "--set")
-        section[rest] = value
-        return
-    blocks = doc.get("blocks")
-    if not isinstance(blocks, dict):
-        raise ScenarioError(f"--set {key}: the scenario has no blocks", "--set")
-    if not rest:
-        raise ScenarioError(f"--set {key}: expected block.param (e.g. f1.ctrl.k1_bar=5)", "--set")
-    matched = [name for name in blocks if fnmatch.fnmatchcase(str(name), head)]
-    if not matched:
-        raise ScenarioError(f"--set {key}: no block matches {head!r}; blocks are: {', '.join(map(str, blocks))}", "--set")
-    for name in matched:
-        spec = blocks[name]
-        if not isinstance(spec, dict):
-            raise ctx.err(f"block {name!r}: expected a mapping with 'type' and 'params'", blocks, name)
-        params = spec.get("params")
-        if params is None:
-            params = spec["params"] = LDict()
-        if not isinstance(params, dict):
-            raise ctx.err(f"block {name!r}: 'params' must be a mapping", spec, "params")
-        params[rest] = value
+        f, line = origin(node, key)
+        return f"{f or self.file}:{line}" if line else (f or self.file)
 
 
 def _build_scenario(doc: dict, ctx: _Ctx, text: str) -> Scenario:
@@ -216,10 +214,13 @@ def _build_scenario(doc: dict, ctx: _Ctx, text: str) -> Scenario:
 
 
 def _located(msg: str, ctx: _Ctx) -> ScenarioError:
-    """A ScenarioError from a message that may already start with 'file:line: '."""
-    m = re.match(re.escape(ctx.file) + r":(\d+): (.*)", msg, re.S)
+    """A ScenarioError from a message that may already start with 'file:line: ' (or '--set ...: ')."""
+    m = re.match(r"(?P<file>[^\n]+?):(?P<line>\d+): (?P<msg>.*)", msg, re.S)
     if m:
-        return ScenarioError(m.group(2), ctx.file, int(m.group(1)))
+        return ScenarioError(m.group("msg"), m.group("file"), int(m.group("line")))
+    m = re.match(r"(?P<file>--set [^:\n]*): (?P<msg>.*)", msg, re.S)
+    if m:
+        return ScenarioError(m.group("msg"), m.group("file"))
     return ScenarioError(msg, ctx.file)
 
 
@@ -391,10 +392,12 @@ class _Builder:
         full = f"{path}{name}"
         if not isinstance(bspec, dict):
             raise ctx.err(f"block {full!r}: expected a mapping with 'type' (and 'params'), got {bspec!r}", parent, name)
-        for k in bspec:
-            if k not in BLOCK_KEYS:
-                raise ctx.err(f"block {full!r}: unknown key {k!r}; expected one of: {', '.join(BLOCK_KEYS)}", bspec, k)
         btype = bspec.get("type")
+        allowed = BLOCK_KEYS + (INSTANCE_KEYS if isinstance(btype, str) and btype in self.templates else ())
+        for k in bspec:
+            if k not in allowed:
+                extra = f" ({', '.join(INSTANCE_KEYS)} only on an instance of a subsystem)" if k in INSTANCE_KEYS else ""
+                raise ctx.err(f"block {full!r}: unknown key {k!r}; expected one of: {', '.join(allowed)}{extra}", bspec, k)
         if not isinstance(btype, str) or not btype:
             raise ctx.err(f"block {full!r}: missing 'type' (a registered block type, a subsystem name or 'package.module:Class')", bspec, "type" if "type" in bspec else None)
         params = bspec.get("params") or LDict()
@@ -452,12 +455,29 @@ class _Builder:
             except ValueError as e:
                 raise ctx.err(f"block {full!r}: parameter {key!r} expects {s.expected()}: {e}", params, key) from None
         if "base_dir" in specs and "base_dir" not in out:
-            out["base_dir"] = str(self.ctx.base)
+            out["base_dir"] = str(self.base_dir(params, "path"))
         return out
+
+    def base_dir(self, node: Any, key: str) -> Path:
+        """The folder relative paths in ``node[key]`` are relative to: the file of the layer that
+        wrote it (the working folder for --set, the top file's folder for text and dicts)."""
+        f = origin(node, key)[0] if key in node else origin(node)[0]
+        if f is None or f.startswith("<"):
+            return self.ctx.base
+        if f.startswith("--set"):
+            return Path.cwd()
+        return Path(f).resolve().parent
 
     def subsystem(self, name: str, tname: str, params: dict, bspec: dict, full: str, stack: tuple[str, ...]) -> Diagram:
         ctx = self.ctx
         tspec = copy.deepcopy(self.templates[tname])
+        patch = {k: bspec[k] for k in INSTANCE_KEYS if k in bspec}
+        if patch:  # this instance's own changes to the subsystem (e.g. --set f1.plant={type: fmu})
+            layer = LDict(patch)
+            for k in patch:
+                layer.set_origin(k, *origin(bspec, k))
+            tspec = merge(tspec, layer, f"{full}")
+            prune_wires(tspec)
         for k in tspec:
             if k not in SUBSYSTEM_KEYS:
                 raise ctx.err(f"subsystem {tname!r}: unknown key {k!r}; expected one of: {', '.join(SUBSYSTEM_KEYS)}", self.templates[tname], k)
@@ -487,14 +507,13 @@ class _Builder:
             if not isinstance(ispec, dict):
                 raise ctx.err(f"subsystem {tname!r}: block {head!r} must be a mapping", inner, head)
             ip = ispec.get("params")
+            where = origin(params, key.split(".")[0])
             if ip is None:
                 ip = ispec["params"] = LDict()
-                ip.line = params.line_of(key.split(".")[0]) if isinstance(params, LDict) else 0
-                ip.key_lines = {}
+                ip.file, ip.line = where[0], where[1] or 0
             ip[rest] = value
-            if isinstance(ip, LDict) and isinstance(params, LDict):
-                ip.key_lines = dict(getattr(ip, "key_lines", {}))
-                ip.key_lines[rest] = params.line_of(key.split(".")[0])
+            if isinstance(ip, LDict):  # the instance's value is located where the instance wrote it
+                ip.set_origin(rest, *where)
         d = Diagram(name)
         self.fill(d, tspec, f"{full}.", stack + (tname,))
         for kind, section in (("inputs", tspec.get("inputs") or LDict()), ("outputs", tspec.get("outputs") or LDict())):

@@ -16,20 +16,51 @@ from .errors import ScenarioError
 
 
 class LDict(dict):
+    """A mapping that remembers where it and each of its keys were written (file, line)."""
+
     line: int = 0
+    file: str | None = None
     key_lines: dict
+    key_files: dict
 
     def line_of(self, key: Any) -> int:
         return getattr(self, "key_lines", {}).get(key, self.line)
 
+    def file_of(self, key: Any) -> str | None:
+        return getattr(self, "key_files", {}).get(key, self.file)
+
+    def set_origin(self, key: Any, file: str | None, line: int) -> None:
+        if not hasattr(self, "key_lines"):
+            self.key_lines = {}
+        if not hasattr(self, "key_files"):
+            self.key_files = {}
+        self.key_lines[key], self.key_files[key] = line, file
+
 
 class LList(list):
+    """A sequence that remembers where it and each of its items were written (file, line)."""
+
     line: int = 0
+    file: str | None = None
     item_lines: list
+    item_files: list
 
     def line_of(self, i: int) -> int:
         lines = getattr(self, "item_lines", [])
         return lines[i] if 0 <= i < len(lines) else self.line
+
+    def file_of(self, i: int) -> str | None:
+        files = getattr(self, "item_files", [])
+        return files[i] if 0 <= i < len(files) else self.file
+
+
+def origin(node: Any, key: Any = None) -> tuple[str | None, int | None]:
+    """(file, line) where ``node[key]`` (or ``node`` itself) was written; (None, None) if unknown."""
+    if isinstance(node, LDict):
+        return (node.file_of(key), node.line_of(key)) if key is not None else (node.file, node.line)
+    if isinstance(node, LList):
+        return (node.file_of(key), node.line_of(key)) if isinstance(key, int) else (node.file, node.line)
+    return None, None
 
 
 class _Loader(yaml.SafeLoader):
@@ -37,27 +68,35 @@ class _Loader(yaml.SafeLoader):
 
 
 def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LDict:
+    # YAML merge keys (``<<: *base``): keys written in the mapping itself override merged ones
+    # (and later merged mappings override earlier ones); a key written twice is an error.
+    own = {id(k) for k, _ in node.value if k.tag != "tag:yaml.org,2002:merge"}
     loader.flatten_mapping(node)
     out = LDict()
-    out.line = node.start_mark.line + 1
-    out.key_lines = {}
+    out.line, out.file = node.start_mark.line + 1, loader.name
+    out.key_lines, out.key_files = {}, {}
+    written: set[Any] = set()  # keys written in the mapping itself (not merged in)
     for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=True)
         try:
             hash(key)
         except TypeError:
             raise ScenarioError(f"a mapping key must be a plain value, got {key!r}", loader.name, key_node.start_mark.line + 1) from None
-        if key in out:
+        if key in written:
             raise ScenarioError(f"duplicate key {key!r} (first at line {out.key_lines[key]})", loader.name, key_node.start_mark.line + 1)
+        if id(key_node) in own:
+            written.add(key)
+        out.pop(key, None)  # a merged key is overridden by a later writer
         out[key] = loader.construct_object(value_node, deep=True)
-        out.key_lines[key] = key_node.start_mark.line + 1
+        out.set_origin(key, loader.name, key_node.start_mark.line + 1)
     return out
 
 
 def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LList:
     out = LList(loader.construct_object(child, deep=True) for child in node.value)
-    out.line = node.start_mark.line + 1
+    out.line, out.file = node.start_mark.line + 1, loader.name
     out.item_lines = [child.start_mark.line + 1 for child in node.value]
+    out.item_files = [loader.name] * len(node.value)
     return out
 
 

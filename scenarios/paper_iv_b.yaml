@@ -3,116 +3,24 @@
 # given in the paper (ERRATA, gaps): 20 s as in Section IV-A. Desired formation as in IV-A.
 # The gains are the defaults; `quadform report` tunes the RB-SMC attitude gain so that both
 # methods have the same formation error before comparing torques ("same errors" protocol).
+extends: paper_iv_a.yaml
 name: paper_iv_b
 description: "Section IV-B: proposed vs RB-SMC (Fig. 7, Table 2)"
-time: {stop: 20.0, step: 0.001}
-solver: {method: rk4}
-
-subsystems:
-  follower:
-    description: "follower j: range-limited sensor, proposed controller, saturation (3), plant (1)-(2), disturbances"
-    params:                       # one value, set consistently in the sensor and the controller
-      l_d: [sensor.l_d, ctrl.l_d]
-      alpha_d: [sensor.alpha_d, ctrl.alpha_d]
-      beta_d: [sensor.beta_d, ctrl.beta_d]
-      r_a: [sensor.r_a, ctrl.r_a]
-      r_c: [sensor.r_c, ctrl.r_c]
-    inputs:
-      p_leader: sensor.p_leader
-      v_leader: [sensor.v_leader, ctrl.v_leader]
-      a_leader: ctrl.a_leader
-      psi_leader: [sensor.psi_leader, ctrl.psi_leader]
-      dpsi_leader: [sensor.dpsi_leader, ctrl.dpsi_leader]
-      ddpsi_leader: ctrl.ddpsi_leader
-    outputs:
-      p: plant.p
-      q: plant.q
-      e1: sensor.e1
-    blocks:
-      sensor: {type: formation_sensor}
-      ctrl:   {type: proposed}                                        # k1_bar=3, k2=3, k3=2, gamma=100, ...
-      sat:    {type: thrust_saturation, params: {F_min: 20, F_max: 100}}
-      plant:  {type: quadrotor, params: {m: 4.34, J: [0.082, 0.0845, 0.1377], g: 9.8}}
-      d:      {type: disturbance, params: {kind: sinusoid, unit: N, omega: 1, phase: [0, 0, pi/2]}}      # [sin t, sin t, cos t]
-      tau_d:  {type: disturbance, params: {kind: sinusoid, unit: N*m, omega: pi, phase: [0, 0, pi/2]}} # [sin pi t, sin pi t, cos pi t]
-    connections:
-      - sensor.l -> ctrl.l
-      - sensor.alpha -> ctrl.alpha
-      - sensor.beta -> ctrl.beta
-      - plant.p -> sensor.p, ctrl.p
-      - plant.v -> sensor.v, ctrl.v
-      - plant.q -> ctrl.q
-      - plant.dq -> ctrl.dq
-      - ctrl.F -> sat.F
-      - sat.u -> plant.u
-      - ctrl.tau -> plant.tau
-      - d.w -> plant.d
-      - tau_d.w -> plant.tau_d
-
-  follower_rbsmc:
-    description: "follower j under the RB-SMC baseline (blocks/rbsmc.py); the sensor only measures (for the metrics)"
-    params:                       # one value, set consistently in the sensor and the controller
-      l_d: [sensor.l_d, ctrl.l_d]
-      alpha_d: [sensor.alpha_d, ctrl.alpha_d]
-      beta_d: [sensor.beta_d, ctrl.beta_d]
-      r_a: [sensor.r_a]
-      r_c: [sensor.r_c]
-    inputs:
-      p_leader: [sensor.p_leader, ctrl.p_leader]
-      v_leader: [sensor.v_leader, ctrl.v_leader]
-      a_leader: ctrl.a_leader
-      psi_leader: [sensor.psi_leader, ctrl.psi_leader]
-      dpsi_leader: [sensor.dpsi_leader, ctrl.dpsi_leader]
-      ddpsi_leader: ctrl.ddpsi_leader
-    outputs:
-      p: plant.p
-      q: plant.q
-      e1: sensor.e1
-    blocks:
-      sensor: {type: formation_sensor, params: {on_violation: flag}}
-      ctrl:   {type: rbsmc}
-      sat:    {type: thrust_saturation, params: {F_min: 20, F_max: 100}}
-      plant:  {type: quadrotor, params: {m: 4.34, J: [0.082, 0.0845, 0.1377], g: 9.8}}
-      d:      {type: disturbance, params: {kind: sinusoid, unit: N, omega: 1, phase: [0, 0, pi/2]}}      # [sin t, sin t, cos t]
-      tau_d:  {type: disturbance, params: {kind: sinusoid, unit: N*m, omega: pi, phase: [0, 0, pi/2]}} # [sin pi t, sin pi t, cos pi t]
-    connections:
-      - plant.p -> sensor.p, ctrl.p
-      - plant.v -> sensor.v, ctrl.v
-      - plant.q -> ctrl.q
-      - plant.dq -> ctrl.dq
-      - ctrl.F -> sat.F
-      - sat.u -> plant.u
-      - ctrl.tau -> plant.tau
-      - d.w -> plant.d
-      - tau_d.w -> plant.tau_d
-
 blocks:
   leader: {type: leader_iv_b}    # p0 = [5 cos(pi t/10), 4 sin(pi t/10), 10 + 5 sin(pi t/60)], psi0 = 0
-  f1:
-    type: follower
-    params: {plant.p0: [5, 5, 0], l_d: 6, alpha_d: pi/3, beta_d: pi/3, r_a: 2, r_c: 15}
-  f2:
-    type: follower
-    params: {plant.p0: [5, -5, 0], l_d: 6, alpha_d: -pi/3, beta_d: -pi/3, r_a: 2, r_c: 15}
-  s1:
-    type: follower_rbsmc
-    params: {plant.p0: [5, 5, 0], l_d: 6, alpha_d: pi/3, beta_d: pi/3, r_a: 2, r_c: 15}
-  s2:
-    type: follower_rbsmc
-    params: {plant.p0: [5, -5, 0], l_d: 6, alpha_d: -pi/3, beta_d: -pi/3, r_a: 2, r_c: 15}
-
+  f1: {params: {plant.p0: [5, 5, 0]}}
+  f2: {params: {plant.p0: [5, -5, 0]}}
+  s1: {type: follower_rbsmc, params: {plant.p0: [5, 5, 0], l_d: 6, alpha_d: pi/3, beta_d: pi/3, r_a: 2, r_c: 15}}
+  s2: {type: follower_rbsmc, params: {plant.p0: [5, -5, 0], l_d: 6, alpha_d: -pi/3, beta_d: -pi/3, r_a: 2, r_c: 15}}
 connections:
-  - leader.p -> f1.p_leader, f2.p_leader, s1.p_leader, s2.p_leader
-  - leader.v -> f1.v_leader, f2.v_leader, s1.v_leader, s2.v_leader
-  - leader.a -> f1.a_leader, f2.a_leader, s1.a_leader, s2.a_leader
-  - leader.psi -> f1.psi_leader, f2.psi_leader, s1.psi_leader, s2.psi_leader
-  - leader.dpsi -> f1.dpsi_leader, f2.dpsi_leader, s1.dpsi_leader, s2.dpsi_leader
-  - leader.ddpsi -> f1.ddpsi_leader, f2.ddpsi_leader, s1.ddpsi_leader, s2.ddpsi_leader
-
-log: {every: 0.01}
-summary: {t_ss: 8.0}
+  $append:
+    - leader.p -> s1.p_leader, s2.p_leader
+    - leader.v -> s1.v_leader, s2.v_leader
+    - leader.a -> s1.a_leader, s2.a_leader
+    - leader.psi -> s1.psi_leader, s2.psi_leader
+    - leader.dpsi -> s1.dpsi_leader, s2.dpsi_leader
+    - leader.ddpsi -> s1.ddpsi_leader, s2.ddpsi_leader
 formation:
-  - {name: R1, leader: leader, plant: f1.plant, sensor: f1.sensor, controller: f1.ctrl, saturation: f1.sat}
-  - {name: R2, leader: leader, plant: f2.plant, sensor: f2.sensor, controller: f2.ctrl, saturation: f2.sat}
-  - {name: R1_rbsmc, leader: leader, plant: s1.plant, sensor: s1.sensor, controller: s1.ctrl, saturation: s1.sat}
-  - {name: R2_rbsmc, leader: leader, plant: s2.plant, sensor: s2.sensor, controller: s2.ctrl, saturation: s2.sat}
+  $append:
+    - {name: R1_rbsmc, leader: leader, plant: s1.plant, sensor: s1.sensor, controller: s1.ctrl, saturation: s1.sat}
+    - {name: R2_rbsmc, leader: leader, plant: s2.plant, sensor: s2.sensor, controller: s2.ctrl, saturation: s2.sat}

@@ -1,0 +1,1 @@
+"""The scenarios the paper package ships (package data of quadform_blocks; see quadform.shipped)."""
