@@ -16,7 +16,9 @@ itself, each layer deep-merged onto what came before:
   ``connections``, a deleted item names one wire (``"a.y -> b.u"``), also one destination of a
   fan-out line; a removed block takes the wires that reach it along;
 * a mapping in one layer and a list or scalar in another is a type conflict (an error: say
-  ``$replace`` to change a value's kind).
+  ``$replace`` to change a value's kind);
+* ``name`` and ``description`` are not inherited: a scenario is named after its own file (its
+  stem) unless it says otherwise.
 
 Every value keeps the file and line of the layer that wrote it (``yamlio.origin``), so every
 error names the layer at fault; ``format_resolved`` prints the merged scenario with origins.
@@ -35,6 +37,8 @@ REPLACE, DELETE, APPEND = "$replace", "$delete", "$append"
 LAYER_KEYS = ("extends", "use")
 #: the keys a library file (``use:``) may have
 LIBRARY_KEYS = ("subsystems", "use", "description")
+#: keys that belong to one file and are not inherited by the files that extend it
+OWN_KEYS = ("name", "description")
 MAX_DEPTH = 16
 
 #: optional lookup of a bare name (``paper_iv_a``) among shipped scenarios, set by quadform.shipped
@@ -88,6 +92,9 @@ def _layered(doc: LDict, base_dir: Path, stack: tuple[str, ...], find: Finder | 
                 raise ScenarioError(f"library {ref!r}: unknown key {k!r}; a library (use:) holds only: {', '.join(LIBRARY_KEYS)}", f, line)
         if "subsystems" in lib:
             merged = merge(merged, _only(lib, "subsystems"), "")
+    if isinstance(merged, dict):  # a file's name and description are its own, not its base's
+        for k in OWN_KEYS:
+            merged.pop(k, None)
     own = LDict({k: v for k, v in doc.items() if k not in LAYER_KEYS})
     _copy_origins(doc, own)
     return merge(merged, own, "")

@@ -1,10 +1,10 @@
 # Section IV-A with both followers' plants replaced by the project's exported airframe FMU
-# (fmus/quadrotor, built by `quadform fmu build` into build/fmus/). Everything else is
-# scenarios/paper_iv_a.yaml unchanged. kind: me -> the engine's RK4 integrates the FMU's
-# states (same trajectories as the native plant to ~1e-9); kind: cs -> the FMU's own RK4
-# advances over each 1 ms communication step with the inputs held.
+# (fmus/quadrotor; "@quadrotor_fmi2.fmu" is built from the shipped sources on first use, or by
+# `quadform fmu build`). Everything else is scenarios/paper_iv_a.yaml unchanged.
+# kind: me -> the engine's RK4 integrates the FMU's states (same trajectories as the native
+# plant to ~1e-9); kind: cs -> the FMU's own RK4 advances over each 1 ms communication step
+# with the inputs held.
 extends: paper_iv_a.yaml
-name: paper_iv_a_fmu
 description: "Section IV-A, follower plants as the exported quadrotor FMU (FMI 2, Model Exchange)"
 subsystems:
   follower:
@@ -13,7 +13,7 @@ subsystems:
         $replace:
           type: fmu
           params:
-            path: ../build/fmus/quadrotor_fmi2.fmu   # relative to this file
+            path: "@quadrotor_fmi2.fmu"                # built by quadform (quadform fmu build)
             kind: me                                 # or cs
             port_map:
               inputs: {u: F, tau: [tau_1, tau_2, tau_3], d: [d_1, d_2, d_3], tau_d: [tau_d_1, tau_d_2, tau_d_3]}

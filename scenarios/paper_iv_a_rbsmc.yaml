@@ -3,7 +3,6 @@
 # The sensor only measures (on_violation: flag), since the baseline has no range guarantee.
 # Used by scenarios/montecarlo_safety_rbsmc.yaml to compare safety statistics.
 extends: paper_iv_a.yaml
-name: paper_iv_a_rbsmc
 description: "Section IV-A with the RB-SMC baseline"
 blocks:
   f1: {type: follower_rbsmc, params: {ctrl.psi_d: {$delete: true}}}   # the RB-SMC has no psi_d

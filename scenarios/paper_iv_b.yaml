@@ -4,7 +4,6 @@
 # The gains are the defaults; `quadform report` tunes the RB-SMC attitude gain so that both
 # methods have the same formation error before comparing torques ("same errors" protocol).
 extends: paper_iv_a.yaml
-name: paper_iv_b
 description: "Section IV-B: proposed vs RB-SMC (Fig. 7, Table 2)"
 blocks:
   leader: {type: leader_iv_b}    # p0 = [5 cos(pi t/10), 4 sin(pi t/10), 10 + 5 sin(pi t/60)], psi0 = 0

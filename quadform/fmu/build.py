@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import importlib.resources
 import os
 import re
 import shutil
@@ -27,9 +28,8 @@ from xml.sax.saxutils import quoteattr
 
 from ..errors import QuadformError
 
-REPO = Path(__file__).resolve().parents[2]
-FMUS_DIR = REPO / "fmus"
-DEFAULT_OUT = REPO / "build" / "fmus"
+#: the C sources: the repository's top-level ``fmus/`` folder, shipped as package data
+FMUS_DIR = Path(str(importlib.resources.files("quadform.fmu.sources")))
 COMMON = ("model_api.h", "instance.h", "instance.c")
 #: short name -> folder (relative to fmus/) holding model.c and model.h
 MODELS: dict[str, str] = {"quadrotor": "quadrotor", "pointmass": "testmodels/pointmass"}
@@ -261,6 +261,26 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
+def default_out() -> Path:
+    """Where ``quadform fmu build`` puts FMUs: ``$QUADFORM_FMU_DIR``; in a source checkout its
+    ``build/fmus``; else ``fmus/`` in the user's cache (``$QUADFORM_CACHE``, ~/.cache/quadform)."""
+    if os.environ.get("QUADFORM_FMU_DIR"):
+        return Path(os.environ["QUADFORM_FMU_DIR"]).expanduser()
+    checkout = FMUS_DIR.parent
+    if (checkout / "pyproject.toml").is_file() and (checkout / "quadform").is_dir():
+        return checkout / "build" / "fmus"
+    return Path(os.environ.get("QUADFORM_CACHE") or Path.home() / ".cache" / "quadform").expanduser() / "fmus"
+
+
+def built_fmu(name: str) -> Path:
+    """The FMU ``<model>_fmi<2|3>.fmu`` built from the shipped sources (built now if needed)."""
+    m = re.fullmatch(r"(?P<model>[a-z0-9_]+)_fmi(?P<fmi>[23])\.fmu", name)
+    if m is None or m.group("model") not in MODELS:
+        names = ", ".join(f"@{k}_fmi2.fmu" for k in MODELS)
+        raise QuadformError(f"@{name}: not an FMU quadform builds; those are {names} (and _fmi3)")
+    return build_fmu(m.group("model"), int(m.group("fmi")))
+
+
 def _sources(model: str, fmi: int) -> dict[str, Path]:
     folder = FMUS_DIR / MODELS[model]
     files = {n: FMUS_DIR / "common" / n for n in COMMON}
@@ -314,7 +334,7 @@ def build_fmu(model: str, fmi: int, out: Path | None = None, force: bool = False
         raise QuadformError(f"unknown FMU model {model!r}; models are: {', '.join(MODELS)}")
     if fmi not in (2, 3):
         raise QuadformError(f"FMI version must be 2 or 3, got {fmi!r}")
-    out = Path(out) if out is not None else DEFAULT_OUT
+    out = Path(out) if out is not None else default_out()
     out.mkdir(parents=True, exist_ok=True)
     dest = out / f"{model}_fmi{fmi}.fmu"
     stamp = out / f".{dest.name}.sha256"

@@ -28,13 +28,13 @@ def _guard(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namesp
 
 @_guard
 def _cmd_build(args: argparse.Namespace) -> int:
-    from .build import DEFAULT_OUT, build_fmus
+    from .build import build_fmus, default_out
 
     paths = build_fmus(args.fmi, args.out)
     for p in paths:
         print(p)
     if not args.quiet:
-        print(f"{len(paths)} FMU(s) in {args.out or DEFAULT_OUT}", file=sys.stderr)
+        print(f"{len(paths)} FMU(s) in {args.out or default_out()}", file=sys.stderr)
     return 0
 
 

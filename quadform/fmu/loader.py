@@ -72,7 +72,18 @@ def _short(names: list[str], n: int = 12) -> str:
     return ", ".join(names[:n]) + (f", ... ({len(names)} in all)" if len(names) > n else "") if names else "(none)"
 
 
+#: prefix of an FMU that quadform builds from its own sources: ``@quadrotor_fmi2.fmu``
+BUILT = "@"
+
+
 def resolve_path(path: str | Path, base_dir: str | Path | None = None) -> Path:
+    """The file ``path`` names: ``@<model>_fmi<2|3>.fmu`` is an FMU built from the shipped sources
+    (into ``quadform.fmu.build.default_out()``, built on first use); a relative path is resolved
+    against ``base_dir``."""
+    if isinstance(path, str) and path.startswith(BUILT):
+        from .build import built_fmu
+
+        return built_fmu(path[len(BUILT):])
     p = Path(path).expanduser()
     if not p.is_absolute() and base_dir is not None:
         p = Path(base_dir) / p

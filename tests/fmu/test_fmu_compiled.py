@@ -43,9 +43,7 @@ def same_bits(a, b) -> None:
 
 def iv_a_fmu(fmu: Path, tmp_path: Path, *overrides: str):
     """Section IV-A (scenarios/paper_iv_a_fmu.yaml) on 1 s with this FMU as the followers' plants."""
-    text = SCEN_FMU.read_text().replace("../build/fmus/quadrotor_fmi2.fmu", str(fmu))
-    (tmp_path / "iv_a.yaml").write_text(text)
-    return quadform.load_scenario(tmp_path / "iv_a.yaml", ["time.stop=1.0", *overrides])
+    return quadform.load_scenario(SCEN_FMU, [f"f*.plant.path={fmu}", "time.stop=1.0", *overrides])
 
 
 @pytest.mark.parametrize("fmi", [2, 3])

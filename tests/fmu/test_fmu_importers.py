@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from quadform import Simulator, SolverOptions
-from quadform.fmu.build import REPO, build_fmus, find_compiler, fmi_headers
+from quadform.fmu.build import FMUS_DIR, build_fmus, find_compiler, fmi_headers
 from tests.support.fmu import WAVES, fmu_vs_native
 
 OUTPUTS = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
@@ -48,7 +48,7 @@ def variables(path: Path) -> dict[str, int]:
 @pytest.fixture(scope="session")
 def host(tmp_path_factory) -> Path:
     exe = tmp_path_factory.mktemp("host") / "fmi2_host"
-    src = REPO / "fmus" / "testhost" / "fmi2_host.c"
+    src = FMUS_DIR / "testhost" / "fmi2_host.c"
     subprocess.run([find_compiler(), "-O2", "-std=c99", "-Wall", "-Wextra", f"-I{fmi_headers()}", str(src), "-o", str(exe),
                     "-ldl", "-lm"], check=True, capture_output=True, text=True)
     return exe

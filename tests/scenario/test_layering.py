@@ -1,0 +1,196 @@
+"""Scenario layering (quadform.layering): extends/use, directives, merge keys, --set as a layer,
+and the located errors of bad layering (exit 2, one line naming the layer at fault)."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadform
+from quadform.errors import ScenarioError
+from quadform.layering import format_resolved
+from quadform.scenario import load_scenario
+from tests.support.paths import ROOT
+
+# A small domain-free diagram: a constant drives an integrator-like state-space block.
+BASE = """\
+name: base
+time: {stop: 0.1, step: 0.01}
+blocks:
+  src: {type: constant, params: {value: [1.0], unit: "1"}}
+  k:   {type: gain, params: {k: 2.0, size: 1, unit_in: "1", unit_out: "1"}}
+  k2:  {type: gain, params: {k: 3.0, size: 1, unit_in: "1", unit_out: "1"}}
+connections:
+  - src.y -> k.u, k2.u
+"""
+
+
+def write(tmp: Path, name: str, text: str) -> Path:
+    p = tmp / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "quadform.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def one_error_line(proc: subprocess.CompletedProcess) -> str:
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert "Traceback" not in proc.stderr
+    return lines[0]
+
+
+@pytest.fixture
+def base(tmp_path: Path) -> Path:
+    return write(tmp_path, "base.yaml", BASE)
+
+
+def test_a_layer_deep_merges_onto_its_base_and_keeps_the_rest(tmp_path, base):
+    write(tmp_path, "mid.yaml", "extends: base.yaml\nname: mid\nblocks:\n  k: {params: {k: 5.0}}\n")
+    top = write(tmp_path, "top.yaml", "extends: mid.yaml\ntime: {stop: 0.2}\n")
+    sc = load_scenario(top)
+    assert sc.name == "top"  # a name is not inherited: the top file's stem
+    assert sc.options.t_stop == 0.2 and sc.options.dt == 0.01  # stop from top, step from base
+    assert sc.built.block("k").p.k == 5.0 and sc.built.block("k").p.size == 1  # merged params
+    res = quadform.run(sc)
+    assert np.allclose(res["k.y"], 5.0) and np.allclose(res["k2.y"], 3.0)
+
+
+def test_replace_delete_and_append(tmp_path, base):
+    top = write(tmp_path, "top.yaml", """\
+        extends: base.yaml
+        blocks:
+          k: {$replace: {type: gain, params: {k: -1.0, size: 1}}}   # unit_in/out back to defaults
+          k2: {$delete: true}                                        # takes its wire along
+          k3: {type: gain, params: {k: 7.0, size: 1, unit_in: "1", unit_out: "1"}}
+        connections:
+          $append: [src.y -> k3.u]
+        """)
+    sc = load_scenario(top)
+    paths = [p for p, _ in sc.built.blocks]
+    assert "k2" not in paths and "k3" in paths
+    assert sc.built.block("k").p.k == -1.0 and sc.built.block("k").p.unit_in == "1"
+    res = quadform.run(sc)
+    assert np.allclose(res["k3.y"], 7.0) and np.allclose(res["k.y"], -1.0)
+
+
+def test_deleting_one_wire_of_a_fan_out(tmp_path, base):
+    top = write(tmp_path, "top.yaml", """\
+        extends: base.yaml
+        blocks:
+          c2: {type: constant, params: {value: [4.0], unit: "1"}}
+        connections:
+          $delete: [src.y -> k2.u]
+          $append: [c2.y -> k2.u]
+        """)
+    res = quadform.run(load_scenario(top))
+    assert np.allclose(res["k2.y"], 12.0) and np.allclose(res["k.y"], 2.0)
+
+
+def test_yaml_merge_keys(tmp_path):
+    top = write(tmp_path, "m.yaml", BASE.replace(
+        "  k2:  {type: gain, params: {k: 3.0, size: 1, unit_in: \"1\", unit_out: \"1\"}}",
+        "  k2:  {type: gain, params: {<<: *g, k: 3.0}}").replace(
+        "  k:   {type: gain, params: {k: 2.0, size: 1, unit_in: \"1\", unit_out: \"1\"}}",
+        "  k:   {type: gain, params: &g {k: 2.0, size: 1, unit_in: \"1\", unit_out: \"1\"}}"))
+    sc = load_scenario(top)
+    assert sc.built.block("k2").p.k == 3.0 and sc.built.block("k2").p.size == 1
+
+
+def test_set_is_the_last_layer_and_can_replace_a_block(tmp_path, base):
+    sc = load_scenario(base, ["k.k=9", "k2={type: gain, params: {k: 0.5, size: 1}}", "time.stop=0.05"])
+    assert sc.built.block("k").p.k == 9 and sc.built.block("k2").p.k == 0.5 and sc.options.t_stop == 0.05
+
+
+def test_set_replaces_an_inner_block_of_one_subsystem_instance(tmp_path):
+    top = write(tmp_path, "sub.yaml", """\
+        time: {stop: 0.1, step: 0.01}
+        subsystems:
+          chain:
+            inputs: {u: g.u}
+            outputs: {y: g.y}
+            blocks: {g: {type: gain, params: {k: 2.0, size: 1, unit_in: "1", unit_out: "1"}}}
+        blocks:
+          src: {type: constant, params: {value: [1.0], unit: "1"}}
+          a: {type: chain}
+          b: {type: chain}
+        connections: ["src.y -> a.u, b.u"]
+        """)
+    sc = load_scenario(top, ["a.g={type: gain, params: {k: -3.0, size: 1, unit_in: '1', unit_out: '1'}}"])
+    assert sc.built.block("a.g").p.k == -3.0 and sc.built.block("b.g").p.k == 2.0
+
+
+def test_errors_name_the_layer_that_wrote_the_value(tmp_path, base):
+    top = write(tmp_path, "top.yaml", "extends: base.yaml\nblocks:\n  k: {params: {nosuch: 1}}\n")
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(top)
+    assert e.value.file.endswith("top.yaml") and e.value.line == 3 and "nosuch" in str(e.value)
+    bad_base = write(tmp_path, "b2.yaml", BASE.replace("k: 3.0", "k: oops"))
+    top2 = write(tmp_path, "t2.yaml", "extends: b2.yaml\nname: t2\n")
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(top2)
+    assert e.value.file.endswith("b2.yaml") and e.value.line == 6
+
+
+def test_set_errors_name_the_set(base):
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(base, ["k.nosuch=1"])
+    assert str(e.value).startswith("--set k.nosuch=1") and "nosuch" in str(e.value)
+
+
+def test_resolved_prints_every_value_with_its_origin(tmp_path, base):
+    top = write(tmp_path, "top.yaml", "extends: base.yaml\nblocks:\n  k: {params: {k: 5.0}}\n")
+    text = format_resolved(load_scenario(top).doc)
+    line_k = next(ln for ln in text.splitlines() if ln.strip().startswith("k: 5.0"))
+    assert line_k.endswith("# top.yaml:3")
+    line_step = next(ln for ln in text.splitlines() if ln.strip().startswith("step:"))
+    assert line_step.endswith("# base.yaml:2")
+
+
+# -- bad layering: exit 2 and one located line --------------------------------------------------
+@pytest.mark.parametrize("case", ["cycle", "missing_base", "remove_unknown", "type_conflict", "merge_non_mapping",
+                                  "unknown_directive", "delete_unknown_wire"])
+def test_bad_layering_is_one_located_line(tmp_path, base, case):
+    if case == "cycle":
+        write(tmp_path, "a.yaml", "extends: b.yaml\n")
+        write(tmp_path, "b.yaml", "extends: a.yaml\n")
+        top, expect = "a.yaml", "layering cycle: a.yaml -> b.yaml -> a.yaml"
+    elif case == "missing_base":
+        write(tmp_path, "top.yaml", "name: x\nextends: nothere.yaml\n")
+        top, expect = "top.yaml", "top.yaml:2: extends: no such file 'nothere.yaml'"
+    elif case == "remove_unknown":
+        write(tmp_path, "top.yaml", "extends: base.yaml\nblocks:\n  k9: {$delete: true}\n")
+        top, expect = "top.yaml", "top.yaml:3: cannot delete 'blocks.k9'"
+    elif case == "type_conflict":
+        write(tmp_path, "top.yaml", "extends: base.yaml\nblocks:\n  k: [1, 2]\n")
+        top, expect = "top.yaml", "top.yaml:3: type conflict at 'blocks.k'"
+    elif case == "merge_non_mapping":
+        write(tmp_path, "top.yaml", "extends: base.yaml\nblocks:\n  k: {<<: 5}\n")
+        top, expect = "top.yaml", "top.yaml:3: invalid YAML: expected a mapping or list of mappings for merging"
+    elif case == "unknown_directive":
+        write(tmp_path, "top.yaml", "extends: base.yaml\nblocks:\n  k: {$remove: true}\n")
+        top, expect = "top.yaml", "top.yaml:3: blocks.k: unknown directive '$remove'"
+    else:
+        write(tmp_path, "top.yaml", "extends: base.yaml\nconnections:\n  $delete: [src.y -> k9.u]\n")
+        top, expect = "top.yaml", "top.yaml:3: connections: cannot delete 'src.y -> k9.u'"
+    line = one_error_line(cli("validate", top, cwd=tmp_path))
+    assert expect in line, line
+
+
+# -- the shipped variants are short layers, bit-identical to the copy-paste files they replace ----
+@pytest.mark.parametrize("name", ["paper_iv_a_fmu", "paper_iv_a_rbsmc", "paper_iv_b"])
+def test_shipped_variants_are_short_layers(name):
+    text = (ROOT / "scenarios" / f"{name}.yaml").read_text()
+    body = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    assert body[0].startswith("extends: paper_iv_a.yaml")
+    # IV-B adds two followers (2 blocks, their 6 leader wires, 2 formation links); the FMU layer
+    # carries the FMU's port map and parameters
+    limit = {"paper_iv_b": 20, "paper_iv_a_fmu": 17}.get(name, 15)
+    assert len(body) <= limit, f"{name}: {len(body)} lines beyond comments"
