@@ -147,9 +147,9 @@ def _cmd_blocks(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
-    from .schema import schema_path
+    from .formats import scenario_schema
 
-    print(schema_path().read_text(), end="")
+    print(json.dumps(scenario_schema(), indent=2))
     return 0
 
 

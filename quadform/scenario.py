@@ -1,6 +1,6 @@
 """Scenario files: one YAML document describes a run (blocks, wiring, time, solver, logging).
 
-Format (see ``quadform/schema/scenario.schema.json``)::
+Format (defined in ``quadform.formats``; ``quadform schema`` prints its JSON Schema)::
 
     name: paper_iv_a
     time: {stop: 20, step: 0.001}
@@ -42,17 +42,13 @@ from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioEr
 from .params import Param
 from .result import Result
 from .simulator import Sink, Simulator, SolverOptions
+from . import formats
+from .formats import whole_multiple
 from .layering import format_resolved, load_layers, materialize, merge, override_layer, prune_wires, read_file, replace_block_layer, resolve_doc
 from .yamlio import LDict, LList, eval_number, load_yaml, origin
 
-TOP_KEYS = ("name", "description", "time", "solver", "blocks", "connections", "subsystems", "log", "formation", "summary")
-BLOCK_KEYS = ("type", "params", "sample_time", "description")
-#: an instance of a subsystem may also patch the subsystem's blocks/connections, for itself only
-INSTANCE_KEYS = ("blocks", "connections")
-SUBSYSTEM_KEYS = ("inputs", "outputs", "params", "blocks", "connections", "description")
-TIME_KEYS = ("stop", "step", "start")
-SOLVER_KEYS = ("method", "ivp_method", "rtol", "atol", "max_step", "check_finite", "engine")
-LOG_KEYS = ("every", "rate", "ports")
+TOP_KEYS = (*(k for k in formats.ENGINE_KEYS if k not in ("extends", "use")), "formation", "summary")
+BLOCK_KEYS, INSTANCE_KEYS, SUBSYSTEM_KEYS = formats.BLOCK_KEYS, formats.INSTANCE_KEYS, formats.SUBSYSTEM_KEYS
 FORMATION_KEYS = ("name", "leader", "plant", "sensor", "controller", "saturation", "r_a", "r_c")
 SUMMARY_KEYS = ("t_ss",)
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -225,87 +221,41 @@ def _located(msg: str, ctx: _Ctx) -> ScenarioError:
 
 
 def _number(value: Any, ctx: _Ctx, node: Any, key: Any, what: str, positive: bool = False) -> float:
-    if isinstance(value, str):
-        try:
-            value = eval_number(value)
-        except ValueError as e:
-            raise ctx.err(f"{what}: expected a number, got {value!r} ({e})", node, key) from None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ctx.err(f"{what}: expected a number, got {value!r}", node, key)
-    if positive and not value > 0:
-        raise ctx.err(f"{what}: expected a number > 0, got {value!r}", node, key)
-    return float(value)
+    return formats.number(value, what, lambda m: ctx.err(m, node, key), positive=positive)
 
 
 def _solver_options(doc: dict, ctx: _Ctx) -> SolverOptions:
-    time = doc.get("time")
-    if not isinstance(time, dict):
-        raise ctx.err("missing 'time': expected time: {stop: <s>, step: <s>}", doc, "time" if "time" in doc else None)
-    for k in time:
-        if k not in TIME_KEYS:
-            raise ctx.err(f"time: unknown key {k!r}; expected one of: {', '.join(TIME_KEYS)}", time, k)
-    for k in ("stop", "step"):
-        if k not in time:
-            raise ctx.err(f"time: missing '{k}' (seconds)", time)
-    stop = _number(time["stop"], ctx, time, "stop", "time.stop", positive=True)
-    step = _number(time["step"], ctx, time, "step", "time.step", positive=True)
-    start = _number(time.get("start", 0.0), ctx, time, "start", "time.start")
+    """``time:`` and ``solver:`` (formats.TIME, formats.SOLVER) as SolverOptions."""
+    if not isinstance(doc.get("time"), dict) and "time" in doc:
+        raise ctx.err(f"'time' must be a mapping, e.g. time: {formats.TIME.example}", doc, "time")
+    if "time" not in doc:
+        raise ctx.err(f"missing 'time': expected time: {formats.TIME.example}", doc)
+    time = formats.TIME.read(doc["time"], ctx.err)
+    stop, step, start = time["stop"], time["step"], time["start"]
     if not stop > start:
-        raise ctx.err(f"time: stop ({stop}) must be after start ({start})", time, "stop")
-    n = (stop - start) / step
-    if abs(n - round(n)) > 1e-6 * max(1.0, n):
-        raise ctx.err(f"time: stop - start = {stop - start} s is not a whole number of steps of {step} s", time, "step")
-    if round(n) > 50_000_000:
-        raise ctx.err(f"time: {round(n)} steps is more than the 50 million quadform allows in one run", time, "step")
-    solver = doc.get("solver") or LDict()
-    if not isinstance(solver, dict):
-        raise ctx.err("'solver' must be a mapping, e.g. {method: rk4}", doc, "solver")
-    for k in solver:
-        if k not in SOLVER_KEYS:
-            raise ctx.err(f"solver: unknown key {k!r}; expected one of: {', '.join(SOLVER_KEYS)}", solver, k)
-    method = solver.get("method", "rk4")
-    if method not in ("rk4", "solve_ivp"):
-        raise ctx.err(f"solver.method: expected 'rk4' or 'solve_ivp', got {method!r}", solver, "method")
-    ivp = solver.get("ivp_method", "RK45")
-    if ivp not in ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA"):
-        raise ctx.err(f"solver.ivp_method: expected one of RK45, RK23, DOP853, Radau, BDF, LSODA; got {ivp!r}", solver, "ivp_method")
-    check = solver.get("check_finite", True)
-    if not isinstance(check, bool):
-        raise ctx.err(f"solver.check_finite: expected true or false, got {check!r}", solver, "check_finite")
-    engine = solver.get("engine", "auto")
-    if engine not in ("auto", "compiled", "python"):
-        raise ctx.err(f"solver.engine: expected 'auto', 'compiled' or 'python', got {engine!r}", solver, "engine")
-    return SolverOptions(
-        t_stop=stop, dt=step, t_start=start, method=method, ivp_method=ivp, check_finite=check, engine=engine,
-        rtol=_number(solver.get("rtol", 1e-6), ctx, solver, "rtol", "solver.rtol", positive=True),
-        atol=_number(solver.get("atol", 1e-9), ctx, solver, "atol", "solver.atol", positive=True),
-        max_step=_number(solver.get("max_step", 1e300), ctx, solver, "max_step", "solver.max_step", positive=True),
-    )
+        raise ctx.err(f"time: stop ({stop}) must be after start ({start})", doc["time"], "stop")
+    n = whole_multiple(stop - start, step)
+    if n is None:
+        raise ctx.err(f"time: stop - start = {stop - start} s is not a whole number of steps of {step} s", doc["time"], "step")
+    if n > formats.MAX_STEPS:
+        raise ctx.err(f"time: {n} steps is more than the {formats.MAX_STEPS // 1_000_000} million quadform allows in one run", doc["time"], "step")
+    solver = formats.SOLVER.read(doc.get("solver"), ctx.err)
+    return SolverOptions(t_stop=stop, dt=step, t_start=start, method=solver["method"], ivp_method=solver["ivp_method"],
+                         check_finite=solver["check_finite"], engine=solver["engine"], rtol=solver["rtol"],
+                         atol=solver["atol"], max_step=solver["max_step"])
 
 
 def _log_spec(doc: dict, ctx: _Ctx, opt: SolverOptions) -> tuple[int, list[str]]:
-    log = doc.get("log") or LDict()
-    if not isinstance(log, dict):
-        raise ctx.err("'log' must be a mapping, e.g. {every: 0.01, ports: ['*']}", doc, "log")
-    for k in log:
-        if k not in LOG_KEYS:
-            raise ctx.err(f"log: unknown key {k!r}; expected one of: {', '.join(LOG_KEYS)}", log, k)
-    if "every" in log and "rate" in log:
-        raise ctx.err("log: give either 'every' (s) or 'rate' (Hz), not both", log, "rate")
-    every = opt.dt
-    if "every" in log:
-        every = _number(log["every"], ctx, log, "every", "log.every", positive=True)
-    elif "rate" in log:
-        every = 1.0 / _number(log["rate"], ctx, log, "rate", "log.rate", positive=True)
-    k = round(every / opt.dt)
-    if k < 1 or abs(k * opt.dt - every) > 1e-6 * every:
-        raise ctx.err(f"log: interval {every} s is not a whole multiple of the step {opt.dt} s", log, "every" if "every" in log else "rate")
-    ports = log.get("ports", ["*"])
-    if isinstance(ports, str):
-        ports = [ports]
-    if not isinstance(ports, list) or not all(isinstance(p, str) for p in ports):
-        raise ctx.err("log.ports: expected a list of port patterns such as 'f1.plant.*'", log, "ports")
-    return int(k), list(ports)
+    """``log:`` (formats.LOG): the logging interval in steps and the port patterns."""
+    node = doc.get("log")
+    log = formats.LOG.read(node, ctx.err)
+    if log["every"] is not None and log["rate"] is not None:
+        raise ctx.err("log: give either 'every' (s) or 'rate' (Hz), not both", node, "rate")
+    every = log["every"] if log["every"] is not None else (1.0 / log["rate"] if log["rate"] is not None else opt.dt)
+    k = whole_multiple(every, opt.dt)
+    if k is None or k < 1:
+        raise ctx.err(f"log: interval {every} s is not a whole multiple of the step {opt.dt} s", node, "every" if log["every"] is not None else "rate")
+    return k, log["ports"]
 
 
 def _formation(doc: dict, ctx: _Ctx, built: BuiltDiagram) -> list[dict]:

@@ -1,8 +1,6 @@
-"""The JSON Schema of scenario files (``scenario.schema.json``), for editors and tests."""
+"""The JSON Schema of scenario files, generated from ``quadform.formats`` (for editors and tests)."""
 from __future__ import annotations
 
-from pathlib import Path
+from ..formats import scenario_schema
 
-
-def schema_path() -> Path:
-    return Path(__file__).with_name("scenario.schema.json")
+__all__ = ["scenario_schema"]

@@ -215,9 +215,9 @@ def test_engine_option_in_yaml():
 
 
 def test_schema_knows_the_engine():
-    import json
+    from quadform.formats import scenario_schema
 
-    schema = json.loads((ROOT / "quadform" / "schema" / "scenario.schema.json").read_text())
+    schema = scenario_schema()
     assert schema["properties"]["solver"]["properties"]["engine"]["enum"] == ["auto", "compiled", "python"]
 
 

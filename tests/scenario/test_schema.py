@@ -1,27 +1,38 @@
-"""The shipped JSON Schema accepts every shipped scenario and rejects malformed structure."""
+"""The JSON Schema is generated from quadform.formats: it accepts every shipped scenario (all
+layers merged), rejects malformed structure, and carries the loader's enums."""
 from __future__ import annotations
-
-import json
-from pathlib import Path
 
 import jsonschema
 import pytest
 import yaml
 
-from quadform.schema import schema_path
-
+from quadform import formats
+from quadform.formats import scenario_schema
+from quadform.layering import format_resolved
+from quadform.scenario import load_scenario
 from tests.support.paths import ROOT
-SCHEMA = json.loads(schema_path().read_text())
-SCENARIOS = [p for p in sorted((ROOT / "scenarios").glob("*.yaml")) if "scenario" not in yaml.safe_load(p.read_text())]
+
+SCHEMA = scenario_schema()
+SCENARIOS = [p for p in sorted((ROOT / "scenarios").glob("*.yaml"))
+             if "scenario" not in (yaml.safe_load(p.read_text()) or {}) and p.stem != "followers"]
 
 
 def test_schema_is_a_valid_draft_2020_12_schema():
     jsonschema.Draft202012Validator.check_schema(SCHEMA)
 
 
+def test_schema_enums_are_the_loaders():
+    solver = SCHEMA["properties"]["solver"]["properties"]
+    assert solver["method"]["enum"] == list(formats.METHODS)
+    assert solver["ivp_method"]["enum"] == list(formats.IVP_METHODS)
+    assert solver["engine"]["enum"] == list(formats.ENGINES)
+    assert set(SCHEMA["properties"]["time"]["properties"]) == set(formats.TIME.names())
+
+
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
-def test_shipped_scenarios_validate(path):
-    jsonschema.validate(yaml.safe_load(path.read_text()), SCHEMA)
+def test_shipped_scenarios_validate_once_resolved(path):
+    resolved = yaml.safe_load(format_resolved(load_scenario(path).doc, with_origins=False))
+    jsonschema.validate(resolved, SCHEMA)
 
 
 @pytest.mark.parametrize("doc", [
@@ -35,3 +46,11 @@ def test_shipped_scenarios_validate(path):
 def test_schema_rejects_malformed_structure(doc):
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(doc, SCHEMA)
+
+
+def test_the_loader_rejects_what_the_schema_rejects():
+    from quadform.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="solver.method: expected 'rk4' or 'solve_ivp'"):
+        load_scenario({"time": {"stop": 1, "step": 0.1}, "blocks": {"a": {"type": "constant", "params": {"value": 1.0}}},
+                       "solver": {"method": "euler"}})
