@@ -126,13 +126,14 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
 
 def _cmd_blocks(args: argparse.Namespace) -> int:
-    from quadform_blocks import REGISTRY, resolve_type
+    from .blocktypes import known, resolve
 
-    for name in sorted(REGISTRY):
+    registry = known()
+    for name in registry:
         if args.type and name != args.type:
             continue
         try:
-            cls = resolve_type(name)
+            cls = resolve(name)
         except LookupError as e:
             print(f"{name:<18} (unavailable: {e})")
             continue
@@ -141,7 +142,7 @@ def _cmd_blocks(args: argparse.Namespace) -> int:
             for prm in cls.params:
                 unit = f" [{prm.unit}]" if prm.unit else ""
                 print(f"    {prm.name:<14} {prm.kind:<7} default {prm.default!r}{unit}  {prm.doc}")
-    if args.type and args.type not in REGISTRY:
+    if args.type and args.type not in registry:
         raise QuadformError(f"blocks: unknown block type {args.type!r}")
     return 0
 

@@ -42,7 +42,7 @@ from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioEr
 from .params import Param
 from .result import Result
 from .simulator import Sink, Simulator, SolverOptions
-from . import formats
+from . import blocktypes, formats
 from .formats import whole_multiple
 from .layering import format_resolved, load_layers, materialize, merge, override_layer, prune_wires, read_file, replace_block_layer, resolve_doc
 from .yamlio import LDict, LList, eval_number, load_yaml, origin
@@ -359,10 +359,8 @@ class _Builder:
             if "sample_time" in bspec:
                 raise ctx.err(f"block {full!r}: sample_time applies to leaf blocks, not to subsystem {btype!r}", bspec, "sample_time")
             return self.subsystem(name, btype, params, bspec, full, stack)
-        from quadform_blocks import resolve_type
-
         try:
-            cls = resolve_type(btype)
+            cls = blocktypes.resolve(btype)
         except LookupError as e:
             extra = f"; subsystems: {', '.join(self.templates)}" if self.templates else ""
             raise ctx.err(f"block {full!r}: {e}{extra}", bspec, "type") from None

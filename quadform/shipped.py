@@ -66,3 +66,26 @@ def find_scenario(name: str) -> Path | None:
         if path.is_file():
             return path
     return None
+
+
+def copy_scenario(name: str, dest: Path) -> Path:
+    """Copy the shipped scenario ``name`` to ``dest`` (a folder or a file name) for editing.
+
+    The copy keeps its ``extends:``/``use:`` lines: a bare name there that is not a file next
+    to the copy is found among the shipped scenarios, so the copy runs as it is.
+    """
+    from .errors import QuadformError
+
+    src = find_scenario(name)
+    if src is None:
+        known = ", ".join(s.name for s in list_scenarios()) or "(none)"
+        raise QuadformError(f"no shipped scenario {name!r}; shipped: {known}")
+    target = dest / src.name if dest.is_dir() else dest
+    if target.exists():
+        raise QuadformError(f"{target} exists; not overwritten")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(src.read_bytes())
+    except OSError as e:
+        raise QuadformError(f"cannot write {target}: {e.strerror or e}") from None
+    return target

@@ -1,0 +1,82 @@
+"""The package installs whole: the built wheel, installed into a fresh virtual environment,
+runs the shipped scenarios, the report and the FMU build from an empty folder (no checkout)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from tests.support.paths import ROOT
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("dist")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(ROOT)],
+                   check=True, capture_output=True, text=True, timeout=600)
+    (whl,) = out.glob("quadform-*.whl")
+    return whl
+
+
+@pytest.fixture(scope="module")
+def venv(wheel, tmp_path_factory) -> Path:
+    """A new venv that sees the already-installed dependencies (numpy, numba, fmpy, ...) but
+    gets quadform only from the wheel."""
+    v = tmp_path_factory.mktemp("venv")
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(v)], check=True, timeout=300)
+    subprocess.run([str(v / "bin" / "python"), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
+                   check=True, capture_output=True, text=True, timeout=600)
+    return v
+
+
+def quadform(venv: Path, cwd: Path, *args: str, timeout: float = 900) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    env["QUADFORM_CACHE"] = str(cwd / ".cache")  # an empty cache: nothing from the checkout's runs
+    env["HOME"] = str(cwd)
+    return subprocess.run([str(venv / "bin" / "quadform"), *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_the_wheel_carries_scenarios_fmu_sources_and_the_layout(wheel):
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "quadform_blocks/scenarios/paper_iv_a.yaml" in names
+    assert "quadform_blocks/scenarios/followers.yaml" in names
+    assert "quadform/fmu/sources/quadrotor/model.c" in names and "quadform/fmu/sources/common/fmi3.c" in names
+    assert any(n.endswith("foxglove_layout.json") for n in names)
+    assert not any(n.startswith("tests/") for n in names)  # no test helpers in the package
+
+
+def test_from_an_empty_folder(venv, tmp_path):
+    where = subprocess.run([str(venv / "bin" / "python"), "-c", "import quadform; print(quadform.__file__)"],
+                           cwd=tmp_path, capture_output=True, text=True, check=True).stdout
+    assert where.startswith(str(venv)), where  # the installed wheel, not the checkout
+
+    listed = quadform(venv, tmp_path, "scenarios")
+    assert listed.returncode == 0, listed.stderr
+    assert "paper_iv_a" in listed.stdout and "paper_iv_b" in listed.stdout
+
+    run = quadform(venv, tmp_path, "run", "paper_iv_a", "--quiet", "--summary", "s.json", "--out", "iv_a.mcap")
+    assert run.returncode == 0, run.stderr
+    import json
+
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["completed"] and summary["followers"]["R1"]["safe"] and summary["followers"]["R2"]["safe"]
+    assert 0.01 < summary["followers"]["R1"]["rms_e1_ss"] < 0.05  # Table 1, first row (paper: 0.0431)
+    assert (tmp_path / "iv_a.mcap").stat().st_size > 100_000
+
+    built = quadform(venv, tmp_path, "fmu", "build")
+    assert built.returncode == 0, built.stderr
+    assert list((tmp_path / ".cache" / "fmus").glob("quadrotor_fmi2.fmu"))
+
+    copied = quadform(venv, tmp_path, "scenarios", "--copy", "paper_iv_a_rbsmc", str(tmp_path))
+    assert copied.returncode == 0, copied.stderr
+    check = quadform(venv, tmp_path, "validate", "paper_iv_a_rbsmc.yaml")  # extends the shipped base by name
+    assert check.returncode == 0, check.stderr
+
+    report = quadform(venv, tmp_path, "report", "--quick", "--out", "report")
+    assert report.returncode == 0, report.stderr
+    assert (tmp_path / "report").is_dir() and any((tmp_path / "report").iterdir())
