@@ -9,6 +9,8 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 
+from .resources import layout_file as layout_file, scenario_file as scenario_file  # the shipped files
+
 REGISTRY: dict[str, str] = {
     # sources and utilities
     "constant": "quadform_blocks.utility:Constant",

@@ -2,8 +2,8 @@
 
 ``build_layout(signals, meta)`` picks the message paths of one run: a 3D panel in the world
 frame with the scene, and plots of tracking errors, formation distances and margins, Euler
-angles, thrust and torques. ``default_layout()`` is the one shipped as
-``quadform/data/foxglove_layout.json``, for the naming of ``scenarios/paper_iv_a.yaml``
+angles, thrust and torques. ``default_layout()`` is the one the paper package ships
+(``quadform_blocks.layout_file()``), for the naming of ``scenarios/paper_iv_a.yaml``
 (leader ``leader``; followers ``f1``, ``f2`` with blocks ``plant``, ``sensor`` (error ``e1``),
 ``ctrl`` (torque ``tau``), ``sat`` (thrust ``u``); links ``R1``, ``R2``).
 """

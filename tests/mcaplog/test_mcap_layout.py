@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import re
+from pathlib import Path
 
 import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool
@@ -12,6 +13,7 @@ from mcap.reader import make_reader
 
 from quadform.mcaplog import McapSink, read_mcap
 from quadform.mcaplog.layout import build_layout, default_layout
+from quadform_blocks import layout_file
 from tests.support.mcap import ROOT, formation, run
 
 
@@ -62,7 +64,8 @@ def _panels_in_tree(node) -> list[str]:
 
 
 def test_shipped_layout_is_the_default_layout():
-    with open(os.path.join(ROOT, "quadform", "data", "foxglove_layout.json")) as f:
+    assert layout_file() == Path(ROOT) / "blocks" / "data" / "foxglove_layout.json"
+    with open(layout_file()) as f:
         shipped = json.load(f)
     assert shipped == default_layout()
     assert sorted(_panels_in_tree(shipped["layout"])) == sorted(shipped["configById"])
