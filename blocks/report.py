@@ -6,11 +6,11 @@ and the paper's "same errors" protocol: one RB-SMC gain per follower (the attitu
 ``k_att`` with the switching term off, see tools/rbsmc_gains.md) is tuned by bisection until the
 RB-SMC's steady-state formation error equals the proposed controller's, then control efforts
 are compared. Writes PNG figures, ``table1.{md,csv}``, ``table2.{md,csv}`` and ``report.md``
-(with the paper's numbers beside ours) into ``--out``.
+(with the paper's numbers beside ours) into ``--out``: ``make_report(out_dir)``, which the
+``report`` verb calls.
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -20,10 +20,11 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
-from .errors import QuadformError, SimulationError
-from .result import Result
+from quadform.errors import QuadformError, SimulationError
+from quadform.result import Result
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+from .resources import scenario_file
+
 TABLE1_GAINS = [(3, 3, 2), (5, 5, 5), (7, 7, 7)]
 TABLE1_PAPER = {(3, 3, 2): (0.0431, 0.0472), (5, 5, 5): (0.026, 0.0287), (7, 7, 7): (0.0186, 0.0206)}
 TABLE2_PAPER = {"proposed": {"e_R1": 0.68, "e_R2": 0.71, "u_R1": 1.75, "u_R2": 2.02},
@@ -38,7 +39,7 @@ CHATTER = {"boundary_att": 0.001, "eta_att": 100.0}
 
 # -- running ---------------------------------------------------------------------------
 def _run(source: Any, overrides: list[str]) -> tuple[Result | None, str | None]:
-    from .scenario import run
+    from quadform.scenario import run
 
     try:
         return run(source, overrides), None
@@ -229,12 +230,19 @@ def _write_table(out: Path, stem: str, header: list[str], rows: list[list[Any]])
     return md
 
 
-def build_report(out: Path, quick: bool = False, match: bool = True, log: Callable[[str], None] = print) -> dict:
-    """Run everything and write the report into ``out``; returns the numbers."""
+def make_report(out_dir: str | Path, quick: bool = False, match: bool = True,
+                progress: Callable[[str], None] | None = print) -> dict:
+    """Run everything and write the report into ``out_dir``; returns the numbers.
+
+    ``quick``: 6 s runs (t_ss = 4 s), not the paper's horizon; ``match``: the same-errors tuning
+    of the RB-SMC gain; ``progress``: called with each progress line (None: quiet).
+    """
+    out = Path(out_dir)
+    log: Callable[[str], None] = progress or (lambda s: None)
     out.mkdir(parents=True, exist_ok=True)
     base = ["time.stop=6", "summary.t_ss=4"] if quick else []
     numbers: dict[str, Any] = {"quick": quick}
-    a_path, b_path = SCENARIOS / "paper_iv_a.yaml", SCENARIOS / "paper_iv_b.yaml"
+    a_path, b_path = scenario_file("paper_iv_a.yaml"), scenario_file("paper_iv_b.yaml")
 
     log("Section IV-A (default controller) ...")
     res_a, err = _run(a_path, base)
@@ -314,18 +322,3 @@ def build_report(out: Path, quick: bool = False, match: bool = True, log: Callab
     (out / "report.json").write_text(json.dumps(numbers, indent=1, default=str) + "\n")
     log(f"wrote {out / 'report.md'}")
     return numbers
-
-
-def _cmd_report(args: argparse.Namespace) -> int:
-    build_report(Path(args.out), quick=args.quick, match=not args.no_match, log=(lambda s: None) if args.quiet else print)
-    return 0
-
-
-def register(sub: Any) -> None:
-    p = sub.add_parser("report", help="reproduce Section IV (figures, Tables 1-2)",
-                       description="Run Section IV-A/B, write Figs. 3-7 (PNG), Tables 1-2 (Markdown, CSV) and report.md.")
-    p.add_argument("--out", default="out/report", help="output folder (default out/report)")
-    p.add_argument("--quick", action="store_true", help="6 s runs (t_ss = 4 s) for a fast check, not the paper's horizon")
-    p.add_argument("--no-match", action="store_true", help="skip the same-errors tuning of the RB-SMC gain")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(func=_cmd_report)
