@@ -134,7 +134,21 @@ class Section(Protocol):
 
 @runtime_checkable
 class SceneDecorator(Protocol):
-    """Adds topics to an MCAP log / Foxglove scene from a run's signals and metadata
-    (``quadform.scene``); see ``quadform.mcaplog.scene`` for the calls it receives."""
+    """Adds a domain's topics, 3D scene entities, layout panels and figures to a run's MCAP log,
+    live view, ``replay --layout`` and ``replay --plot`` (``quadform.scene``; registered as a
+    class, it is instantiated without arguments).
+
+    ``bind(scene)`` is called once per log (and per layout or set of figures) with a
+    ``quadform.mcaplog.cast.Scene``: the run's ``signals``, ``meta``, and the ``bodies`` the
+    engine found (blocks with a 3-vector output ``p`` [m], attitude from ``q`` [rad]). It may
+    restyle bodies (``role="reference"``, ``yaw``), add some (``scene.add_body``) and report
+    problems (``scene.note``), and returns a ``quadform.mcaplog.cast.Decoration`` (per-row topics
+    and their ``values(rows)``, ``/scene/dynamic`` entities and their ``entity_values(rows)``,
+    each computed for a whole batch of rows in one pass; ``model(body, parts)``;
+    ``panels(panels)``; ``plots(result, outdir)``; all optional), or None when the run is none
+    of its business.
+    """
 
     name: str
+
+    def bind(self, scene: Any) -> Any: ...

@@ -4,9 +4,12 @@
 * ``load_mcap(path) -> Result``, ``read_mcap``, ``load_truncated`` (``reader``);
 * ``LiveSink``: the same topics served live over the Foxglove WebSocket protocol (``live``);
 * ``plot_result(result, outdir)``: PNG figures from a result (``plot``);
+* ``build_layout(signals, meta)``: a Foxglove layout for a log's topics (``layout``);
 * ``register(subparsers)``: the ``replay`` CLI verb (``cli``).
 
-Topic conventions are documented in ``quadform.mcaplog.topics``.
+Topic conventions are documented in ``quadform.mcaplog.topics``; the bodies of the 3D scene and
+what domain packages add to logs through scene decorators (``quadform.scene`` entry points) in
+``quadform.mcaplog.cast``.
 """
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ from foxglove.websocket import Capability
 
 from ..result import SignalInfo
 from .errors import McapLogError
-from .scene import SceneOptions
+from .cast import SceneOptions
 from .topics import Publisher
 
 
@@ -32,6 +32,7 @@ class LiveSink:
         ports: Sequence[str] | None = None,
         scene_rate: float = 30.0,
         scene_options: SceneOptions | None = None,
+        decorators: Sequence[Any] | None = None,
         name: str = "quadform",
         keep_open: bool = False,
     ) -> None:
@@ -39,7 +40,8 @@ class LiveSink:
             raise McapLogError(f"LiveSink: speed must be > 0, got {speed}")
         self.host, self._port, self.realtime, self.speed, self.name = host, port, realtime, speed, name
         self.keep_open = keep_open
-        self._opts: dict[str, Any] = dict(ports=ports, scene_rate=scene_rate, scene_options=scene_options)
+        self._opts: dict[str, Any] = dict(ports=ports, scene_rate=scene_rate, scene_options=scene_options,
+                                          decorators=decorators)
         self.server: Any = None
         self._pub: Publisher | None = None
 

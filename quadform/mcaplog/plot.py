@@ -1,21 +1,20 @@
-"""Figures of a result (from a run or from a log): 3D trajectories and every signal group.
+"""Figures of a result (from a run or from a log): 3D trajectories, every signal group, and
+the figures of the scene decorations (``cast.Decoration.plots``).
 
 Uses matplotlib's object API with the Agg canvas, so it never touches pyplot's global state
 or needs a display.
 """
 from __future__ import annotations
 
-import math
 import os
 import re
-from typing import Any
+from typing import Any, Sequence
 
-import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..result import Result
-from .scene import link_ends
+from .cast import bind_scene
 
 _COMPONENTS = {3: ("x", "y", "z")}
 
@@ -24,7 +23,8 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "_", name).strip("_") or "signal"
 
 
-def _save(fig: Figure, path: str) -> str:
+def save(fig: Figure, path: str) -> str:
+    """Write a matplotlib ``Figure`` as a PNG without pyplot (the decorations' figures too)."""
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=110, metadata={"Software": None})
     return path
@@ -51,7 +51,7 @@ def plot_trajectories(result: Result, path: str) -> str | None:
     ax.set_zlabel("z [m]")
     ax.set_title("trajectories (o start, ^ end)")
     ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_block(result: Result, block: str, path: str) -> str:
@@ -72,41 +72,14 @@ def plot_block(result: Result, block: str, path: str) -> str:
     axes[0].set_title(block)
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
-def plot_formation(result: Result, formation: list[dict[str, Any]], path: str) -> str | None:
-    """Distance leader-follower of each formation link with its r_a and r_c."""
-    links = []
-    for f in formation:
-        if isinstance(f, dict):
-            fol, lead, _ = link_ends(f)
-            if f"{fol}.p" in result and f"{lead}.p" in result:
-                links.append((f, fol, lead))
-    if not links or result.t.size == 0:
-        return None
-    fig = Figure(figsize=(8.0, 4.5))
-    ax = fig.add_subplot()
-    for i, (f, fol, lead) in enumerate(links):
-        d = np.linalg.norm(result[f"{fol}.p"] - result[f"{lead}.p"], axis=1)
-        (line,) = ax.plot(result.t, d, label=str(f.get("name") or f"F{i + 1}"))
-        for key, style in (("r_a", "--"), ("r_c", ":")):
-            r = f.get(key)
-            if isinstance(r, (int, float)) and math.isfinite(r):
-                ax.axhline(r, color=line.get_color(), linestyle=style, linewidth=0.8)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("distance to leader [m]")
-    ax.set_title("formation distances (-- r_a, : r_c)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
-
-
-def plot_result(result: Result, outdir: str | os.PathLike[str]) -> list[str]:
+def plot_result(result: Result, outdir: str | os.PathLike[str], decorators: Sequence[Any] | None = None) -> list[str]:
     """Write PNG figures of ``result`` into ``outdir``; returns their paths.
 
-    ``trajectories_3d.png`` (every position output ``p`` [m]), ``formation_distances.png``
-    (when ``result.meta["formation"]`` is given) and ``signals_<block>.png`` for every block.
+    ``trajectories_3d.png`` (every position output ``p`` [m]), the decorations' figures (of
+    ``decorators``, default the registered ones) and ``signals_<block>.png`` for every block.
     """
     outdir = os.fspath(outdir)
     os.makedirs(outdir, exist_ok=True)
@@ -114,9 +87,9 @@ def plot_result(result: Result, outdir: str | os.PathLike[str]) -> list[str]:
     p = plot_trajectories(result, os.path.join(outdir, "trajectories_3d.png"))
     if p:
         out.append(p)
-    p = plot_formation(result, list(result.meta.get("formation") or []), os.path.join(outdir, "formation_distances.png"))
-    if p:
-        out.append(p)
+    for d in bind_scene(result.signals, result.meta, decorators).decorations:
+        if d.plots is not None:
+            out += d.plots(result, outdir)
     if result.t.size:
         for block in dict.fromkeys(s.block for s in result.signals):
             out.append(plot_block(result, block, os.path.join(outdir, f"signals_{_safe(block)}.png")))

@@ -5,8 +5,6 @@ tag and length bytes and little-endian float64 values (protobuf's wire format fo
 Every field is written, zeros included, which is valid protobuf. Messages (package ``quadform``)::
 
     Vector3         { double x = 1; double y = 2; double z = 3; }         (types.proto)
-    FormationSafety { double distance = 1; double margin_avoidance = 2;   l, l - r_a, r_c - l
-                      double margin_measurement = 3; }                    (types.proto)
     <Block>         { double t = 1; <port 1> = 2; <port 2> = 3; ... }     one per block layout
 
 A block message has the exact simulation time ``t`` and one field per logged port, named after
@@ -14,6 +12,8 @@ it: ``double`` (scalar), ``quadform.Vector3`` (3-vector, a 27-byte submessage) o
 ``repeated double`` (any other size). The schema of a channel is a serialized
 ``FileDescriptorSet`` (types.proto, plus the block's own file), as Foxglove expects.
 ``RawRow`` is the time-and-values row of the first log format; only the reader still uses it.
+A scene decorator describes the flat messages of its own topics with ``doubles_descriptor_set``
+and lays them out with ``fixed_fields``.
 """
 from __future__ import annotations
 
@@ -24,9 +24,9 @@ from typing import Sequence
 import numpy as np
 
 PACKAGE = "quadform"
-VECTOR3, SAFETY, RAW_ROW = f"{PACKAGE}.Vector3", f"{PACKAGE}.FormationSafety", f"{PACKAGE}.RawRow"
+VECTOR3, RAW_ROW = f"{PACKAGE}.Vector3", f"{PACKAGE}.RawRow"
 TYPES_PROTO = "quadform/types.proto"
-_TYPES = {"Vector3": ("x", "y", "z"), "FormationSafety": ("distance", "margin_avoidance", "margin_measurement")}
+_TYPES = {"Vector3": ("x", "y", "z")}
 
 Shape = tuple[int, ...]
 
@@ -54,9 +54,25 @@ def _types_file():
 
 @lru_cache(maxsize=1)
 def types_descriptor_set() -> bytes:
-    """Serialized ``FileDescriptorSet`` of types.proto: the schema of ``/formation/*``."""
+    """Serialized ``FileDescriptorSet`` of types.proto (``quadform.Vector3``)."""
     fds = _d().FileDescriptorSet()
     fds.file.append(_types_file())
+    return fds.SerializeToString(deterministic=True)
+
+
+@lru_cache(maxsize=64)
+def doubles_descriptor_set(full_name: str, fields: tuple[str, ...]) -> bytes:
+    """Serialized ``FileDescriptorSet`` of one message ``package.Name`` whose fields are the
+    ``double``s ``fields`` (numbers 1, 2, ...), in the file ``package/Name.proto``; the schema
+    of a flat topic laid out by ``fixed_fields``."""
+    package, _, name = full_name.rpartition(".")
+    if not package or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        raise ValueError(f"message name must be 'package.Name', got {full_name!r}")
+    fds = _d().FileDescriptorSet()
+    f = fds.file.add(name=f"{package.replace('.', '/')}/{name}.proto", package=package, syntax="proto3")
+    m = f.message_type.add(name=name)
+    for i, fld in enumerate(fields, 1):
+        _double(m, fld, i)
     return fds.SerializeToString(deterministic=True)
 
 
@@ -107,7 +123,7 @@ Layout = list[Item]
 
 
 def fixed_fields(cols: list[int]) -> Layout:
-    """``double`` fields 1..n holding the given columns (Vector3, FormationSafety)."""
+    """``double`` fields 1..n holding the given columns (a Vector3, a flat message)."""
     out: Layout = []
     for i, c in enumerate(cols, 1):
         out += [_tag(i, 1), c]

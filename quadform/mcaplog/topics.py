@@ -10,16 +10,17 @@ topic                     schema                       content, Plot message pat
                                                        of the block: ``/f1/ctrl.F`` (scalar),
                                                        ``/f1/plant.p.x`` ``.y`` ``.z``
                                                        (3-vector), ``/f1/ctrl.eta1[0]`` (other)
-``/formation/<name>``     ``quadform.FormationSafety`` ``.distance`` l, ``.margin_avoidance``
-                                                       l - r_a, ``.margin_measurement`` r_c - l
-``/tf``                   ``foxglove.FrameTransforms`` world -> each vehicle and leader
-``/scene/models``         ``foxglove.SceneUpdate``     frame-locked quadrotors, leaders,
-                                                       r_a / r_c spheres (1 Hz)
-``/scene/dynamic``        ``foxglove.SceneUpdate``     links leader -> follower, thrust arrows
-``/scene/paths``          ``foxglove.SceneUpdate``     leader path and vehicle trails (1 Hz)
+``/tf``                   ``foxglove.FrameTransforms`` world -> each body (``cast``)
+``/scene/models``         ``foxglove.SceneUpdate``     frame-locked body models (1 Hz)
+``/scene/dynamic``        ``foxglove.SceneUpdate``     the decorations' entities (30 Hz)
+``/scene/paths``          ``foxglove.SceneUpdate``     the bodies' paths (1 Hz)
+(a decoration's)          (its own)                    one message per logged row
 ========================  ===========================  =====================================
 
-A nested block path ``follower1.plant`` becomes ``/follower1/plant``. The message of a block
+Scene decorators (``quadform.scene`` entry points, ``cast.Decoration``) add per-row topics of
+their own (after the block topics) and draw in the scene.
+
+A nested block path ``car1.plant`` becomes ``/car1/plant``. The message of a block
 (``quadform.schemas``) is named after its type (``quadrotor`` -> ``quadform.Quadrotor``, with a
 suffix ``_2``... when blocks of one type log different ports); its fields are ``t`` = 1 and the
 ports = 2, 3, ... in port order: ``double`` (scalar), ``quadform.Vector3`` (3-vector, ``x, y,
@@ -29,9 +30,10 @@ what ``load_mcap`` decodes with) and ``unit.<port>``. The log time of a message 
 simulation time in ns; ``t`` keeps it exactly.
 
 Writing is batched: ``write`` copies the signal buffer into a preallocated block of rows;
-every ``batch_rows`` rows one numpy pass encodes all block and formation messages (another one
-the /tf and /scene/dynamic messages, ``scene``) and all are handed to the context in one
-C-level loop (one call per message, no per-message Python objects besides bytes).
+every ``batch_rows`` rows one numpy pass encodes all block messages and the decorations'
+per-row messages (another one the /tf and /scene/dynamic messages, ``scene``) and all are
+handed to the context in one C-level loop (one call per message, no per-message Python
+objects besides bytes).
 """
 from __future__ import annotations
 
@@ -49,11 +51,12 @@ from foxglove.messages import FrameTransforms, SceneUpdate
 from ..result import SignalInfo
 from . import schemas
 from .errors import McapLogError
-from .scene import Cast, SceneBuilder, SceneOptions, find_cast, safety_columns
+from .cast import Scene, SceneOptions, bind_scene
+from .scene import SceneBuilder
 
 
 def topic_of(block: str) -> str:
-    """``"follower1.plant"`` -> ``"/follower1/plant"``."""
+    """``"car1.plant"`` -> ``"/car1/plant"``."""
     return "/" + block.replace(".", "/")
 
 
@@ -83,7 +86,7 @@ def _next_tick(t: float, rate: float) -> float:
 def message_names(blocks: dict[str, list[SignalInfo]], types: dict[str, Any]) -> dict[str, str]:
     """The message name of each block (without ``quadform.``): from its type in ``meta["blocks"]``
     (or its own name), ``_2``, ``_3``... added for another port layout under the same name."""
-    taken: dict[str, Any] = {"Vector3": None, "FormationSafety": None, "RawRow": None}  # name -> ports
+    taken: dict[str, Any] = {"Vector3": None, "RawRow": None}  # name -> ports
     out = {}
     for block, sigs in blocks.items():
         base = schemas.message_name(str(types.get(block) or block.rsplit(".", 1)[-1]))
@@ -132,6 +135,7 @@ class Publisher:
         static_rate: float = 1.0,
         scene: bool = True,
         scene_options: SceneOptions | None = None,
+        decorators: Sequence[Any] | None = None,
     ) -> None:
         self.signals = list(signals)
         self.selected = select(self.signals, ports)
@@ -174,14 +178,25 @@ class Publisher:
             logs.append(channel(topic_of(block), block_schemas[name], f"block {block}", md))
             layouts.append(schemas.block_layout(0, [(s.port.shape, [1 + s.offset + i for i in range(s.port.size)])
                                                     for s in sigs]))
-        safety = foxglove.Schema(name=schemas.SAFETY, encoding="protobuf", data=schemas.types_descriptor_set())
-        self.cast: Cast = find_cast(self.signals, meta)  # also without the scene: the formation topics
-        self._links = self.cast.links
-        for j, k in enumerate(self._links):
-            logs.append(channel(f"/formation/{k.name}", safety, f"formation link {k.name}",
-                                {"follower": k.follower.path, "leader": k.leader.path, "r_a": repr(k.r_a), "r_c": repr(k.r_c),
-                                 "unit": "m", "fields": "distance l; margin_avoidance l - r_a; margin_measurement r_c - l"}))
-            layouts.append(schemas.fixed_fields([width + 3 * j, width + 3 * j + 1, width + 3 * j + 2]))
+        # the decorations (also without the scene: their per-row topics)
+        self.cast: Scene = bind_scene(self.signals, meta, decorators, scene_options)
+        self._extra: list[tuple[Any, int]] = []  # (decoration, its number of value columns)
+        shared: dict[tuple[str, bytes], foxglove.Schema] = {}
+        col = width
+        for d in self.cast.decorations:
+            if not d.topics:
+                continue
+            if d.values is None:
+                raise McapLogError(f"McapSink: scene decoration {d.name!r} has topics but no values(rows)")
+            for rt in d.topics:
+                key = (rt.schema, rt.schema_data)
+                if key not in shared:
+                    shared[key] = foxglove.Schema(name=rt.schema, encoding="protobuf", data=rt.schema_data)
+                logs.append(channel(rt.topic, shared[key], rt.what or f"scene decoration {d.name}", rt.metadata))
+                layouts.append([it + col if isinstance(it, int) else it for it in rt.layout])
+            self._extra.append((d, d.width))
+            self._values(d, d.width, np.zeros((0, width)))  # a wrong shape is an error before the run
+            col += d.width
         self._enc = schemas.RowEncoder(layouts)
         self._bases = [ch.base for ch in logs]
         # message boundaries in the encoded blob of a full batch (messages are contiguous)
@@ -192,12 +207,12 @@ class Publisher:
         self._scene: SceneBuilder | None = None
         self._next_scene = math.inf  # no scene message or trail point due before this time
         self._pending: list[tuple[int, Any, bytes | None]] = []  # (row in batch, channel base, message)
-        if scene and not self.cast.empty:
+        if scene and self.cast.bodies:
             tf, update = FrameTransforms.get_schema(), SceneUpdate.get_schema()
             self._tf, self._models, self._dyn, self._paths = (
                 channel(topic, sch, "the scene", {}).base for topic, sch in
                 (("/tf", tf), ("/scene/models", update), ("/scene/dynamic", update), ("/scene/paths", update)))
-            self._scene = SceneBuilder(self.cast, scene_options)
+            self._scene = SceneBuilder(self.cast)
             self._rates = (scene_rate, static_rate)
             self._next_t = [-math.inf, -math.inf]  # no tick before these times
             self._next_scene = -math.inf
@@ -235,7 +250,7 @@ class Publisher:
         if t >= nxt[0]:
             nxt[0] = _next_tick(t, self._rates[0])
             self._pending.append((i, self._tf, None))
-            if self.cast.links or any(v.thrust is not None for v in self.cast.vehicles):
+            if sc.has_dynamic:
                 self._pending.append((i, self._dyn, None))
         if t >= nxt[1]:
             nxt[1] = _next_tick(t, self._rates[1])
@@ -256,8 +271,8 @@ class Publisher:
         if n == 0:
             return
         V = self._buf[:n]
-        if self._links:
-            V = np.hstack([V, safety_columns(V, self._links)])
+        if self._extra:
+            V = np.hstack([V, *(self._values(d, w, V) for d, w in self._extra)])
         blob = self._enc.encode(V)
         assert self._origin is not None
         lts = np.rint((V[:, 0] - self._origin) * 1e9).astype(np.int64)
@@ -274,6 +289,14 @@ class Publisher:
         self._n = 0
         pending.clear()
         self._send(bases, msgs, times)
+
+    @staticmethod
+    def _values(d: Any, w: int, V: np.ndarray) -> np.ndarray:
+        got = np.asarray(d.values(V))
+        if got.shape != (V.shape[0], w):
+            raise McapLogError(f"McapSink: scene decoration {d.name!r}: values gave shape {got.shape}, its topics need "
+                               f"({V.shape[0]}, {w})")
+        return got
 
     def _encode_scene(self, V: np.ndarray, lts: np.ndarray) -> None:
         """Fill in the /tf and /scene/dynamic messages of the batch, each kind in one pass."""

@@ -22,7 +22,7 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from ..result import SignalInfo
 from . import metadata as md
 from .errors import McapLogError
-from .scene import SceneOptions
+from .cast import SceneOptions
 from .topics import Publisher, signal_record, topic_of
 
 
@@ -35,8 +35,10 @@ class McapSink:
     name of ``meta["scenario_file"]``). ``keep_paths``: keep absolute paths found in ``meta``.
     ``scene``: also write ``/tf`` and ``/scene/*`` for Foxglove's 3D panel. ``batch_rows``:
     rows encoded per numpy pass. ``chunk_size`` (bytes before compression) and ``flush_every``
-    (s of simulation time) bound what a SIGKILL can lose. A logged row is one message per block
-    with logged ports (``/<block>``) and per formation link, plus the scene at its own rates.
+    (s of simulation time) bound what a SIGKILL can lose. ``decorators``: the scene decorators
+    (``quadform.plugins.SceneDecorator``) to apply; default every one registered under
+    ``quadform.scene``, ``[]`` for none. A logged row is one message per block with logged
+    ports (``/<block>``) and per topic of the decorations, plus the scene at its own rates.
     (``raw_groups`` is gone: every block's one message holds its exact values.)
     """
 
@@ -49,6 +51,7 @@ class McapSink:
         scene_rate: float = 30.0,
         static_rate: float = 1.0,
         scene_options: SceneOptions | None = None,
+        decorators: Sequence[Any] | None = None,
         chunk_size: int = 1 << 20,
         flush_every: float | None = 10.0,
         batch_rows: int = 256,
@@ -65,7 +68,7 @@ class McapSink:
             raise McapLogError(f"McapSink: compression must be 'zstd', 'lz4' or None, got {compression!r}")
         self.path = os.fspath(path)
         self._opts: dict[str, Any] = dict(ports=ports, scene=scene, scene_rate=scene_rate, static_rate=static_rate,
-                          scene_options=scene_options, batch_rows=batch_rows)
+                          scene_options=scene_options, batch_rows=batch_rows, decorators=decorators)
         self._chunk_size, self._flush_every = chunk_size, flush_every
         self._compression, self._level = compression, compression_level
         self._scenario_name, self._keep_paths = scenario_name, keep_paths

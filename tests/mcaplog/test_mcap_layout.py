@@ -12,8 +12,9 @@ from google.protobuf.descriptor import FieldDescriptor
 from mcap.reader import make_reader
 
 from quadform.mcaplog import McapSink, read_mcap
-from quadform.mcaplog.layout import build_layout, default_layout
+from quadform.mcaplog.layout import build_layout
 from quadform_blocks import layout_file
+from quadform_blocks.layout import default_layout
 from tests.support.mcap import ROOT, formation, run
 
 
@@ -122,3 +123,18 @@ def test_layout_without_formation_has_no_distance_plots(tmp_path):
     log = read_mcap(path)
     layout = build_layout(log.result.signals, log.meta)
     assert "Plot!distances" not in layout["configById"] and "Plot!euler" in layout["configById"]
+
+
+def test_without_decorators_the_layout_has_the_engine_panels_only(tmp_path):
+    """The formation's panels come from its decorator: the engine alone plots the errors, Euler
+    angles, forces and torques it finds."""
+    path = str(tmp_path / "run.mcap")
+    built, meta = formation()
+    run(built, meta, [McapSink(path, scene=False)], t_stop=0.1)
+    log = read_mcap(path)
+    plain = build_layout(log.result.signals, log.meta, decorators=[])
+    assert set(plain["configById"]) == {"3D!scene", "Plot!euler", "Plot!forces", "Plot!torques"}
+    assert plain["configById"]["Plot!forces"]["title"] == "Forces [N]"
+    full = build_layout(log.result.signals, log.meta)
+    assert {"Plot!distances", "Plot!margins", "Plot!thrust"} <= set(full["configById"]) and "Plot!forces" not in full["configById"]
+    assert [p["value"] for p in full["configById"]["Plot!thrust"]["paths"]] == ["/sat1.u", "/sat2.u"]

@@ -239,7 +239,7 @@ def test_log_every_and_no_formation_degrades_gracefully(tmp_path):
 def test_writer_uses_no_wall_clock():
     """The files that write logs never read the clock (reproducible files)."""
     here = os.path.join(ROOT, "quadform", "mcaplog")
-    for name in ("writer.py", "topics.py", "scene.py", "metadata.py", "schemas.py"):
+    for name in ("writer.py", "topics.py", "cast.py", "scene.py", "wire.py", "metadata.py", "schemas.py"):
         src = open(os.path.join(here, name)).read()
         assert not re.search(r"\bimport time\b|\bdatetime\b|time\.time|perf_counter|monotonic", src), name
 

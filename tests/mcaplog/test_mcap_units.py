@@ -2,27 +2,13 @@
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
-import time
-from typing import Any
 
 import numpy as np
 import pytest
 
-from quadform import Block, Diagram, Param, Simulator, SolverOptions
-from quadform.errors import SimulationError
-from quadform_blocks.plant import QuadrotorPlant, thrust_direction
-from quadform_blocks.saturation import ThrustSaturation
-from quadform_blocks.utility import Constant
-
-TESTS = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-ROOT = os.path.dirname(TESTS)
-DT = 1e-3
-
-
-from tests.support.mcap import formation, run  # noqa: F401
+from quadform import Simulator, SolverOptions
+from quadform_blocks.plant import thrust_direction
+from tests.support.mcap import DT, bodies, formation
 
 
 def _rotate(q: tuple[float, float, float, float], v: np.ndarray) -> np.ndarray:
@@ -53,13 +39,14 @@ def _message_class(fds: bytes, name: str):
 
 
 def test_block_messages_decode_with_protobuf_and_back():
-    """A block message (t, scalar, 3-vector, other vector) and FormationSafety, hand-encoded for
-    many rows at once: the protobuf runtime reads the exact values; RowEncoder.decode gets them back."""
+    """A block message (t, scalar, 3-vector, other vector) and a flat message of doubles (the
+    kind a decorator logs), hand-encoded for many rows at once: the protobuf runtime reads the
+    exact values; RowEncoder.decode gets them back."""
     from quadform.mcaplog import schemas
 
     ports = [("F", ()), ("p", (3,)), ("eta1", (2,)), ("k", (20,)), ("big", (1,))]
     Block = _message_class(schemas.block_descriptor_set("Ctrl", ports), "quadform.Ctrl")
-    Safety = _message_class(schemas.types_descriptor_set(), schemas.SAFETY)
+    Flat = _message_class(schemas.doubles_descriptor_set("test.Flat", ("a", "b", "c")), "test.Flat")
     rng = np.random.default_rng(1)
     V = rng.normal(size=(5, 30)) * 10.0 ** rng.integers(-300, 300, size=(5, 30))
     V[0, 3] = -0.0
@@ -75,8 +62,8 @@ def test_block_messages_decode_with_protobuf_and_back():
         m = Block.FromString(blob[r * enc.row_size + a:r * enc.row_size + b])
         got = [m.t, m.F, m.p.x, m.p.y, m.p.z, *m.eta1, *m.k, *m.big]
         assert np.array(got).tobytes() == V[r, [0, *range(3, 30)]].tobytes()  # bit for bit, -0.0 and NaN too
-        f = Safety.FromString(blob[r * enc.row_size + c:r * enc.row_size + d])
-        assert [f.distance, f.margin_avoidance, f.margin_measurement] == list(V[r, 2:5])
+        f = Flat.FromString(blob[r * enc.row_size + c:r * enc.row_size + d])
+        assert [f.a, f.b, f.c] == list(V[r, 2:5])
     msgs = b"".join(blob[r * enc.row_size + a:r * enc.row_size + b] for r in range(5))
     back = schemas.RowEncoder([block]).decode(msgs, "/ctrl")
     assert back[:, [0, *range(3, 30)]].tobytes() == V[:, [0, *range(3, 30)]].tobytes()
@@ -85,6 +72,8 @@ def test_block_messages_decode_with_protobuf_and_back():
         schemas.RowEncoder([swapped]).decode(msgs, "/ctrl")  # same size, p before F
     with pytest.raises(ValueError, match="bytes each"):
         schemas.RowEncoder([block]).decode(msgs[:-1], "/ctrl")
+    with pytest.raises(ValueError, match="package.Name"):
+        schemas.doubles_descriptor_set("Flat", ("a",))
 
 
 def test_message_names_follow_the_block_types():
@@ -107,58 +96,85 @@ def test_message_names_follow_the_block_types():
     assert message_names(blocks, {})["plant1"] == "Plant1"  # no types: the block's own name
 
 
-def test_scene_messages_are_what_foxglove_objects_encode():
-    """/tf and /scene/dynamic are encoded by hand (all rows of a batch at once): they decode to
-    the same messages as the foxglove-sdk objects built for a row, and /scene/models too."""
-    from foxglove.messages import (ArrowPrimitive, Color, FrameTransform, FrameTransforms, LinePrimitive, Point3, Pose,
-                                   Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3)
+def test_engine_scene_of_plain_bodies_is_what_foxglove_objects_encode():
+    """Without decorators: every block with p [m] is a vehicle body, with its ZYX attitude when it
+    has q [rad]; /tf and the default models decode like the foxglove-sdk objects; nothing dynamic."""
+    from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, SceneUpdate, Timestamp, Vector3
 
-    from quadform.mcaplog.scene import SceneBuilder, euler_zyx_to_quaternion, find_cast
+    from quadform.mcaplog.cast import bind_scene
+    from quadform.mcaplog.scene import SceneBuilder, euler_zyx_to_quaternion
 
-    built, meta = formation()
-    sigs = Simulator(built, SolverOptions(t_stop=0.01, dt=DT)).signals
-    cast = find_cast(sigs, meta)
-    sb = SceneBuilder(cast)
-    rng = np.random.default_rng(3)
-    rows = rng.normal(size=(6, 1 + sum(s.port.size for s in sigs))) * 3
-    thrust = cast.vehicles[0].thrust
-    rows[1, thrust] = -2.0  # no negative arrow
-    rows[2, cast.vehicles[1].p] = rows[2, cast.leaders[0].p] + 1.0  # inside r_a: a red link
-    ns = [0, 5, 999_999_999, 1_000_000_000, 12_345_678_901, 20_000_000_000]
+    sigs = Simulator(bodies(), SolverOptions(t_stop=0.01, dt=DT)).signals
+    scene = bind_scene(sigs, {}, decorators=[])
+    assert [(b.path, b.role, b.q is not None) for b in scene.bodies] == [("car", "vehicle", True), ("goal", "vehicle", False)]
+    assert scene.bodies[0].color != scene.bodies[1].color  # palette
+    sb = SceneBuilder(scene)
+    assert not sb.has_dynamic
+    rows = np.random.default_rng(2).normal(size=(4, 1 + sum(s.port.size for s in sigs)))
+    ns = [0, 7, 1_000_000_000, 3_000_000_001]
     FT = _message_class(FrameTransforms.get_schema().data, "foxglove.FrameTransforms")
-    SU = _message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
-    v3 = lambda row, c: Vector3(x=float(row[c[0]]), y=float(row[c[1]]), z=float(row[c[2]]))  # noqa: E731
-    p3 = lambda row, c: Point3(x=float(row[c[0]]), y=float(row[c[1]]), z=float(row[c[2]]))  # noqa: E731
-    h = math.sqrt(0.5)
-    for row, t, tf, dyn in zip(rows, ns, sb.transforms(rows, ns), sb.dynamic(rows, ns)):
+    car, goal = scene.bodies
+    for row, t, tf in zip(rows, ns, sb.transforms(rows, ns)):
         ts = Timestamp(t // 10**9, t % 10**9)
-        want = []
-        for v in cast.vehicles:
-            x, y, z, w = (float(c) for c in euler_zyx_to_quaternion(*row[v.q]))
-            want.append(FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id=v.path, translation=v3(row, v.p),
-                                       rotation=Quaternion(x=x, y=y, z=z, w=w)))
-        for ld in cast.leaders:
-            half = 0.5 * float(row[ld.psi])
-            want.append(FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id=ld.path, translation=v3(row, ld.p),
-                                       rotation=Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))))
+        x, y, z, w = (float(c) for c in euler_zyx_to_quaternion(*row[car.q]))
+        want = [FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="car",
+                               translation=Vector3(x=row[car.p[0]], y=row[car.p[1]], z=row[car.p[2]]),
+                               rotation=Quaternion(x=x, y=y, z=z, w=w)),
+                FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="goal",
+                               translation=Vector3(x=row[goal.p[0]], y=row[goal.p[1]], z=row[goal.p[2]]),
+                               rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))]
         assert FT.FromString(tf) == FT.FromString(FrameTransforms(transforms=want).encode())
-        ents = []
-        for k in cast.links:
-            d = math.dist(row[k.follower.p], row[k.leader.p])
-            rgba = (0.2, 0.85, 0.3, 1.0) if k.r_a < d < k.r_c else (1.0, 0.1, 0.1, 1.0)
-            line = LinePrimitive(thickness=0.04, points=[p3(row, k.leader.p), p3(row, k.follower.p)], color=Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]))
-            ents.append(SceneEntity(timestamp=ts, frame_id="world", id=f"link/{k.name}", lines=[line]))
-        for v in cast.vehicles:
-            arrow = ArrowPrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=Quaternion(x=0.0, y=-h, z=0.0, w=h)),
-                                   shaft_length=max(0.0, float(row[v.thrust])) * 0.02, shaft_diameter=0.05, head_length=0.15,
-                                   head_diameter=0.12, color=Color(r=1.0, g=0.6, b=0.0, a=1.0))
-            ents.append(SceneEntity(timestamp=ts, frame_id=v.path, id=f"thrust/{v.path}", frame_locked=True, arrows=[arrow]))
-        got = SU.FromString(dyn)
-        assert got == SU.FromString(SceneUpdate(entities=ents).encode())
-        models = SU.FromString(sb.models(t))
-        assert [e.timestamp.seconds * 10**9 + e.timestamp.nanos for e in models.entities] == [t] * 3
-    assert SU.FromString(sb.dynamic(rows[2:3], [0])[0]).entities[1].lines[0].color.r == 1.0  # the red link
-    assert SU.FromString(sb.dynamic(rows[1:2], [0])[0]).entities[2].arrows[0].shaft_length == 0.0
+    SU = _message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
+    models = SU.FromString(sb.models(5))
+    assert [(e.id, e.frame_id, e.frame_locked, len(e.cubes), e.texts[0].text) for e in models.entities] == \
+        [("vehicle/car", "car", True, 2, "car"), ("vehicle/goal", "goal", True, 2, "goal")]
+    paths = SU.FromString(sb.paths(rows[0], 5))
+    assert [e.id for e in paths.entities] == ["path/car", "path/goal"]
+
+
+def test_a_decorator_adds_topics_entities_and_reshapes_models():
+    """The SceneDecorator protocol for another domain: a reference body, a per-row topic, a
+    dynamic line, a model part; what the engine asks of it is checked."""
+    from foxglove.messages import SceneUpdate
+
+    from quadform.mcaplog import schemas
+    from quadform.mcaplog.cast import REFERENCE, Decoration, RowTopic, bind_scene
+    from quadform.mcaplog.scene import SceneBuilder
+    from quadform.mcaplog.wire import line_entity
+
+    class GoalScene:
+        name = "goal"
+
+        def bind(self, scene):
+            goal, car = scene.body("goal"), scene.body("car")
+            goal.role = REFERENCE
+            data = schemas.doubles_descriptor_set("demo.Gap", ("gap",))
+            gap = lambda rows: np.linalg.norm(rows[:, car.p] - rows[:, goal.p], axis=1)[:, None]  # noqa: E731
+            rgba = lambda rows: np.column_stack([rows[:, car.p], rows[:, goal.p], np.ones((rows.shape[0], 4))])  # noqa: E731
+            return Decoration(topics=[RowTopic("/gap", "demo.Gap", data, schemas.fixed_fields([0]))], values=gap,
+                              entities=[line_entity("gap", "world", 0.1, [[0, 1, 2], [3, 4, 5]], [6, 7, 8, 9])],
+                              entity_values=rgba, model=lambda b, parts: {**parts, "id": f"goal/{b.path}"} if b is goal else None)
+
+    sigs = Simulator(bodies(), SolverOptions(t_stop=0.01, dt=DT)).signals
+    scene = bind_scene(sigs, {}, decorators=[GoalScene()])
+    assert scene.decorations[0].name == "goal" and scene.decorations[0].width == 1
+    assert [b.path for b in scene.frames] == ["car", "goal"] and scene.body("goal").color == (1.0, 0.84, 0.0)
+    sb = SceneBuilder(scene)
+    assert sb.has_dynamic
+    rows = np.random.default_rng(4).normal(size=(3, 1 + sum(s.port.size for s in sigs)))
+    SU = _message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
+    for row, dyn in zip(rows, sb.dynamic(rows, [0, 1, 2])):
+        (ent,) = SU.FromString(dyn).entities
+        line = ent.lines[0]
+        assert ent.id == "gap" and line.thickness == 0.1 and line.color.a == 1.0
+        assert [line.points[1].x, line.points[1].y, line.points[1].z] == list(row[scene.body("goal").p])
+    ids = [e.id for e in SU.FromString(sb.models(0)).entities]
+    assert ids == ["vehicle/car", "goal/goal"]
+    bad = GoalScene()
+    bad.bind = lambda scene: Decoration(entities=[line_entity("x", "world", 0.1, [[0, 1, 2]], [0, 1, 2, 3])],
+                                        entity_values=lambda rows: np.zeros((rows.shape[0], 2)))
+    with pytest.raises(ValueError, match=r"'goal'.*shape \(0, 2\).*need \(0, 4\)"):
+        SceneBuilder(bind_scene(sigs, {}, decorators=[bad]))
 
 
 def test_signal_selection_by_glob():

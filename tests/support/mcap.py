@@ -1,5 +1,5 @@
-"""Shared diagrams for the MCAP tests (a small formation, a block that fails on purpose,
-child processes that write logs)."""
+"""Shared diagrams for the MCAP tests (a small formation, two domain-free bodies, a block that
+fails on purpose, child processes that write logs)."""
 from __future__ import annotations
 
 import math
@@ -14,7 +14,7 @@ import pytest
 
 from quadform import Block, Diagram, Param, Simulator, SolverOptions
 from quadform.errors import SimulationError
-from quadform_blocks.plant import QuadrotorPlant, thrust_direction
+from quadform_blocks.plant import QuadrotorPlant
 from quadform_blocks.saturation import ThrustSaturation
 from quadform_blocks.utility import Constant
 
@@ -35,6 +35,40 @@ class LeaderStub(Block):
 
     def output(self, t, x, u, p):
         return np.array([p.R * math.cos(p.w * t), p.R * math.sin(p.w * t), 1.0 + 0.1 * t]), p.w * t
+
+
+class Body(Block):
+    """A domain-free rigid body: position p [m] on a line, ZYX attitude q [rad], speed v."""
+
+    type_name = "body"
+
+    def setup(self, p) -> None:
+        self.add_output("p", 3, "m", "position", depends=())
+        self.add_output("q", 3, "rad", "ZYX Euler angles", depends=())
+        self.add_output("v", (), "m/s", "speed", depends=())
+
+    def output(self, t, x, u, p):
+        return np.array([t, 2.0 * t, 1.0]), np.array([0.1, -0.2, 0.3 * t]), 1.0
+
+
+class Marker(Block):
+    """A point without attitude (p [m] only)."""
+
+    type_name = "marker"
+
+    def setup(self, p) -> None:
+        self.add_output("p", 3, "m", "position", depends=())
+
+    def output(self, t, x, u, p):
+        return (np.array([0.0, 0.0, t]),)
+
+
+def bodies():
+    """A built diagram of two domain-free bodies: ``car`` (p, q, v) and ``goal`` (p only)."""
+    d = Diagram("bodies")
+    d.add(Body("car"))
+    d.add(Marker("goal"))
+    return d.build()
 
 
 class Bomb(Block):
@@ -150,8 +184,3 @@ def wait_for_line(proc: subprocess.Popen, prefix: str, timeout: float = 120.0) -
     err = proc.stderr.read() if proc.stderr else ""
     proc.kill()
     pytest.fail(f"child never printed {prefix!r}; stderr:\n{err}")
-
-
-# ---------------------------------------------------------------------------------------------
-# unit tests of the pieces
-# ---------------------------------------------------------------------------------------------
