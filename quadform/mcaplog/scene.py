@@ -29,7 +29,7 @@ from .cast import GOLD, Body, Scene, SceneOptions
 from .schemas import Layout, fixed_fields
 from .wire import WORLD, Entities, string, submessage
 
-__all__ = ["SceneBuilder", "SceneOptions", "euler_zyx_to_quaternion", "color", "pose", "label"]
+__all__ = ["SceneBuilder", "SceneOptions", "color", "default_parts", "euler_zyx_to_quaternion", "label", "pose"]
 
 _IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
 
