@@ -5,3 +5,5 @@ the generic engine through the entry points in ``pyproject.toml`` (see ``quadfor
 ``quadform blocks`` lists the block types.
 """
 from __future__ import annotations
+
+from .resources import layout_file as layout_file, scenario_file as scenario_file  # the shipped files
