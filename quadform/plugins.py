@@ -24,6 +24,7 @@ registrations take precedence over entry points of the same name.
 """
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass
 from importlib.metadata import entry_points
@@ -69,13 +70,20 @@ def unregister(group: str, name: str) -> None:
 
 def names(group: str) -> dict[str, Ref]:
     """Every name registered in ``group``: in-process first, then entry points (sorted)."""
+    out: dict[str, Ref] = dict(_entry_points(group))
+    for name, obj in _local[group].items():
+        out[name] = Ref(group, name, obj if isinstance(obj, str) else f"<in-process {obj!r}>")
+    return dict(sorted(out.items()))
+
+
+@functools.lru_cache(maxsize=None)
+def _entry_points(group: str) -> tuple[tuple[str, Ref], ...]:
+    """The installed entry points of ``group``, read once per process (a scan costs ~30 ms)."""
     out: dict[str, Ref] = {}
     for ep in sorted(entry_points(group=group), key=lambda e: e.name):
         dist = getattr(getattr(ep, "dist", None), "name", "") or ""
         out.setdefault(ep.name, Ref(group, ep.name, ep.value, dist))
-    for name, obj in _local[group].items():
-        out[name] = Ref(group, name, obj if isinstance(obj, str) else f"<in-process {obj!r}>")
-    return dict(sorted(out.items()))
+    return tuple(out.items())
 
 
 def load(group: str, name: str) -> Any:
