@@ -8,7 +8,7 @@ what its application needs through entry points declared in its ``pyproject.toml
     quadrotor = "my_pkg.plant:QuadrotorPlant"
 
     [project.entry-points."quadform.sections"]    # top-level scenario keys (a Section object)
-    formation = "my_pkg.section:FORMATION"
+    formation = "my_pkg.section:FORMATION"        # (see ``Section`` below)
 
     [project.entry-points."quadform.verbs"]       # CLI verbs: a module with the verb protocol
     report = "my_pkg.report_cli"                  # (see ``quadform.cli``)
@@ -25,9 +25,12 @@ registrations take precedence over entry points of the same name.
 from __future__ import annotations
 
 import importlib
+import sys
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Any, Protocol, runtime_checkable
+
+from .errors import QuadformError
 
 BLOCKS = "quadform.blocks"
 SECTIONS = "quadform.sections"
@@ -38,10 +41,12 @@ GROUPS = (BLOCKS, SECTIONS, VERBS, SCENE, SCENARIOS)
 
 _local: dict[str, dict[str, Any]] = {g: {} for g in GROUPS}
 _loaded: dict[tuple[str, str], Any] = {}
+_installed: tuple[tuple[str, ...], dict[str, dict[str, Ref]]] | None = None  # (sys.path, refs by group)
 
 
-class PluginError(LookupError):
-    """A registered hook cannot be loaded (its module fails to import, or names nothing)."""
+class PluginError(QuadformError, LookupError):
+    """A registered hook cannot be loaded (its module fails to import, or names nothing), or
+    is not what its group needs; the CLI prints it as one line ``error: ...`` (exit 2)."""
 
 
 @dataclass(frozen=True)
@@ -69,13 +74,25 @@ def unregister(group: str, name: str) -> None:
 
 def names(group: str) -> dict[str, Ref]:
     """Every name registered in ``group``: in-process first, then entry points (sorted)."""
-    out: dict[str, Ref] = {}
-    for ep in sorted(entry_points(group=group), key=lambda e: e.name):
-        dist = getattr(getattr(ep, "dist", None), "name", "") or ""
-        out.setdefault(ep.name, Ref(group, ep.name, ep.value, dist))
+    out = dict(_installed_refs(group))
     for name, obj in _local[group].items():
         out[name] = Ref(group, name, obj if isinstance(obj, str) else f"<in-process {obj!r}>")
     return dict(sorted(out.items()))
+
+
+def _installed_refs(group: str) -> dict[str, Ref]:
+    """The installed entry points of ``group``, read once per ``sys.path`` (a scan costs ~20 ms)."""
+    global _installed
+    key = tuple(sys.path)
+    if _installed is None or _installed[0] != key:
+        _installed = (key, {})
+    refs = _installed[1]
+    if group not in refs:
+        refs[group] = {}
+        for ep in sorted(entry_points(group=group), key=lambda e: e.name):
+            dist = getattr(getattr(ep, "dist", None), "name", "") or ""
+            refs[group].setdefault(ep.name, Ref(group, ep.name, ep.value, dist))
+    return refs[group]
 
 
 def load(group: str, name: str) -> Any:
@@ -119,17 +136,73 @@ def import_target(target: str, what: str) -> Any:
 
 # -- the protocols a hook implements ------------------------------------------------------
 @runtime_checkable
-class Section(Protocol):
-    """A top-level scenario key owned by a domain package (``quadform.sections``).
+class Loc(Protocol):
+    """Where a section's value came from; what ``Section.load`` raises its errors through.
 
-    ``load`` validates the section's YAML value against the built diagram and returns what the
-    run needs (JSON-able); errors are raised with ``loc.err(message, node, key)`` so that they
-    name the file and line. The other methods are optional (see ``quadform.sections``).
+    ``err(message, node, key)`` returns (not raises) a ScenarioError naming ``file:line``: the
+    line of ``key`` in ``node`` (a loaded YAML mapping or list), of ``node`` itself when ``key`` is
+    None, and of the section's top-level key when ``node`` is None. ``number(value, node, key,
+    what, positive=False)`` is a finite float from a number or an expression such as ``pi/3``
+    (``what`` names the value in the message), else that located error.
+    """
+
+    file: str
+
+    def err(self, message: str, node: Any = None, key: Any = None) -> Exception: ...
+
+    def number(self, value: Any, node: Any = None, key: Any = None, what: str = "", positive: bool = False) -> float: ...
+
+
+@runtime_checkable
+class Section(Protocol):
+    """A top-level scenario key owned by a domain package (group ``quadform.sections``).
+
+    Every registered section takes part in every scenario; the engine calls, in the order of
+    the keys:
+
+    ``key: str``
+        The top-level key; it must not be one of the engine's keys (``time``, ``blocks``, ...).
+    ``schema: dict``
+        JSON Schema of the value, self-contained (no ``$ref`` outside itself); the scenario
+        schema is generated from the engine's keys plus these fragments.
+    ``load(value, loc, built) -> Any``
+        ``value`` is the YAML value (None when the key is absent), ``loc`` a ``Loc``, ``built``
+        the BuiltDiagram. Returns what the other calls need (JSON-able: it may go into the log);
+        kept in ``Scenario.sections[key]``. Errors: ``raise loc.err(message, node, key)``.
+
+    Optional (the engine skips what a section does not define):
+
+    ``meta(loaded) -> dict``
+        Entries added to the run's metadata (``Result.meta``, the MCAP log).
+    ``summarize(loaded, result, scenario) -> dict``
+        Entries merged into the run summary (after the engine's: scenario, completed, error,
+        t_end, samples, step, solver, guards). ``result.error`` is the SimulationError of a run
+        that stopped, with ``.block`` the path of the block that stopped it.
+    ``summary_lines(summary) -> list[str]``
+        Human lines that ``quadform run`` prints after the scenario line.
+    ``column: str`` and ``table(loaded, summary) -> dict[str, dict[str, Any]] | None``
+        Rows of a sweep table: ``{entity: {metric: scalar}}``, one row per case and entity, the
+        entity's name in the column ``column`` (a domain's vehicle, link, ...). ``loaded`` is
+        None when the case's scenario did not load (then ``summary`` is empty too). A case with
+        no entity gives one row with ``column`` empty and the engine's metrics (t_end, samples).
+    ``metric_order: tuple[str, ...]``
+        Preferred order of metric columns in sweep tables (others follow as first seen).
+    ``sweep_counts(rows) -> list[str]``
+        Phrases appended to the first line of a sweep report (``"sweep: 4 cases, 4 ok, 0
+        failed"``) for the table rows (dicts) of the whole sweep.
+    ``sweep_aggregate(rows) -> dict[str, str]``
+        Columns (header -> formatted value) of the report's table for the rows of one group
+        (parameter values) and entity; the same headers for every call.
+    ``sweep_notes(rows) -> list[str]``
+        Lines printed after the report's table.
+    ``sweep_plot(rows, out_dir, group_by) -> Path | None``
+        Write a figure of the sweep into ``out_dir`` (``group_by``: the keys with a few set
+        values, empty for random sweeps); the first section that returns a path wins.
     """
 
     key: str
 
-    def load(self, value: Any, loc: Any, built: Any) -> Any: ...
+    def load(self, value: Any, loc: Loc, built: Any) -> Any: ...
 
 
 @runtime_checkable

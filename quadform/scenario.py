@@ -7,17 +7,19 @@ Format (see ``quadform/schema/scenario.schema.json``)::
     solver: {method: rk4}                 # or solve_ivp with rtol/atol/ivp_method/max_step;
                                           # engine: auto (default) | compiled | python
     subsystems:                           # reusable diagrams, used as block types below
-      follower:
+      vehicle:
         inputs:  {p_leader: [ctrl.p_leader, sensor.p_leader]}
         outputs: {p: plant.p}
         blocks:  {plant: {type: quadrotor}, ...}
         connections: ["ctrl.F -> sat.F", ...]
     blocks:
       leader: {type: leader_iv_a}
-      f1: {type: follower, params: {plant.p0: [15, 5, 0], ctrl.alpha_d: pi/3}}
+      f1: {type: vehicle, params: {plant.p0: [15, 5, 0], ctrl.alpha_d: pi/3}}
     connections: ["leader.p -> f1.p_leader"]
     log: {every: 0.01, ports: ["*"]}
-    formation: [{name: R1, leader: leader, plant: f1.plant, sensor: f1.sensor, ...}]
+
+Further top-level keys are the sections that domain packages register (``quadform.sections``,
+see ``quadform.plugins.Section``); their loaded values are in ``Scenario.sections``.
 
 Every error names the file, the line where it is known, the block/port/parameter at fault
 and what was expected.
@@ -36,6 +38,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 import yaml
 
+from . import sections
 from .block import Block
 from .diagram import BuiltDiagram, Diagram
 from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError, SimulationError
@@ -44,14 +47,12 @@ from .result import Result
 from .simulator import Sink, Simulator, SolverOptions
 from .yamlio import LDict, LList, eval_number, load_yaml
 
-TOP_KEYS = ("name", "description", "time", "solver", "blocks", "connections", "subsystems", "log", "formation", "summary")
+TOP_KEYS = ("name", "description", "time", "solver", "blocks", "connections", "subsystems", "log")
 BLOCK_KEYS = ("type", "params", "sample_time", "description")
 SUBSYSTEM_KEYS = ("inputs", "outputs", "params", "blocks", "connections", "description")
 TIME_KEYS = ("stop", "step", "start")
 SOLVER_KEYS = ("method", "ivp_method", "rtol", "atol", "max_step", "check_finite", "engine")
 LOG_KEYS = ("every", "rate", "ports")
-FORMATION_KEYS = ("name", "leader", "plant", "sensor", "controller", "saturation", "r_a", "r_c")
-SUMMARY_KEYS = ("t_ss",)
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -67,8 +68,7 @@ class Scenario:
     built: BuiltDiagram
     options: SolverOptions
     log_ports: list[str]
-    formation: list[dict]
-    t_ss: float
+    sections: dict[str, Any] = field(default_factory=dict)  # each registered section's loaded value, by key
     meta: dict = field(default_factory=dict)
 
     def simulator(self, sinks: Sequence[Sink] = ()) -> Simulator:
@@ -149,7 +149,7 @@ class _Ctx:
 
 def _apply_override(doc: dict, key: str, value: Any, ctx: _Ctx) -> None:
     head, _, rest = key.partition(".")
-    if head in ("time", "solver", "log", "summary"):
+    if head in ("time", "solver", "log") or (head in sections.registered() and isinstance(doc.get(head, LDict()), dict)):
         section = doc.setdefault(head, LDict())
         if not isinstance(section, dict) or not rest or "." in rest:
             raise ScenarioError(f"--set {key}: expected {head}.<key>", "--set")
@@ -176,9 +176,10 @@ def _apply_override(doc: dict, key: str, value: Any, ctx: _Ctx) -> None:
 
 
 def _build_scenario(doc: dict, ctx: _Ctx, text: str) -> Scenario:
+    known = (*TOP_KEYS, *sections.registered())
     for key in doc:
-        if key not in TOP_KEYS:
-            raise ctx.err(f"unknown top-level key {key!r}; expected one of: {', '.join(TOP_KEYS)}", doc, key)
+        if key not in known:
+            raise ctx.err(f"unknown top-level key {key!r}; expected one of: {', '.join(known)}", doc, key)
     name = doc.get("name", Path(ctx.file).stem if ctx.file[0] != "<" else "scenario")
     if not isinstance(name, str) or not name:
         raise ctx.err("'name' must be a non-empty string", doc, "name")
@@ -202,15 +203,8 @@ def _build_scenario(doc: dict, ctx: _Ctx, text: str) -> Scenario:
         raise _located(str(e), ctx) from None
     log_every, log_ports = _log_spec(doc, ctx, options)
     options.log_every = log_every
-    formation = _formation(doc, ctx, built)
-    summary = doc.get("summary") or LDict()
-    if not isinstance(summary, dict):
-        raise ctx.err("'summary' must be a mapping", doc, "summary")
-    for k in summary:
-        if k not in SUMMARY_KEYS:
-            raise ctx.err(f"summary: unknown key {k!r}; expected one of: {', '.join(SUMMARY_KEYS)}", summary, k)
-    t_ss = _number(summary.get("t_ss", 8.0), ctx, summary, "t_ss", "summary.t_ss")
-    sc = Scenario(name, ctx.file, text, doc, diagram, built, options, log_ports, formation, t_ss)
+    loaded = sections.load_all(doc, ctx, built, reserved=TOP_KEYS)
+    sc = Scenario(name, ctx.file, text, doc, diagram, built, options, log_ports, loaded)
     sc.meta = _meta(sc)
     return sc
 
@@ -305,43 +299,6 @@ def _log_spec(doc: dict, ctx: _Ctx, opt: SolverOptions) -> tuple[int, list[str]]
     if not isinstance(ports, list) or not all(isinstance(p, str) for p in ports):
         raise ctx.err("log.ports: expected a list of port patterns such as 'f1.plant.*'", log, "ports")
     return int(k), list(ports)
-
-
-def _formation(doc: dict, ctx: _Ctx, built: BuiltDiagram) -> list[dict]:
-    entries = doc.get("formation") or LList()
-    if not isinstance(entries, list):
-        raise ctx.err("'formation' must be a list of {name, leader, plant, sensor, ...}", doc, "formation")
-    known = {p for p, _ in built.blocks}
-    groups = {p.rsplit(".", 1)[0] for p in known if "." in p}
-    out = []
-    for i, e in enumerate(entries):
-        if not isinstance(e, dict):
-            raise ctx.err("formation entries must be mappings", entries, i)
-        for k in e:
-            if k not in FORMATION_KEYS:
-                raise ctx.err(f"formation: unknown key {k!r}; expected one of: {', '.join(FORMATION_KEYS)}", e, k)
-        for k in ("name", "leader", "plant"):
-            if k not in e:
-                raise ctx.err(f"formation entry {i + 1}: missing {k!r}", e)
-        entry = {}
-        for k, v in e.items():
-            if k in ("r_a", "r_c"):
-                entry[k] = _number(v, ctx, e, k, f"formation.{k}", positive=True)
-                continue
-            if not isinstance(v, str):
-                raise ctx.err(f"formation.{k}: expected a string, got {v!r}", e, k)
-            if k != "name" and v not in known:
-                hint = "" if v not in groups else " (that is a subsystem; name the block inside it)"
-                raise ctx.err(f"formation.{k}: no block {v!r}{hint}", e, k)
-            entry[k] = v
-        sensor = entry.get("sensor")
-        if sensor:
-            sp = built.block(sensor).p
-            for k in ("r_a", "r_c"):
-                if k not in entry and hasattr(sp, k):
-                    entry[k] = float(getattr(sp, k))
-        out.append(entry)
-    return out
 
 
 class _Builder:
@@ -583,7 +540,7 @@ def _meta(sc: Scenario) -> dict:
         "blocks": blocks,
         "params": params,
         "guards": guards,
-        "formation": sc.formation,
+        **sections.meta(sc.sections),
         "aliases": dict(sc.built.aliases),
         "time": {"start": sc.options.t_start, "stop": sc.options.t_stop, "step": sc.options.dt,
                  "log_every_s": sc.options.dt * sc.options.log_every},
@@ -596,7 +553,7 @@ def _meta(sc: Scenario) -> dict:
 # running
 # ----------------------------------------------------------------------------------------
 def summarize(sc: Scenario) -> Callable[[Result], dict]:
-    """The summary of a run: scenario facts, guards, and per-follower formation metrics."""
+    """The summary of a run: scenario facts and guards, then what each section adds."""
 
     def make(res: Result) -> dict:
         err = res.error
@@ -610,19 +567,7 @@ def summarize(sc: Scenario) -> Callable[[Result], dict]:
             "solver": sc.meta["solver"],
             "guards": sc.meta["guards"],
         }
-        if sc.formation:
-            from quadform_blocks.metrics import formation_summary
-
-            out.update(formation_summary(res, sc.formation, t_ss=sc.t_ss))
-            # A run stopped by one of a follower's own blocks (its sensor or controller finding
-            # l outside (r_a, r_c), its attitude lost, a non-finite state) did not keep
-            # r_a < l < r_c "for all t": that follower is not safe, whatever the logged samples say.
-            failed_at = getattr(err, "block", None) or ""
-            for entry in sc.formation:
-                own = [entry.get(k) for k in ("sensor", "controller", "plant", "saturation") if entry.get(k)]
-                if failed_at and any(failed_at == b or failed_at.startswith(b + ".") for b in own):
-                    out["followers"][entry["name"]]["safe"] = False
-                    out["followers"][entry["name"]]["failed"] = str(err)
+        out.update(sections.summarize(sc.sections, res, sc))
         return _jsonable(out)
 
     return make

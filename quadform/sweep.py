@@ -843,7 +843,7 @@ def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: st
     limits: dict[str, dict[str, float]] = {}
     try:
         sc = load_scenario(scenario, overrides)
-        limits = {f["name"]: {k: f[k] for k in ("r_a", "r_c") if k in f} for f in sc.formation}
+        limits = {f["name"]: {k: f[k] for k in ("r_a", "r_c") if k in f} for f in sc.sections.get("formation") or []}
         summary = run(sc, out=mcap).summary or {}
     except SimulationError as e:
         summary = getattr(getattr(e, "result", None), "summary", None) or {}
