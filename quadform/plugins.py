@@ -11,7 +11,7 @@ what its application needs through entry points declared in its ``pyproject.toml
     formation = "my_pkg.section:FORMATION"        # (see ``Section`` below)
 
     [project.entry-points."quadform.verbs"]       # CLI verbs: a module with the verb protocol
-    report = "my_pkg.report_cli"                  # (see ``quadform.cli``)
+    report = "my_pkg.report_cli"                  # (see ``Verb`` below)
 
     [project.entry-points."quadform.scene"]       # MCAP/Foxglove decorators (a SceneDecorator)
     formation = "my_pkg.scene:FormationScene"
@@ -203,6 +203,28 @@ class Section(Protocol):
     key: str
 
     def load(self, value: Any, loc: Loc, built: Any) -> Any: ...
+
+
+@runtime_checkable
+class Verb(Protocol):
+    """A ``quadform <NAME>`` command (group ``quadform.verbs``): a module (or object) with
+
+    ``NAME: str`` the word on the command line; ``HELP: str`` one line for ``quadform --help``
+    (and the verb's description unless it has ``DESCRIPTION: str``); ``add_arguments(parser)``
+    adds its arguments to its ``argparse`` parser (sub-verbs: ``parser.add_subparsers()`` and
+    ``set_defaults`` on each); ``run(args) -> int`` does the work and returns the exit code.
+
+    Exit codes: 0 ok; 2 bad input; 1 a run that failed. ``run`` may raise a QuadformError (or a
+    SimulationError): the CLI prints it as one line ``error: ...`` and exits with its code. The
+    module is imported to build the parser: keep its imports light (import inside ``run``).
+    """
+
+    NAME: str
+    HELP: str
+
+    def add_arguments(self, parser: Any) -> None: ...
+
+    def run(self, args: Any) -> int: ...
 
 
 @runtime_checkable

@@ -1,4 +1,4 @@
-"""``quadform sweep``: parameter sweeps and Monte Carlo studies over one scenario.
+"""Parameter sweeps and Monte Carlo studies over one scenario (the verb: ``quadform.cli.sweep``).
 
 A sweep file (YAML; JSON Schema in ``quadform/sweep_schema.json``) names a base scenario and
 what varies. Every case is the base scenario with a list of ``--set``-style overrides::
@@ -77,7 +77,6 @@ paths must be visible to the workers, which need quadform installed. Every case 
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import fnmatch
 import functools
@@ -1313,49 +1312,3 @@ def _plot_margins(ax: Any, rows: Sequence[dict]) -> None:
     ax.set_xlabel("safety margin [m] (< 0: unsafe)")
     ax.set_ylabel("runs x followers")
     ax.legend()
-
-
-# ----------------------------------------------------------------------------------------
-# command line
-# ----------------------------------------------------------------------------------------
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {n}")
-    return n
-
-
-def register(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "sweep", help="run a parameter sweep or Monte Carlo study",
-        description="Run every case of a sweep file (grid / zip / random draws over a base scenario) and write a table of "
-                    "summary metrics per case and follower. Exit 0 when the sweep ran (failed cases are in the table), "
-                    "2 on bad input, 1 if the sweep could not run.")
-    p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (see quadform/sweep_schema.json)")
-    p.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes (default: all cores; with --dask local: 2)")
-    p.add_argument("--dask", metavar="ADDRESS|local", help="run on a Dask scheduler (tcp://host:8786) or a local Dask cluster on 127.0.0.1")
-    p.add_argument("--out", metavar="DIR", help="output directory (default: sweeps/<sweep name>)")
-    p.add_argument("--mcap", action="store_true", help="also write an MCAP log per case: DIR/cases/case_0007.mcap")
-    p.add_argument("--report", action="store_true", help="print aggregated figures and write a plot into DIR")
-    p.add_argument("--resume", action="store_true", help="continue the sweep in DIR: skip cases already done (status ok)")
-    p.set_defaults(func=_cmd_sweep)
-
-
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    sw = load_sweep(args.sweep)
-    out = Path(args.out) if args.out else Path("sweeps") / sw.name
-    res = run_sweep(sw, out, workers=args.workers, dask=args.dask, mcap=args.mcap, resume=args.resume,
-                    progress=sys.stderr.isatty())
-    rate = f", {res.ran / res.wall_s:.3g} cases/s" if res.ran and res.wall_s > 0 else ""
-    print(f"sweep {sw.name}: {res.n_cases} cases: ran {res.ran} ({res.ran - res.failed} ok, {res.failed} failed), "
-          f"skipped {res.skipped} already done; {res.wall_s:.2f} s{rate} on {res.executor}")
-    print("table: " + ", ".join(str(f) for f in res.files))
-    if args.report:
-        print(sweep_report(res.table, sw.group_keys))
-        plot = write_sweep_plot(res.table, out, sw.group_keys)
-        if plot is not None:
-            print(f"plot: {plot}")
-    return 0

@@ -1,4 +1,4 @@
-"""``quadform fmu build|inspect`` (quadform.fmu.cli.register) and ``inspect_text``."""
+"""``quadform fmu build|inspect`` (the verb module quadform.cli.fmu) and ``inspect_text``."""
 from __future__ import annotations
 
 import argparse
@@ -9,10 +9,16 @@ from pathlib import Path
 import pytest
 import yaml
 
+from quadform.cli import fmu as fmu_verb
+from quadform.cli import main as quadform_main
 from quadform.fmu.block import FmuBlock
 from quadform.fmu.build import build_fmus
-from quadform.fmu.cli import main, register
 from quadform.fmu.inspect import inspect_text
+
+
+def main(argv: list[str]) -> int:
+    """``quadform fmu ...``"""
+    return quadform_main(["fmu", *argv])
 
 
 @pytest.fixture(scope="session")
@@ -24,14 +30,14 @@ def suggested_block(text: str) -> dict:
     return yaml.safe_load(text.split("suggested block", 1)[1].split("\n", 1)[1])
 
 
-def test_register_adds_the_verb(tmp_path):
-    parser = argparse.ArgumentParser(prog="quadform")
-    register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["fmu", "build", "--fmi", "3", "--out", str(tmp_path), "-q"])
-    assert args.func(args) == 0
+def test_the_verb_module_follows_the_verb_protocol(tmp_path):
+    parser = argparse.ArgumentParser(prog="quadform fmu")
+    fmu_verb.add_arguments(parser)
+    args = parser.parse_args(["build", "--fmi", "3", "--out", str(tmp_path), "-q"])
+    assert fmu_verb.run(args) == 0
     assert sorted(p.name for p in tmp_path.glob("*.fmu")) == ["pointmass_fmi3.fmu", "quadrotor_fmi3.fmu"]
-    args = parser.parse_args(["fmu", "inspect", str(tmp_path / "quadrotor_fmi3.fmu")])
-    assert args.func(args) == 0
+    args = parser.parse_args(["inspect", str(tmp_path / "quadrotor_fmi3.fmu")])
+    assert fmu_verb.run(args) == 0
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["build", "--help"], ["inspect", "--help"]])
@@ -88,9 +94,9 @@ def test_build_bad_fmi_is_one_line(tmp_path, capsys):
 
 
 def test_as_a_program(fmus, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "quadform.fmu.cli", "inspect", str(fmus["pointmass_fmi2"])],
+    proc = subprocess.run([sys.executable, "-m", "quadform.cli", "fmu", "inspect", str(fmus["pointmass_fmi2"])],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 0 and "naming convention structured" in proc.stdout
-    proc = subprocess.run([sys.executable, "-m", "quadform.fmu.cli", "inspect", "nope.fmu"], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "quadform.cli", "fmu", "inspect", "nope.fmu"], capture_output=True, text=True,
                           cwd=tmp_path)
     assert proc.returncode == 2 and proc.stderr.startswith("error: FMU file not found") and proc.stderr.count("\n") == 1

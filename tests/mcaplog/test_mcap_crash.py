@@ -11,7 +11,7 @@ import pytest
 
 from quadform.errors import SimulationError
 from quadform.mcaplog import McapSink, TruncatedLogError, load_mcap, load_truncated, read_mcap
-from quadform.mcaplog.cli import main as cli_main
+from quadform.cli import main as cli_main
 from tests.support.mcap import ROOT, child, formation, run, wait_for_line
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
@@ -128,9 +128,9 @@ def test_replay_cli_bad_input_exits_2_with_one_line(argv, msg, capsys):
 
 
 def test_replay_cli_help_and_usage_errors():
-    r = subprocess.run([sys.executable, "-m", "quadform.mcaplog.cli", "replay", "--help"], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run([sys.executable, "-m", "quadform.cli", "replay", "--help"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0 and "--plot DIR" in r.stdout and "--summary" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "quadform.mcaplog.cli", "replay"], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run([sys.executable, "-m", "quadform.cli", "replay"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and r.stderr.startswith("error: ") and r.stderr.count("\n") == 1
 
 

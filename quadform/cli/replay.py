@@ -1,27 +1,22 @@
-"""The ``replay`` verb: ``register(subparsers)`` adds it to quadform's command line.
+"""``quadform replay RUN.mcap [--summary] [--plot DIR] [--layout FILE]``: what a logged run holds.
 
-``quadform replay RUN.mcap [--summary] [--plot DIR] [--layout FILE]``; exit 0, or 2 with one
-line ``error: ...`` on stderr for bad input. Standalone: ``python -m quadform.mcaplog.cli``.
+Exit 0, or 2 with one line ``error: ...`` on stderr for bad input.
 """
 from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any, NoReturn, Sequence
 
+NAME = "replay"
 HELP = "show what a logged run (.mcap) holds; its summary, figures or a Foxglove layout from the log alone"
+DESCRIPTION = HELP + ". A log cut short (run killed) is read up to its last complete chunk, with a note."
 
 
-def register(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``replay`` to an ``argparse`` subparsers object; the handler is ``args.func(args) -> int``."""
-    p = subparsers.add_parser("replay", help=HELP, description=HELP + ". A log cut short (run killed) is read "
-                              "up to its last complete chunk, with a note.")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", metavar="RUN.mcap", help="an MCAP file written by quadform (McapSink)")
     p.add_argument("--summary", action="store_true", help="print the stored summary metrics (JSON) and nothing else")
     p.add_argument("--plot", metavar="DIR", help="write PNG figures (3D trajectories, every signal group vs time) into DIR")
     p.add_argument("--layout", metavar="FILE", help="write a Foxglove layout (JSON) made for this log's topics")
-    p.set_defaults(func=run)
-    return p
 
 
 def _error(msg: str) -> int:
@@ -30,8 +25,8 @@ def _error(msg: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .reader import McapLogError, read_mcap
-    from .replay import describe, summary_json
+    from ..mcaplog.reader import McapLogError, read_mcap
+    from ..mcaplog.replay import describe, summary_json
 
     try:
         log = read_mcap(args.log, allow_truncated=True)
@@ -48,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         describe(log)
     if args.plot:
-        from .plot import plot_result
+        from ..mcaplog.plot import plot_result
 
         try:
             files = plot_result(log.result, args.plot)
@@ -58,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     if args.layout:
         import warnings
 
-        from .layout import build_layout, dumps
+        from ..mcaplog.layout import build_layout, dumps
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -70,21 +65,3 @@ def run(args: argparse.Namespace) -> int:
             return _error(f"{args.layout}: cannot write ({e.strerror or e})")
         print(f"wrote Foxglove layout {args.layout}", file=sys.stderr if args.summary else sys.stdout)
     return 0
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:  # one line, exit 2
-        print(f"error: {message}", file=sys.stderr)
-        sys.exit(2)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = _Parser(prog="quadform")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    register(sub)
-    args = parser.parse_args(argv)
-    return int(args.func(args))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

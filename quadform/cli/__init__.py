@@ -1,0 +1,95 @@
+"""``quadform <verb>``: the command line, one module per verb in this package.
+
+Every verb -- the engine's (``ENGINE_VERBS``) and those that packages register under the entry
+point group ``quadform.verbs`` -- follows one protocol (``quadform.plugins.Verb``): a module with
+``NAME``, ``HELP`` (and optionally ``DESCRIPTION``), ``add_arguments(parser)`` and
+``run(args) -> int``. A registered verb that cannot be loaded stays listed and fails alone.
+
+Exit codes: 0 success; 2 bad input (one line ``error: ...`` on stderr, no traceback);
+1 a run that failed while running (the log, if any, is kept up to the failure).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+from types import SimpleNamespace
+from typing import Any, NoReturn
+
+from .. import plugins
+from ..errors import QuadformError, SimulationError
+
+#: the engine's verbs, each the module ``quadform.cli.<name>``, in the order of ``--help``
+ENGINE_VERBS = ("run", "validate", "graph", "blocks", "schema", "fmu", "replay", "sweep")
+_VERB_ATTRS = ("NAME", "HELP", "add_arguments", "run")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
+        print(f"error: {self.prog}: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def verbs() -> dict[str, Any]:
+    """Every verb by its ``NAME``: the engine's, then the registered ones (sorted by name)."""
+    out: dict[str, Any] = {name: importlib.import_module(f"{__name__}.{name}") for name in ENGINE_VERBS}
+    for name in plugins.names(plugins.VERBS):
+        try:
+            verb = plugins.load(plugins.VERBS, name)
+        except plugins.PluginError as e:
+            verb = _unavailable(name, str(e))
+        missing = [a for a in _VERB_ATTRS if not hasattr(verb, a)]
+        if missing:
+            verb = _unavailable(name, f"verb {name!r} ({verb!r}) lacks {', '.join(missing)} of the verb protocol")
+        if verb.NAME in ENGINE_VERBS:
+            print(f"warning: the registered verb {name!r} is ignored: quadform has its own {verb.NAME!r}", file=sys.stderr)
+            continue
+        out.setdefault(verb.NAME, verb)
+    return out
+
+
+def _unavailable(name: str, why: str) -> Any:
+    """A stand-in for a registered verb that cannot be used: listed, and its run says why."""
+    def run(_args: argparse.Namespace) -> int:
+        raise plugins.PluginError(why)
+
+    return SimpleNamespace(NAME=name, HELP=f"(unavailable: {why})", add_arguments=lambda parser: None, run=run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``quadform`` parser with a sub-parser per verb; ``args.verb_run(args)`` runs the verb."""
+    parser = _Parser(prog="quadform", description="Typed-port block diagrams and FMU co-simulation from scenario files. "
+                                                  "'quadform <verb> --help' describes a verb.")
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="verb", metavar="<verb>", parser_class=_Parser)
+    sub.required = True
+    for verb in verbs().values():
+        p = sub.add_parser(verb.NAME, help=verb.HELP, description=getattr(verb, "DESCRIPTION", None) or verb.HELP)
+        verb.add_arguments(p)
+        p.set_defaults(verb_run=verb.run)
+    return parser
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return f"quadform {__version__}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``quadform`` with ``argv`` (default: the command line); returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.verb_run(args) or 0)
+    except SimulationError as e:
+        print(f"error: run failed: {e}", file=sys.stderr)
+        return 1
+    except QuadformError as e:
+        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 1
+    except BrokenPipeError:
+        return 0

@@ -1,0 +1,50 @@
+"""``quadform fmu build|inspect``: build the FMUs of ``fmus/``, describe an FMU file."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+NAME = "fmu"
+HELP = "build the quadrotor FMUs, inspect an FMU"
+DESCRIPTION = "Build the C FMUs of fmus/ (the quadrotor (1)-(3) and the test models) or describe an FMU file."
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="fmu_command", metavar="{build,inspect}", required=True)
+    b = sub.add_parser(
+        "build", help="compile the FMUs of fmus/ into .fmu files",
+        description="Compile every model of fmus/ with the system C compiler into FMI 2 and/or FMI 3 FMUs "
+                    "(Model Exchange and Co-Simulation in one file). Unchanged sources are not rebuilt.")
+    b.add_argument("--fmi", default="all", metavar="{2,3,all}", help="FMI version(s) to build (default: all)")
+    b.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: <repo>/build/fmus)")
+    b.add_argument("-q", "--quiet", action="store_true", help="print only the FMU paths")
+    b.set_defaults(fmu_run=_build)
+    i = sub.add_parser(
+        "inspect", help="describe an FMU and suggest a port map",
+        description="Print an FMU's FMI version, interfaces, variables (causality, variability, unit, start) "
+                    "and a suggested fmu block with a port map in YAML.")
+    i.add_argument("file", metavar="FILE.fmu", help="the FMU file")
+    i.set_defaults(fmu_run=_inspect)
+
+
+def run(args: argparse.Namespace) -> int:
+    return args.fmu_run(args)
+
+
+def _build(args: argparse.Namespace) -> int:
+    from ..fmu.build import DEFAULT_OUT, build_fmus
+
+    paths = build_fmus(args.fmi, args.out)
+    for p in paths:
+        print(p)
+    if not args.quiet:
+        print(f"{len(paths)} FMU(s) in {args.out or DEFAULT_OUT}", file=sys.stderr)
+    return 0
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from ..fmu.inspect import inspect_text
+
+    sys.stdout.write(inspect_text(args.file))
+    return 0

@@ -1,0 +1,102 @@
+"""``quadform run SCENARIO``: run a scenario, print a short summary, optionally log and serve it."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ..errors import SimulationError
+
+NAME = "run"
+HELP = "run a scenario"
+DESCRIPTION = "Run a scenario file and print a short summary."
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", metavar="RUN.mcap", help="write an MCAP log of the run (Foxglove, quadform replay)")
+    p.add_argument("--summary", metavar="SUMMARY.json", help="write the summary metrics as JSON")
+    p.add_argument("--set", action="append", metavar="K=V", help="override a value, e.g. f1.ctrl.k1_bar=5 or time.stop=5 (repeatable)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
+    p.add_argument("--live", action="store_true", help="serve the run live over the Foxglove WebSocket protocol on 127.0.0.1")
+    p.add_argument("--live-port", type=int, default=8765, help="port for --live (default 8765)")
+    p.add_argument("--fast", action="store_true", help="with --live: as fast as possible instead of real time")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..scenario import load_scenario
+    from ..scenario import run as run_scenario
+
+    sc = load_scenario(args.scenario, args.set or ())
+    sinks: list[Any] = []
+    if args.live:
+        from ..mcaplog.live import LiveSink
+
+        sinks.append(LiveSink(port=args.live_port, realtime=not args.fast))
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    show = not args.quiet and sys.stderr.isatty()
+    progress, close = _progress(sc.options.t_stop - sc.options.t_start, show)
+    try:
+        res = run_scenario(sc, out=args.out, sinks=sinks, progress=progress)
+    except SimulationError as e:
+        close()
+        partial = getattr(e, "result", None)
+        if args.summary and partial is not None and partial.summary:
+            _write_json(args.summary, {**partial.summary, "error": str(e)})
+        kept = f"; log kept up to the failure in {args.out}" if args.out else ""
+        print(f"error: run failed: {e}{kept}", file=sys.stderr)
+        return 1
+    close()
+    summary = dict(res.summary)
+    summary["wall_time_s"] = round(res.wall_time, 4)
+    # which engine ran (compiled or python) is kept out of the log, whose bytes must not depend on it
+    summary["engine"] = res.meta.get("engine")
+    if res.meta.get("engine_reason"):
+        summary["engine_reason"] = res.meta["engine_reason"]
+    if args.summary:
+        _write_json(args.summary, summary)
+    if not args.quiet:
+        print(format_summary(res.summary, res.wall_time) + f"\n  engine: {res.meta.get('engine')}"
+              + (f" ({res.meta['engine_reason']})" if res.meta.get("engine_reason") else ""))
+        if args.out:
+            print(f"log: {args.out}")
+    return 0
+
+
+def format_summary(summary: dict, wall: float | None = None) -> str:
+    """A few human lines: the scenario, each section's ``summary_lines``, the active guards."""
+    from .. import sections
+
+    lines = [f"scenario {summary.get('scenario')}: t_end = {summary.get('t_end')} s, {summary.get('samples')} samples"
+             + (f", wall {wall:.2f} s" if wall is not None else "")]
+    for sec in sections.with_hook("summary_lines"):
+        lines += sec.summary_lines(summary)
+    guards = {k: v for k, v in (summary.get("guards") or {}).items() if v}
+    for path, g in guards.items():
+        short = {k: g[k] for k in ("guards", "active", "form") if k in g} or g
+        lines.append(f"  guards of {path}: " + ", ".join(f"{k}={v}" for k, v in short.items()))
+    return "\n".join(lines)
+
+
+def _progress(total: float, enabled: bool) -> tuple[Callable[[float], None] | None, Callable[[], None]]:
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=round(total, 6), unit="s sim", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]", file=sys.stderr)
+
+    def update(t: float) -> None:
+        bar.n = min(round(t, 6), bar.total)
+        bar.refresh()
+
+    return update, bar.close
+
+
+def _write_json(path: str, data: dict) -> None:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")

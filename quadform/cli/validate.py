@@ -1,0 +1,23 @@
+"""``quadform validate SCENARIO``: load and build a scenario without running it."""
+from __future__ import annotations
+
+import argparse
+
+NAME = "validate"
+HELP = "check a scenario without running it"
+DESCRIPTION = "Load and build a scenario; report the first error."
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario")
+    p.add_argument("--set", action="append", metavar="K=V", help="override a value (repeatable)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..scenario import load_scenario
+
+    sc = load_scenario(args.scenario, args.set or ())
+    n_states = sum(b.n_states for _, b in sc.built.blocks)
+    print(f"{args.scenario}: ok ({len(sc.built.blocks)} blocks, {len(sc.built.drivers)} connections, "
+          f"{n_states} states, {sc.options.n_steps} steps of {sc.options.dt} s)")
+    return 0
