@@ -121,9 +121,9 @@ def test_worker_function_is_plain_and_returns_json(tmp_path):
     scenario = str(DATA / "tiny_formation.yaml")
     ok = run_case(scenario, ["time.stop=0.1"], 3, 42, None)
     assert ok["case"] == 3 and ok["seed"] == 42 and ok["status"] == "ok"
-    assert set(ok["followers"]) == {"R1", "R2"}
+    assert set(ok["tables"]["follower"]) == {"R1", "R2"}
     json.dumps(ok, allow_nan=False)  # strict JSON: a non-finite metric is null
-    assert ok["followers"]["R1"]["rms_e1_ss"] is None  # 0.1 s < t_ss: no steady state
+    assert ok["tables"]["follower"]["R1"]["rms_e1_ss"] is None  # 0.1 s < t_ss: no steady state
     bad = run_case(scenario, ["f1.plant.m=-1"], 4, 1, None)
     assert bad["status"] == "failed" and "ScenarioError" in bad["error"] and "'m'" in bad["error"]
 

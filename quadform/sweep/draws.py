@@ -1,0 +1,233 @@
+"""The cases of a sweep: grid x zip x random, the seed of each case, its draws and constraints.
+
+Case ``k`` is ``(g * n_zip + z) * n_random + r``; its seed is
+``SeedSequence(seed, spawn_key=(k,)).generate_state(1, uint64) >> 1`` and it draws with
+``numpy.random.default_rng(seed_k)`` in the order of the keys in the file, redrawing until every
+constraint holds -- so a case is reproducible on its own (``case_at``, ``draw_case``).
+"""
+from __future__ import annotations
+
+import fnmatch
+import functools
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import QuadformError
+from .errors import SweepError
+from .values import _tolist, format_value
+
+if TYPE_CHECKING:
+    from .spec import Constraint, Dist, Sweep
+
+
+@dataclass
+class Case:
+    index: int
+    seed: int
+    overrides: list[str]
+    varied: dict[str, Any]
+
+
+def case_seed(sweep_seed: int, index: int) -> int:
+    """The seed of case ``index`` (63 bits, independent of every other case)."""
+    ss = np.random.SeedSequence(sweep_seed, spawn_key=(index,))
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def expand(sweep: Sweep) -> list[Case]:
+    """Every case of the sweep, in order."""
+    return [case_at(sweep, k) for k in range(sweep.n_cases)]
+
+
+def case_at(sweep: Sweep, k: int) -> Case:
+    """Case ``k`` alone (the same as ``expand(sweep)[k]``)."""
+    if not 0 <= k < sweep.n_cases:
+        raise IndexError(f"case {k}: the sweep has {sweep.n_cases} cases")
+    seed = case_seed(sweep.seed, k)
+    varied, det = _deterministic(sweep, k, seed)
+    drawn = draw_case(sweep, k, seed, det) if sweep.n_random else {}
+    if sweep.constraints and not sweep.n_random:
+        _require(sweep, det, k)
+    varied.update(drawn)
+    overrides = det + [f"{key}={format_value(v)}" for key, v in drawn.items()]
+    return Case(k, seed, overrides, varied)
+
+
+def _deterministic(sweep: Sweep, k: int, seed: int) -> tuple[dict[str, Any], list[str]]:
+    n_zip = len(next(iter(sweep.zipped.values()))) if sweep.zipped else 1
+    g, rest = divmod(k, n_zip * max(sweep.n_random, 1))
+    z = rest // max(sweep.n_random, 1)
+    varied: dict[str, Any] = {}
+    sizes = [len(v) for v in sweep.grid.values()]
+    digits = []
+    for n in reversed(sizes):  # last key fastest, as itertools.product
+        g, d = divmod(g, n)
+        digits.append(d)
+    for (key, values), d in zip(sweep.grid.items(), reversed(digits)):
+        varied[key] = values[d]
+    for key, values in sweep.zipped.items():
+        varied[key] = values[z]
+    det = [*sweep.fixed, *(f"{key}={format_value(v)}" for key, v in varied.items()),
+           *(f"{key}={seed % 2**31}" for key in sweep.seed_keys)]
+    return varied, det
+
+
+def draw_case(sweep: Sweep, k: int, seed: int, det: list[str] | None = None) -> dict[str, Any]:
+    """The random draw of case ``k`` from its seed, redrawn until every constraint holds."""
+    if det is None:
+        det = _deterministic(sweep, k, seed)[1]
+    rng = np.random.default_rng(seed)
+    for _ in range(sweep.max_tries):
+        drawn = {d.key: _draw(d, rng, sweep, det) for d in sweep.draws}
+        if not sweep.constraints:
+            return drawn
+        sc = _load_or_none(sweep.scenario, tuple(det + [f"{key}={format_value(v)}" for key, v in drawn.items()]))
+        if sc is None:  # the run will fail and be recorded with the loader's error
+            return drawn
+        if all(_satisfied(c, sc, sweep) for c in sweep.constraints):
+            return drawn
+    failing = next(c for c in sweep.constraints if not _satisfied(c, sc, sweep))
+    raise SweepError(f"case {k}: no draw in {sweep.max_tries} tries satisfied the constraint {failing.text}", sweep.file, failing.line)
+
+
+def _require(sweep: Sweep, det: list[str], k: int) -> None:
+    sc = _load_or_none(sweep.scenario, tuple(det))
+    for c in sweep.constraints:
+        if sc is not None and not _satisfied(c, sc, sweep):
+            raise SweepError(f"case {k} violates the constraint {c.text} (constraints redraw random keys only)", sweep.file, c.line)
+
+
+def _draw(d: Dist, rng: np.random.Generator, sweep: Sweep, det: list[str]) -> Any:
+    if d.kind == "choice":
+        return d.args[int(rng.integers(len(d.args)))]
+    if d.kind == "uniform_ball":
+        center_ref, (r0, r1) = d.args
+        center = _ref_value(_base(sweep, det), center_ref, sweep, d.line) if isinstance(center_ref, str) else center_ref
+        center = np.atleast_1d(np.asarray(center, dtype=float))
+        u = rng.standard_normal(center.size)
+        u /= np.linalg.norm(u) or 1.0
+        n = center.size
+        r = rng.uniform(r0**n, r1**n) ** (1.0 / n)
+        return _tolist(center + r * u)
+    a, b = d.args
+    if d.kind == "factor":
+        nominal = _nominal(sweep, det, d)
+        return _tolist(nominal * rng.uniform(a, b, size=np.shape(nominal) or None))
+    shape: tuple[int, ...] | None = (d.size,) if d.size else np.broadcast_shapes(a.shape, b.shape) or None
+    value = rng.uniform(a, b, size=shape) if d.kind == "uniform" else rng.normal(a, b, size=shape)
+    return _tolist(value)
+
+
+def _nominal(sweep: Sweep, det: list[str], d: Dist) -> np.ndarray:
+    sc = _base(sweep, det)
+    path, _, name = d.key.rpartition(".")
+    values = [getattr(b.p, name) for p, b in sc.built.blocks if fnmatch.fnmatchcase(p, path) and name in b.p._fields]
+    if not values:
+        raise SweepError(f"random: {d.key}: factor needs a block parameter; no block matches {path!r} with a parameter {name!r}", sweep.file, d.line)
+    arrays = [np.asarray(v, dtype=float) for v in values]
+    if any(a.shape != arrays[0].shape or not np.array_equal(a, arrays[0]) for a in arrays):
+        raise SweepError(f"random: {d.key}: the matching blocks have different nominal values; give one key per block", sweep.file, d.line)
+    return arrays[0]
+
+
+@functools.lru_cache(maxsize=8)
+def _load_cached(scenario: str, overrides: tuple[str, ...]) -> Any:
+    from ..scenario import load_scenario
+
+    return load_scenario(scenario, list(overrides))
+
+
+def _base(sweep: Sweep, det: list[str]) -> Any:
+    return _load_cached(sweep.scenario, tuple(det))
+
+
+def _load_or_none(scenario: str, overrides: tuple[str, ...]) -> Any:
+    from ..scenario import load_scenario
+
+    try:
+        return load_scenario(scenario, list(overrides))
+    except QuadformError:
+        return None
+
+
+def _ref_value(sc: Any, ref: str, sweep: Sweep, line: int) -> np.ndarray:
+    """The value of ``block.output`` at the start time, or of ``block.param``."""
+    ref = sc.built.aliases.get(ref, ref)
+    path, _, name = ref.rpartition(".")
+    try:
+        block = sc.built.block(path)
+    except KeyError:
+        blocks = ", ".join(p for p, _ in sc.built.blocks)
+        raise SweepError(f"reference {ref!r}: no block {path!r}; blocks are: {blocks}", sweep.file, line) from None
+    names = [q.name for q in block.outputs]
+    if name in names:
+        if block.depends_on(name):
+            raise SweepError(f"reference {ref!r}: output {name!r} depends on the block's inputs; only outputs that do not "
+                             "(a leader's p, a plant's p) or parameters can be evaluated before the run", sweep.file, line)
+        u = tuple(np.zeros(q.shape) for q in block.inputs)
+        value = block.output(sc.options.t_start, block.x0.copy(), u, block.p)[names.index(name)]
+        return np.asarray(value, dtype=float)
+    if name in block.p._fields:
+        try:
+            return np.asarray(getattr(block.p, name), dtype=float)
+        except (TypeError, ValueError):
+            raise SweepError(f"reference {ref!r}: parameter {name!r} is not numeric", sweep.file, line) from None
+    raise SweepError(f"reference {ref!r}: block {path!r} has no output or parameter {name!r}; outputs: {', '.join(names)}; "
+                     f"parameters: {', '.join(block.p._fields)}", sweep.file, line)
+
+
+def _bindings(c: Constraint, sc: Any) -> list[dict[str, str]]:
+    """For glob references: one {pattern: name} per top-level block name that matches."""
+    strings = [*c.refs, *(x for x in (c.lo, c.hi) if isinstance(x, str))]
+    heads = {s.split(".", 1)[0] for s in strings if any(ch in s.split(".", 1)[0] for ch in "*?[")}
+    if not heads:
+        return [{}]
+    tops = list(dict.fromkeys(p.split(".", 1)[0] for p, _ in sc.built.blocks))
+    pattern = min(heads)
+    return [{h: name for h in heads} for name in tops if fnmatch.fnmatchcase(name, pattern)]
+
+
+def _bind(ref: str, binding: dict[str, str]) -> str:
+    head, dot, rest = ref.partition(".")
+    return binding.get(head, head) + dot + rest
+
+
+def _evaluate(c: Constraint, sc: Any, sweep: Sweep) -> list[tuple[float, float | None, float | None]]:
+    """(value, lo, hi) for each binding of the constraint's references."""
+    out = []
+    bindings = _bindings(c, sc)
+    if not bindings:
+        raise SweepError(f"constraint {c.text}: no block matches its pattern", sweep.file, c.line)
+    for b in bindings:
+        bound = [None if x is None else x if isinstance(x, float) else _scalar(sc, _bind(x, b), sweep, c.line)
+                 for x in (c.lo, c.hi)]
+        vals = [_ref_value(sc, _bind(r, b), sweep, c.line) for r in c.refs]
+        if c.kind == "distance":
+            if vals[0].shape != vals[1].shape:
+                raise SweepError(f"constraint {c.text}: the two references have different shapes", sweep.file, c.line)
+            out.append((float(np.linalg.norm(vals[0] - vals[1])), bound[0], bound[1]))
+            continue
+        v = np.atleast_1d(vals[0])
+        if c.index is not None and c.index >= v.size:
+            raise SweepError(f"constraint {c.text}: index {c.index} is out of range (size {v.size})", sweep.file, c.line)
+        out += [(float(x), bound[0], bound[1]) for x in (v[[c.index]] if c.index is not None else v)]
+    return out
+
+
+def _scalar(sc: Any, ref: str, sweep: Sweep, line: int) -> float:
+    v = _ref_value(sc, ref, sweep, line)
+    if v.size != 1:
+        raise SweepError(f"reference {ref!r}: a bound must be a number, but it has {v.size} values", sweep.file, line)
+    return float(v.reshape(-1)[0])
+
+
+def _satisfied(c: Constraint, sc: Any, sweep: Sweep) -> bool:
+    for value, lo, hi in _evaluate(c, sc, sweep):
+        if c.kind == "distance" and not ((lo is None or lo < value) and (hi is None or value < hi)):
+            return False
+        if c.kind == "value" and ((lo is not None and value < lo) or (hi is not None and value > hi)):
+            return False
+    return True
+
