@@ -18,6 +18,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .. import sections
+
 HEAD = ("case", "seed")
 TAIL = ("status", "error", "wall_s", "overrides")
 #: the engine's own metrics, after the sections' ``metric_order``
@@ -32,15 +34,11 @@ def entity_column(section: Any) -> str:
 
 def entity_columns() -> list[str]:
     """The entity columns of the registered sections with a ``table`` hook."""
-    from .. import sections
-
     return list(dict.fromkeys(entity_column(s) for s in sections.with_hook("table")))
 
 
 def metric_order() -> tuple[str, ...]:
     """Preferred order of the metric columns: the sections' ``metric_order``, then the engine's."""
-    from .. import sections
-
     order = [m for s in sections.with_hook("metric_order") for m in s.metric_order]
     return tuple(dict.fromkeys([*order, *ENGINE_METRICS]))
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import sections
 from ..errors import QuadformError, SimulationError
 from .table import entity_column
 from .values import _one_line, _strict
@@ -53,8 +54,6 @@ def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: st
 def tables(loaded: dict[str, Any] | None, summary: dict[str, Any]) -> dict[str, dict[str, dict]]:
     """``{column: {entity: scalar metrics}}`` from each section's ``table`` hook (``loaded``:
     the scenario's loaded sections, None when it did not load)."""
-    from .. import sections
-
     out: dict[str, dict[str, dict]] = {}
     for sec in sections.with_hook("table"):
         rows = sec.table(None if loaded is None else loaded.get(sec.key), summary) or {}
