@@ -80,6 +80,13 @@ def names(group: str) -> dict[str, Ref]:
     return dict(sorted(out.items()))
 
 
+def refresh() -> None:
+    """Forget the entry points read so far and the objects loaded (after installing a package)."""
+    global _installed
+    _installed = None
+    _loaded.clear()
+
+
 def _installed_refs(group: str) -> dict[str, Ref]:
     """The installed entry points of ``group``, read once per ``sys.path`` (a scan costs ~20 ms)."""
     global _installed

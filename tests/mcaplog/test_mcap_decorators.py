@@ -14,7 +14,11 @@ def no_scene_plugins(monkeypatch):
     """No scene decorator registered: the paper's entry point (installed in the venv) hidden."""
     real = plugins.entry_points
     monkeypatch.setattr(plugins, "entry_points", lambda group: [] if group == plugins.SCENE else real(group=group))
+    plugins.refresh()
     assert plugins.names(plugins.SCENE) == {}
+    yield
+    monkeypatch.undo()
+    plugins.refresh()
 
 
 def test_a_body_without_any_decorator_gives_a_valid_log(tmp_path, no_scene_plugins):
