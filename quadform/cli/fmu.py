@@ -17,7 +17,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         description="Compile every model of fmus/ with the system C compiler into FMI 2 and/or FMI 3 FMUs "
                     "(Model Exchange and Co-Simulation in one file). Unchanged sources are not rebuilt.")
     b.add_argument("--fmi", default="all", metavar="{2,3,all}", help="FMI version(s) to build (default: all)")
-    b.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: <repo>/build/fmus)")
+    b.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default: $QUADFORM_FMU_DIR, build/fmus in a source checkout, else the user cache)")
     b.add_argument("-q", "--quiet", action="store_true", help="print only the FMU paths")
     b.set_defaults(fmu_run=_build)
     i = sub.add_parser(
@@ -33,13 +33,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from ..fmu.build import DEFAULT_OUT, build_fmus
+    from ..fmu.build import build_fmus, default_out
 
     paths = build_fmus(args.fmi, args.out)
     for p in paths:
         print(p)
     if not args.quiet:
-        print(f"{len(paths)} FMU(s) in {args.out or DEFAULT_OUT}", file=sys.stderr)
+        print(f"{len(paths)} FMU(s) in {args.out or default_out()}", file=sys.stderr)
     return 0
 
 

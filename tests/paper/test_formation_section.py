@@ -76,8 +76,14 @@ def test_run_prints_one_row_per_follower(capsys):
 
 
 def test_schema_fragments_accept_the_shipped_scenarios_and_reject_bad_entries():
+    from quadform.layering import format_resolved
+    from quadform.scenario import load_scenario
+
     for path in sorted(SCENARIOS.glob("*.yaml")):
-        doc = yaml.safe_load(path.read_text())
+        raw = yaml.safe_load(path.read_text())
+        if "scenario" in raw or "blocks" not in raw and "extends" not in raw:
+            continue  # a sweep, or the followers library
+        doc = yaml.safe_load(format_resolved(load_scenario(path).doc, with_origins=False))  # layers merged
         for section in (FORMATION, SUMMARY):
             if section.key in doc:
                 jsonschema.validate(doc[section.key], section.schema)
