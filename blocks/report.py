@@ -48,8 +48,12 @@ def _run(source: Any, overrides: list[str]) -> tuple[Result | None, str | None]:
 
 
 def subset(scenario: Path, keep: set[str]) -> dict:
-    """The scenario document with only the top-level blocks in ``keep`` (and their wiring)."""
-    doc = yaml.safe_load(scenario.read_text())
+    """The scenario document (its layers merged) with only the top-level blocks in ``keep``
+    (and their wiring and formation links)."""
+    from quadform.layering import format_resolved, load_layers
+    from quadform.shipped import find_scenario
+
+    doc = yaml.safe_load(format_resolved(load_layers(scenario, find_scenario), with_origins=False))
     doc["blocks"] = {k: v for k, v in doc["blocks"].items() if k in keep}
     conns = []
     for c in doc.get("connections", []):
