@@ -1,4 +1,4 @@
-"""The compiled fast path: the whole RK4 loop of a diagram generated as one numba function.
+"""The compiled fast path: the whole fixed-step loop of a diagram generated as one numba function.
 
 When every block of a diagram provides a ``Kernel`` (``Block.kernel()``, see
 ``quadform.kernel``) and the solver is ``rk4``, ``Simulator.run`` hands the run to this module
@@ -9,10 +9,13 @@ When every block of a diagram provides a ``Kernel`` (``Block.kernel()``, see
    signal buffer ``S`` (a float for a scalar port), its outputs views of ``S``, its state a view
    of ``Xe`` (continuous) or ``XD`` (discrete / sampled), its derivative a view of ``D``.
 2. **Generate.** Python source for one function ``chunk(k0, k1, ...)`` that runs steps k0..k1-1
-   exactly as ``Simulator._run_rk4`` does -- the four stages, held (discrete / sampled) blocks
-   at their hits and their updates, the non-finite check, logging into a preallocated array --
-   calling the blocks' kernels with those slices (a source -- no inputs, no state -- is not
-   called in the third stage, which has the time of the second). Fused kernels (``Kernel.fused``: outputs and
+   exactly as the Python integrator ``quadform.integrators.FixedStep`` does -- the stages of the
+   run's Butcher tableau (``Tableau``: RK4), emitted from its coefficients and its combination
+   in the same evaluation order, held (discrete / sampled) blocks at their hits and their updates
+   (a sampled block's update: one step of the same tableau), the non-finite check, logging into a
+   preallocated array -- calling the blocks' kernels with those slices (a source -- no inputs, no
+   state -- is not called in a stage that has the time of the stage before it, RK4's third).
+   Fused kernels (``Kernel.fused``: outputs and
    dx/dt in one call, e.g. the proposed controller) are called once per stage. The source only
    depends on the diagram's structure (block types, order, slices), never on parameter values,
    which are passed in as a tuple: a sweep over parameters reuses one compiled function.
@@ -26,7 +29,7 @@ When every block of a diagram provides a ``Kernel`` (``Block.kernel()``, see
    (which numba code does not see) stops the run; a SIGKILL leaves what the sinks had flushed.
 5. **Errors.** A kernel that cannot produce a value returns a nonzero status; the chunk stops
    at once and the engine calls that block's Python method with the very inputs the kernel saw
-   (the buffers are shared), which raises the block's own ``SimulationError`` -- the same message,
+   (the buffers are shared; ``Simulator.replay``), which raises the block's own ``SimulationError`` -- the same message,
    time and partial result as the Python path. A non-finite value is found at the next step start
    (as in Python); the engine then replays the previous step in Python from a backup, so that a
    block that *raises* in Python (``math domain error``, division by zero) where numba only gives
@@ -40,10 +43,16 @@ Buffers: the chunk's arrays are *borrowed* (``quadform.borrow``: no reference co
 otherwise costs about a third of the run). Model Exchange FMUs compile too: their kernel calls
 the FMU's C functions by address (``quadform.fmu.kernel``, ``quadform.ccall``).
 
+The driver knows the simulator only through its public stepping API (``initialize``,
+``evaluate``, ``check``, ``replay``, ``time``; the ``System`` protocol of
+``quadform.integrators``) and its buffer layout (``Target`` below); this module does not import
+``quadform.simulator``.
+
 Known limits: co-simulation blocks (FMUs) and blocks without kernels make the whole run use the
 Python path (recorded as ``meta["engine"] = "python"`` with ``meta["engine_reason"]``);
-``solve_ivp`` runs in Python. If Python raises in stage 0 of a step without any non-finite value
-reaching the state or a signal, the compiled path can log that step's row where Python does not.
+``solve_ivp`` and runs with a boundary hook (``Integrator.on_boundary``) run in Python. If Python
+raises in stage 0 of a step without any non-finite value reaching the state or a signal, the
+compiled path can log that step's row where Python does not.
 """
 from __future__ import annotations
 
@@ -56,23 +65,22 @@ import threading
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
 from .block import Block, CoSimBlock
-from .errors import ParamError, SimulationError
+from .diagram import BuiltDiagram
+from .errors import SimulationError
+from .integrators import FixedStep, Integrator, Sink, System, Tableau
 from .kernel import JITABLE, Kernel
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .simulator import Simulator, Sink
+from .result import SignalInfo
+from .sampled import SampledBlock
 
 #: simulation time run per call of the compiled function (sinks get rows between calls)
 CHUNK_SECONDS = 0.5
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 4
-
-ENGINES = ("auto", "compiled", "python")
+GENERATOR_VERSION = 5
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -98,6 +106,35 @@ def numba_available() -> str | None:
 
 
 # -- planning -------------------------------------------------------------------------------
+class SlotLike(Protocol):
+    """A block's place in the engine's buffers (``quadform.simulator.Slot``)."""
+
+    index: int
+    path: str
+    block: Block
+    out: list[slice]
+    xs: slice
+    period: int
+
+
+class Target(System, Protocol):
+    """What the compiled driver needs of the engine: the stepping API and the buffer layout.
+
+    ``quadform.simulator.Simulator`` is one: blocks in evaluation order (``slots``), the signal
+    layout (``signals``), the buffers (``S``, ``XD``; ``X0``, ``Xe`` of ``System``), the
+    Python-path integrator of the run and ``replay`` (a block's own error for a failed kernel).
+    """
+
+    diagram: BuiltDiagram
+    slots: Sequence[SlotLike]
+    signals: Sequence[SignalInfo]
+    S: np.ndarray
+    XD: np.ndarray
+    integrator: Integrator
+
+    def replay(self, index: int, what: str, t: float) -> SimulationError | None: ...
+
+
 @dataclass
 class _Slot:
     index: int
@@ -116,27 +153,23 @@ class _Slot:
 
 
 def kernel_of(block: Block) -> tuple[Kernel | None, str, str | None]:
-    """(kernel, kind, reason it cannot compile)."""
-    from .sampled import SampledBlock
+    """(kernel, kind, reason it cannot compile).
 
+    A sampled block's kernel is its inner block's (``SampledBlock.kernel``); the loop generates
+    its update.
+    """
     if isinstance(block, CoSimBlock):
         return None, "", "is a co-simulation block"
-    if isinstance(block, SampledBlock):
-        try:
-            k = block.inner.kernel()
-        except Exception as e:
-            return None, "", f"kernel() failed: {type(e).__name__}: {e}"
-        if k is None:
-            return None, "", "has no kernel"
-        if k.output is None or (block.n_states and k.derivatives is None and not k.fused):
-            return None, "", "has an incomplete kernel (sampled block without derivatives)"
-        return k, "sampled", None
     try:
         k = block.kernel()
     except Exception as e:
         return None, "", f"kernel() failed: {type(e).__name__}: {e}"
     if k is None:
         return None, "", "has no kernel"
+    if isinstance(block, SampledBlock):
+        if k.output is None or (block.n_states and k.derivatives is None and not k.fused):
+            return None, "", "has an incomplete kernel (sampled block without derivatives)"
+        return k, "sampled", None
     if k.output is None:
         return None, "", "has an incomplete kernel (no output function)"
     if block.is_discrete:
@@ -148,10 +181,13 @@ def kernel_of(block: Block) -> tuple[Kernel | None, str, str | None]:
     return k, "continuous", None
 
 
-def why_not(sim: "Simulator") -> str | None:
+def why_not(sim: Target) -> str | None:
     """The reason this run cannot use the compiled path, or None if it can."""
-    if sim.opt.method != "rk4":
-        return f"solver method {sim.opt.method!r} runs in Python (the compiled path is RK4 only)"
+    integ = sim.integrator
+    if integ.tableau is None:
+        return f"solver method {sim.opt.method!r} runs in Python (the compiled path is fixed-step, rk4, only)"
+    if integ.on_boundary is not None:
+        return "a boundary hook (Integrator.on_boundary) runs in Python"
     for path, b in sim.diagram.blocks:
         _, _, reason = kernel_of(b)
         if reason is not None:
@@ -162,8 +198,11 @@ def why_not(sim: "Simulator") -> str | None:
 class Plan:
     """The slices and the generated source of one diagram (see the module docstring)."""
 
-    def __init__(self, sim: "Simulator") -> None:
+    def __init__(self, sim: Target) -> None:
         self.sim = sim
+        tableau = sim.integrator.tableau
+        assert tableau is not None, "the compiled path needs a fixed-step integrator"
+        self.tableau: Tableau = tableau
         offsets = {s.path: s.slice for s in sim.signals}
         views: dict[tuple[str, int, int], str] = {}
         self.view_lines: list[str] = []
@@ -224,7 +263,7 @@ class Plan:
         head = ["import math", "import numpy as np", "import numba", "from quadform.borrow import borrowed", "",
                 "", "@numba.njit(cache=True, error_model='numpy', nogil=True)",
                 f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}):",
-                "    # generated by quadform.compiled: one RK4 run of a fixed diagram (do not edit)",
+                f"    # generated by quadform.compiled: one {self.tableau.name} run of a fixed diagram (do not edit)",
                 f"    {bufs} = borrowed(({bufs}))  # no reference counting (quadform.borrow)"]
         L += head
         for s in self.slots:
@@ -242,30 +281,19 @@ class Plan:
             if s.kind in ("discrete", "sampled") and s.n_states:
                 scratch.append(f"    xn{s.index} = np.empty({s.n_states})")
             if s.kind == "sampled" and s.n_states:
-                scratch += [f"    q{s.index}_{j} = np.empty({s.n_states})" for j in range(1, 5)]
+                scratch += [f"    q{s.index}_{j} = np.empty({s.n_states})" for j in range(self.tableau.stages)]
                 scratch.append(f"    xt{s.index} = np.empty({s.n_states})")
         L += scratch
-        L += ["    nx = X.shape[0]", "    nxd = XD.shape[0]", "    ns = S.shape[0]", "    hh = 0.5 * h", "    h6 = h / 6.0",
+        tab = self.tableau
+        L += ["    nx = X.shape[0]", "    nxd = XD.shape[0]", "    ns = S.shape[0]"]
+        L += [f"    {name} = {a!r} * h" for name, a in self._coefficients()]
+        L += [f"    hw = h / {float(tab.denominator)!r}",
               "    nrow = 0", "    st_ = 0",
               "    for k in range(k0, k1):",
               "        t = t0 + k * h",
-              "        for st in range(4):",
-              "            if st == 0:",
-              "                ts = t",
-              "                for i in range(nx):",
-              "                    Xe[i] = X[i]",
-              "            elif st == 1:",
-              "                ts = t + 0.5 * h",
-              "                for i in range(nx):",
-              "                    Xe[i] = K[0, i] * hh + X[i]",
-              "            elif st == 2:",
-              "                ts = t + 0.5 * h",
-              "                for i in range(nx):",
-              "                    Xe[i] = K[1, i] * hh + X[i]",
-              "            else:",
-              "                ts = t + h",
-              "                for i in range(nx):",
-              "                    Xe[i] = K[2, i] * h + X[i]",
+              f"        for st in range({tab.stages}):  # the stages of tableau {tab.name} (quadform.integrators)"]
+        L += self._stage_lines()
+        L += [
               "            # -- outputs, in evaluation order (held blocks at their hits only)"]
         I = " " * 12
         for s in self.slots:
@@ -274,10 +302,11 @@ class Plan:
                 outs = list(s.outs)
                 if s.kernel.fused:
                     outs.append(s.d if (s.n_states and s.fused_in_eval) else f"dxs{s.index}")
-                if not s.block.inputs and not s.n_states and not s.kernel.fused:
-                    # a pure function of t (a source): stage 2 is at the time of stage 1 and
-                    # nothing else writes these outputs, so its values are already there
-                    L.append(f"{I}if st != 2:")
+                repeat = [st for st in range(1, tab.stages) if tab.c[st] == tab.c[st - 1]]
+                if not s.block.inputs and not s.n_states and not s.kernel.fused and repeat:
+                    # a pure function of t (a source): a stage at the time of the stage before it
+                    # (RK4's third) finds its values already there (nothing else writes them)
+                    L.append(f"{I}if {' and '.join(f'st != {st}' for st in repeat)}:")
                     L.append(f"{I}    st_ = {call(s, 'output', s.x, outs)}")
                     L += fail(I + "    ", s, 0)
                 else:
@@ -345,15 +374,35 @@ class Plan:
                     L += self._sampled_update(s, J, call, fail)
                 L += [f"{J}for i in range({s.n_states}):", f"{J}    {s.x}[i] = xn{s.index}[i]"]
         L += ["        for i in range(nx):",
-              "            X[i] += h6 * ((K[0, i] + 2.0 * (K[1, i] + K[2, i])) + K[3, i])",
+              f"            X[i] += hw * {tab.combination_source(lambda j: f'K[{j}, i]')}",
               "    info[0] = 0; info[1] = k1; info[4] = nrow",
               ""]
         return "\n".join(L) + "\n"
 
+    def _coefficients(self) -> list[tuple[str, float]]:
+        """(variable name, a_sj) of every nonzero entry of A: the variable holds a_sj h."""
+        return [(f"a{st}_{j}", a) for st in range(self.tableau.stages) for j, a in self.tableau.terms(st)]
+
+    @staticmethod
+    def _time(c: Any, t: str, h: str) -> str:
+        """Source of t + c h (``quadform.integrators.Tableau.stage_time``)."""
+        return t if c == 0 else (f"{t} + {h}" if c == 1 else f"{t} + {float(c)!r} * {h}")
+
+    def _stage_lines(self) -> list[str]:
+        """Stage st of the loop: its time ts and its state Xe = (sum_j (a_sj h) K_j) + X."""
+        tab, L = self.tableau, []
+        for st in range(tab.stages):
+            head = "if st == 0:" if st == 0 else ("else:" if st == tab.stages - 1 else f"elif st == {st}:")
+            terms = "".join(f"K[{j}, i] * a{st}_{j} + " for j, _ in tab.terms(st))
+            L += [f"            {head}",
+                  f"                ts = {self._time(tab.c[st], 't', 'h')}",
+                  "                for i in range(nx):",
+                  f"                    Xe[i] = {terms}X[i]"]
+        return L
+
     def _sampled_update(self, s: _Slot, J: str, call: Callable, fail: Callable) -> list[str]:
-        """SampledBlock.update: one RK4 step of the inner derivatives over the sample time."""
-        n, i = s.n_states, s.index
-        T = repr(s.sample_time)
+        """SampledBlock.update: one step of the tableau over the sample time, inputs held."""
+        tab, n, i = self.tableau, s.n_states, s.index
         fused = s.kernel.fused
 
         def der(x: str, q: str, tv: str) -> str:
@@ -361,16 +410,18 @@ class Plan:
                 return call(s, "output", x, [f"ys{i}_{j}" for j in range(len(s.outs))] + [q], tv)
             return call(s, "derivatives", x, [q], tv)
 
-        out = [f"{J}T = {T}",
-               f"{J}st_ = {der(s.x, f'q{i}_1', 'ts')}"]
-        out += fail(J, s, 2)
-        for a, b, tv in ((1, 2, "ts + T / 2"), (2, 3, "ts + T / 2"), (3, 4, "ts + T")):
-            coef = "T / 2" if b < 4 else "T"
-            out += [f"{J}for i in range({n}):", f"{J}    xt{i}[i] = {s.x}[i] + {coef} * q{i}_{a}[i]",
-                    f"{J}st_ = {der(f'xt{i}', f'q{i}_{b}', tv)}"]
+        out = [f"{J}T = {s.sample_time!r}"]
+        for st in range(tab.stages):
+            x = s.x
+            if tab.terms(st):
+                terms = "".join(f"q{i}_{j}[ii] * ({a!r} * T) + " for j, a in tab.terms(st))
+                out += [f"{J}for ii in range({n}):", f"{J}    xt{i}[ii] = {terms}{s.x}[ii]"]
+                x = f"xt{i}"
+            out.append(f"{J}st_ = {der(x, f'q{i}_{st}', self._time(tab.c[st], 'ts', 'T'))}")
             out += fail(J, s, 2)
-        out += [f"{J}for i in range({n}):",
-                f"{J}    xn{i}[i] = {s.x}[i] + T / 6 * (((q{i}_1[i] + 2 * q{i}_2[i]) + 2 * q{i}_3[i]) + q{i}_4[i])"]
+        comb = tab.combination_source(lambda j: f"q{i}_{j}[ii]")
+        out += [f"{J}for ii in range({n}):",
+                f"{J}    xn{i}[ii] = {s.x}[ii] + T / {float(tab.denominator)!r} * {comb}"]
         return out
 
     # -- parameters -----------------------------------------------------------------------
@@ -465,10 +516,9 @@ def load(plan: Plan) -> tuple[Callable, Path, str]:
 
 # -- running --------------------------------------------------------------------------------
 class CompiledRun:
-    """One run of a Simulator through the compiled function."""
+    """One run of a simulator (a ``Target``) through the compiled function."""
 
-
-    def __init__(self, sim: "Simulator") -> None:
+    def __init__(self, sim: Target) -> None:
         self.sim = sim
         self.plan = Plan(sim)
         t0 = _time.perf_counter()
@@ -477,7 +527,7 @@ class CompiledRun:
         opt = sim.opt
         nx, ns, nxd = sim.X0.size, sim.S.size, sim.XD.size
         self.X = sim.X0.copy()
-        self.K = np.zeros((4, nx))
+        self.K = np.zeros((self.plan.tableau.stages, nx))
         self.D = np.zeros(nx)
         self.Xb, self.XDb, self.Sb = np.zeros(nx), np.zeros(nxd), np.zeros(ns)
         self.steps = max(1, int(round(CHUNK_SECONDS / opt.dt)))
@@ -492,12 +542,12 @@ class CompiledRun:
         self.fn(k0, k1, opt.n_steps, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X, sim.Xe, sim.XD,
                 sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info, self.P)
 
-    def run(self, sinks: Sequence["Sink"], progress: Callable[[float], None] | None) -> None:
+    def run(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
         sim, opt = self.sim, self.sim.opt
         h, n = opt.dt, opt.n_steps
         X, LOG, LOGT, info = self.X, self.LOG, self.LOGT, self.info
         X[:] = sim.X0
-        sim._initialize(X)  # Block.initialize in Python (once), exactly as the Python path
+        sim.initialize(X)  # Block.initialize in Python (once), exactly as the Python path
         k = 0
         while k <= n:
             k1 = min(n + 1, k + self.steps)
@@ -506,7 +556,7 @@ class CompiledRun:
                 self._call(k, k1)
             except KeyboardInterrupt:
                 self._deliver(sinks, LOG, LOGT, int(info[4]))
-                sim._t = opt.t_start + k * h
+                sim.time = opt.t_start + k * h
                 raise
             nrow = int(info[4])
             if info[0] != 0:
@@ -516,13 +566,13 @@ class CompiledRun:
             self._deliver(sinks, LOG, LOGT, nrow)
             k = k1
             t_done = opt.t_start + min(k1 - 1, n) * h  # the step that started at t_done is done (as in Python)
-            sim._t = t_done
+            sim.time = t_done
             if progress is not None:
                 progress(t_done)
         sim.X_final = X
 
     @staticmethod
-    def _deliver(sinks: Sequence["Sink"], LOG: np.ndarray, LOGT: np.ndarray, nrow: int) -> None:
+    def _deliver(sinks: Sequence[Sink], LOG: np.ndarray, LOGT: np.ndarray, nrow: int) -> None:
         for i in range(nrow):
             t, row = float(LOGT[i]), LOG[i]
             for s in sinks:
@@ -534,11 +584,11 @@ class CompiledRun:
         h = opt.dt
         status, k, st, index, what = (int(v) for v in (info[0], info[1], info[2], info[3], info[5]))
         t = opt.t_start + k * h
-        sim._t = t
+        sim.time = t
         if status > 0:
-            ts = t if st == 0 else (t + 0.5 * h if st in (1, 2) else t + h)
+            ts = self.plan.tableau.stage_time(t, h, st)
             slot = sim.slots[index]
-            err = sim._replay(slot, ("output", "derivatives", "update")[what], ts)
+            err = sim.replay(index, ("output", "derivatives", "update")[what], ts)
             if err is None:
                 err = SimulationError(f"block {slot.path!r} ({type(slot.block).__name__}): its compiled kernel "
                                       f"returned status {status}, but its Python method gives a value", ts, block=slot.path)
@@ -555,33 +605,33 @@ class CompiledRun:
             Xr = self.Xb.copy()
             tp = opt.t_start + (k - 1) * h
             try:
-                sim.Xe[:] = Xr
-                sim._eval(tp, True, k - 1)
+                sim.evaluate(tp, Xr, hit_step=k - 1)
             except SimulationError as e:
                 if nrow and LOGT[nrow - 1] == tp:
                     drop = 1
                 return e, drop
+            integ = sim.integrator
+            assert isinstance(integ, FixedStep)  # why_not: the compiled path runs fixed-step integrators only
             try:
-                sim._rk4_step(k - 1, Xr, ())
+                integ.step(sim, k - 1, Xr, ())
             except SimulationError as e:
                 return e, 0
             sim.S[:] = Sk
             sim.XD[:] = XDk
-        sim._t = t
+        sim.time = t
         try:  # does Python raise in stage 0 of step k (before its non-finite check)?
-            sim.Xe[:] = Xk
-            sim._eval(t, True, k)
+            sim.evaluate(t, Xk, hit_step=k)
         except SimulationError as e:
             return e, 0
         sim.S[:] = Sk
         sim.XD[:] = XDk
         try:
-            sim._check(t, Xk)
+            sim.check(t, Xk)
         except SimulationError as e:
             return e, 0
-        return SimulationError("non-finite value", t), 0  # pragma: no cover - _check always names one
+        return SimulationError("non-finite value", t), 0  # pragma: no cover - check always names one
 
 
-def generated_source(sim: "Simulator") -> str:
+def generated_source(sim: Target) -> str:
     """The source the compiled path generates for a simulator's diagram (for inspection)."""
     return Plan(sim).source

@@ -2,8 +2,9 @@
 
 The wrapped block's outputs are computed at the sample hits and held (zero-order hold); its
 continuous state is advanced from hit to hit by one classical RK4 step of its own
-``derivatives`` with the inputs held at their sampled values. This is how a controller
-designed in continuous time runs on a digital computer at a period T.
+``derivatives`` with the inputs held at their sampled values (``quadform.integrators.RK4``,
+the tableau the engine's fixed-step integrator and the compiled path use as well). This is how
+a controller designed in continuous time runs on a digital computer at a period T.
 """
 from __future__ import annotations
 
@@ -11,8 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from .block import Block
+from .block import Block, CoSimBlock
 from .errors import ParamError
+from .integrators import RK4
+from .kernel import Kernel
 
 
 class SampledBlock(Block):
@@ -35,12 +38,12 @@ class SampledBlock(Block):
     def update(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
         if not x.size:
             return x
-        f, h = self.inner.derivatives, self.sample_time
-        k1 = f(t, x, u, p)
-        k2 = f(t + h / 2, x + h / 2 * k1, u, p)
-        k3 = f(t + h / 2, x + h / 2 * k2, u, p)
-        k4 = f(t + h, x + h * k3, u, p)
-        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        f = self.inner.derivatives
+        return RK4.step(lambda ts, xs: f(ts, xs, u, p), t, x, self.sample_time)
+
+    def kernel(self) -> Kernel | None:
+        """The inner block's (continuous-time) kernel: the compiled path generates the RK4 update."""
+        return self.inner.kernel()
 
     def initialize(self, t0: float, x0: np.ndarray, u: tuple, p: Any) -> np.ndarray:
         return self.inner.initialize(t0, x0, u, p)
@@ -61,8 +64,6 @@ def sampled(block: Block, T: float) -> Block:
     """Run ``block`` at period T: a discrete block gets its period, a continuous one is wrapped."""
     if not T > 0:
         raise ParamError(f"block {block.name!r}: sample_time must be > 0, got {T}")
-    from .block import CoSimBlock
-
     if block.is_discrete or isinstance(block, CoSimBlock):
         block.sample_time = T  # a discrete block's period / a co-simulation block's communication step
         return block
