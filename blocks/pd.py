@@ -16,16 +16,16 @@ from quadform.kernel import Kernel, jitable, py_output
 
 
 @jitable
-def pd_hover_output(t, x, p_ref, pos, vel, q, dq, P, F, tau):
+def pd_hover_output(t, x, p_ref, p, v, q, dq, P, F, tau):
     """Kernel of ``PDPositionController`` (module docstring), written entry by entry.
 
     P = (kp, kd, kq, kdq, m, J, g, psi_d, max tilt in rad). ``hypot`` is written as a square
     root so that Python and numba give the same bits.
     """
     kp, kd, kq, kdq, m, J, g, psi, tilt = P
-    ax = kp[0] * (p_ref[0] - pos[0]) - kd[0] * vel[0]
-    ay = kp[1] * (p_ref[1] - pos[1]) - kd[1] * vel[1]
-    az = kp[2] * (p_ref[2] - pos[2]) - kd[2] * vel[2] + g
+    ax = kp[0] * (p_ref[0] - p[0]) - kd[0] * v[0]
+    ay = kp[1] * (p_ref[1] - p[1]) - kd[1] * v[1]
+    az = kp[2] * (p_ref[2] - p[2]) - kd[2] * v[2] + g
     cps, sps = math.cos(psi), math.sin(psi)
     fwd = ax * cps + ay * sps
     theta_d = math.atan2(fwd, az)

@@ -36,7 +36,7 @@ CORIOLIS_PHYSICAL, CORIOLIS_AS_PRINTED = 0, 1
 
 
 @jitable
-def plant_output(t, x, thrust, tau, d, tau_d, P, p, v, q, dq):
+def plant_output(t, x, u, tau, d, tau_d, P, p, v, q, dq):
     """Kernel: the outputs p, v, q, q' are the state (no feedthrough)."""
     for i in range(3):
         p[i] = x[i]
@@ -47,7 +47,7 @@ def plant_output(t, x, thrust, tau, d, tau_d, P, p, v, q, dq):
 
 
 @jitable
-def plant_derivatives(t, x, thrust, tau, d, tau_d, P, dx):
+def plant_derivatives(t, x, u, tau, d, tau_d, P, dx):
     """Kernel: (1) p'' = R(q) u/m + d/m - G and (2) q'' = J^-1 (C(q') + tau + tau_d).
 
     The same arithmetic as ``thrust_direction`` and ``coriolis`` (entry by entry).
@@ -57,7 +57,7 @@ def plant_derivatives(t, x, thrust, tau, d, tau_d, P, dx):
     sph, cph = math.sin(x[6]), math.cos(x[6])
     sth, cth = math.sin(x[7]), math.cos(x[7])
     sps, cps = math.sin(x[8]), math.cos(x[8])
-    k = thrust / m
+    k = u / m
     dx[0] = x[3]
     dx[1] = x[4]
     dx[2] = x[5]

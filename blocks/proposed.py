@@ -124,37 +124,37 @@ STATUS_RANGE, STATUS_ATTITUDE = 1, 2
 
 
 @jitable
-def proposed_kernel(t, x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v, q, dq, c,
-                    F_out, tau_out, e1_out, s1_out, s2_out, s3_out, zeta_out, eta1_out, eta2_out,
-                    guard_active_out, guard_bits_out, k1_out, dx):
+def proposed_kernel(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_leader, ddpsi_leader, p, v, q, dq, P,
+                    F, tau, e1, s1, s2, s3, zeta, eta1, eta2, guard_active, guard_bits, k1, dx):
     """One evaluation of the controller (the steps of the module docstring), fused kernel.
 
     Writes every output and dx/dt; returns STATUS_RANGE outside r_a < l < r_c, STATUS_ATTITUDE
     for |phi| or |theta| >= 90 deg (nothing written then), else 0. Matrices are written entry by
     entry and the RBF vectors with loops, so that numba allocates only the network inputs and
-    Python and numba give the same bits. ``c`` is the ``Consts`` of the block.
+    Python and numba give the same bits. ``P`` is the ``Consts`` of the block; arguments are named
+    after the block's ports (``quadform.kernel``), i the leader as in the paper.
     """
-    if not (c.r_a < l < c.r_c):
+    if not (P.r_a < l < P.r_c):
         return STATUS_RANGE
     if not (abs(q[0]) < HALF_PI and abs(q[1]) < HALF_PI):
         return STATUS_ATTITUDE
-    N = c.N
+    N = P.N
     o1, o2, o3 = 11, 11 + 3 * N, 11 + 6 * N  # W1, W2, W3 (N x 3 each, row-major) in x
-    n3 = c.C3.shape[1]
-    # scratch (c.work, allocated once with the block: no allocation per evaluation): Upsilon1,
+    n3 = P.C3.shape[1]
+    # scratch (P.work, allocated once with the block: no allocation per evaluation): Upsilon1,
     # p_j' - p_i', e1' (15), then the networks' inputs and outputs
-    work = c.work
+    work = P.work
     eb10, eb11 = x[0], x[1]  # eta_bar1
     phi, theta, psi = q[0], q[1], q[2]
 
     # 1. unified error (12), rho, Upsilon1 (under (18)), e1' = Upsilon1 (p_j' - p_i') - [0, 0, psi_i'],
     #    E = e1' + Lambda1 e1, s1 = E - xi1 (13)
-    h = formation_h(c.l_d, c.r_a, c.r_c)
-    delta = formation_delta(l, c.l_d, c.r_a)
-    rho = formation_rho(delta, h, c.l_d, c.r_a, c.r_c)
-    e11, e12, e13 = unified_error_terms(l, alpha, beta, c.l_d, c.alpha_d, c.beta_d, c.r_a, c.r_c)
+    h = formation_h(P.l_d, P.r_a, P.r_c)
+    delta = formation_delta(l, P.l_d, P.r_a)
+    rho = formation_rho(delta, h, P.l_d, P.r_a, P.r_c)
+    e11, e12, e13 = unified_error_terms(l, alpha, beta, P.l_d, P.alpha_d, P.beta_d, P.r_a, P.r_c)
     sa, ca = math.sin(alpha), math.cos(alpha)
-    ang = psi_i - beta
+    ang = psi_leader - beta
     cg, sg = math.cos(ang), math.sin(ang)
     Y00, Y01, Y02 = ca * cg / rho, ca * sg / rho, sa / rho  # Upsilon1; Y22 = 0
     Y10, Y11, Y12 = -sa * cg / l, -sa * sg / l, ca / l
@@ -167,45 +167,45 @@ def proposed_kernel(t, x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v
     Y1[2, 0], Y1[2, 1], Y1[2, 2] = Y20, Y21, 0.0
     w = work[9:12]
     for i in range(3):
-        w[i] = v[i] - v_i[i]
+        w[i] = v[i] - v_leader[i]
     de1 = work[12:15]
     np.dot(Y1, w, de1)
-    de10, de11, de12 = de1[0], de1[1], de1[2] - dpsi_i
-    E0 = de10 + c.Lambda1[0] * e11
-    E1 = de11 + c.Lambda1[1] * e12
-    E2 = de12 + c.Lambda1[2] * e13
+    de10, de11, de12 = de1[0], de1[1], de1[2] - dpsi_leader
+    E0 = de10 + P.Lambda1[0] * e11
+    E1 = de11 + P.Lambda1[1] * e12
+    E2 = de12 + P.Lambda1[2] * e13
     s10, s11, s12 = E0 - x[5], E1 - x[6], E2 - x[7]
 
     # 2. singularity rule (28), as written
     D = rho * E0 * sa + l * E1 * ca
-    k1 = c.k1_bar
-    if D != 0.0 and c.k1_bar == (c.g + a_i[2]) / D:
-        k1 = c.k1_bar + 1.0
+    k1_used = P.k1_bar
+    if D != 0.0 and P.k1_bar == (P.g + a_leader[2]) / D:
+        k1_used = P.k1_bar + 1.0
     guard = 0
 
     # 3.-4. (26): zeta = G + p_i'' + a_fb - Upsilon3 xi2, a_fb = -Upsilon1^-1 (k1 E - [0, 0, psi_i''])
     #    with Upsilon1^-1 of (10) (columns rho u_l, l u_alpha, l cos(a) u_beta)
-    q0, q1, q2 = k1 * E0, k1 * E1, k1 * E2 - ddpsi_i
+    q0, q1, q2 = k1_used * E0, k1_used * E1, k1_used * E2 - ddpsi_leader
     r0 = (rho * ca * cg) * q0 + (-l * sa * cg) * q1 + (l * ca * sg) * q2
     r1 = (rho * ca * sg) * q0 + (-l * sa * sg) * q1 + (-l * ca * cg) * q2
     r2 = (rho * sa) * q0 + (l * ca) * q1  # = k1 D (Remark 5)
-    b0, b1, b2 = a_i[0], a_i[1], c.g + a_i[2]
+    b0, b1, b2 = a_leader[0], a_leader[1], P.g + a_leader[2]
     lam = 1.0
-    if c.accel_max < math.inf:
+    if P.accel_max < math.inf:
         # guard: scale a_fb so that |G + p_i'' + lam a_fb| <= accel_max (the specific thrust
         # demanded before the xi2 term); lam = 0 if the feedforward alone exceeds it
         n2 = (b0 - r0) * (b0 - r0) + (b1 - r1) * (b1 - r1) + (b2 - r2) * (b2 - r2)
-        if n2 > c.accel_max * c.accel_max:
+        if n2 > P.accel_max * P.accel_max:
             aa = r0 * r0 + r1 * r1 + r2 * r2
             ab = -(r0 * b0 + r1 * b1 + r2 * b2)
-            bb = b0 * b0 + b1 * b1 + b2 * b2 - c.accel_max * c.accel_max
+            bb = b0 * b0 + b1 * b1 + b2 * b2 - P.accel_max * P.accel_max
             disc = ab * ab - aa * bb
             lam = 0.0 if (bb >= 0.0 or disc < 0.0) else (-ab + math.sqrt(disc)) / aa
             guard |= GUARD_ACCEL
     # zeta3 first (Remark 5: third row of (26), Upsilon3 has a zero third row)
     zeta3 = b2 - lam * r2
-    if zeta3 < c.zeta3_min:
-        zeta3 = c.zeta3_min
+    if zeta3 < P.zeta3_min:
+        zeta3 = P.zeta3_min
         guard |= GUARD_ZETA3
     # then Upsilon3(zeta3) = [[z3 st sp, z3 cp, 0], [-z3 st cp, z3 sp, 0], [0, 0, 0]], then zeta1, zeta2
     phib, thb = math.tan(phi), math.tan(theta)
@@ -219,47 +219,47 @@ def proposed_kernel(t, x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v
     # 5. virtual attitude (21)-(22); guard
     eta11 = (zeta1 * sp - zeta2 * cp) / (zeta3 * st)
     eta12 = (zeta1 * cp + zeta2 * sp) / zeta3
-    if c.tan_tilt_max > 0.0:
-        eta11, eta12, hit = limit_tilt(eta11, eta12, c.tan_tilt_max)
+    if P.tan_tilt_max > 0.0:
+        eta11, eta12, hit = limit_tilt(eta11, eta12, P.tan_tilt_max)
         if hit:
             guard |= GUARD_TILT
 
     # 6. thrust (24)
-    F = c.m * zeta3 * math.sqrt(1.0 + phib * phib) * st
+    thrust = P.m * zeta3 * math.sqrt(1.0 + phib * phib) * st
 
     # 7. e2, s2 (12), (13); filter 1
-    e20, e21, e22 = phib - eb10, thb - eb11, psi - c.psi_d
+    e20, e21, e22 = phib - eb10, thb - eb11, psi - P.psi_d
     s20, s21, s22 = e20 - x[8], e21 - x[9], e22 - x[10]
-    deb10, deb11 = c.gamma1 * (eta11 - eb10), c.gamma1 * (eta12 - eb11)
+    deb10, deb11 = P.gamma1 * (eta11 - eb10), P.gamma1 * (eta12 - eb11)
 
     # 8. eta2 (23) = Upsilon2^-1 (-k2 e2 + [ff; 0] - Upsilon3^T Upsilon1^T s1), Upsilon2 = diag(Y2)
     cph, cth = math.cos(phi), math.cos(theta)
     Y2_0, Y2_1 = 1.0 / (cph * cph), 1.0 / (cth * cth)  # Y2_2 = 1 (squares as products: x**2 is pow in Python)
-    if c.cross_transpose:  # Upsilon1^T s1 (ERRATA 4)
+    if P.cross_transpose:  # Upsilon1^T s1 (ERRATA 4)
         y0 = Y00 * s10 + Y10 * s11 + Y20 * s12
         y1 = Y01 * s10 + Y11 * s11 + Y21 * s12
     else:  # Upsilon1 s1, as printed
         y0 = Y00 * s10 + Y01 * s11 + Y02 * s12
         y1 = Y10 * s10 + Y11 * s11 + Y12 * s12
     cross0, cross1 = U00 * y0 + U10 * y1, U01 * y0 + U11 * y1  # Upsilon3^T y (third entry 0)
-    ff0, ff1 = (deb10, deb11) if c.ff_derivative else (eb10, eb11)
-    eta20 = (-c.k2 * e20 - cross0) / Y2_0 + ff0 / Y2_0
-    eta21 = (-c.k2 * e21 - cross1) / Y2_1 + ff1 / Y2_1
-    eta22 = -c.k2 * e22 - 0.0
-    if c.rate_max < math.inf:
-        if eta20 > c.rate_max or eta20 < -c.rate_max or eta21 > c.rate_max or eta21 < -c.rate_max \
-                or eta22 > c.rate_max or eta22 < -c.rate_max:
+    ff0, ff1 = (deb10, deb11) if P.ff_derivative else (eb10, eb11)
+    eta20 = (-P.k2 * e20 - cross0) / Y2_0 + ff0 / Y2_0
+    eta21 = (-P.k2 * e21 - cross1) / Y2_1 + ff1 / Y2_1
+    eta22 = -P.k2 * e22 - 0.0
+    if P.rate_max < math.inf:
+        if eta20 > P.rate_max or eta20 < -P.rate_max or eta21 > P.rate_max or eta21 < -P.rate_max \
+                or eta22 > P.rate_max or eta22 < -P.rate_max:
             guard |= GUARD_RATE
-        eta20 = c.rate_max if eta20 > c.rate_max else (-c.rate_max if eta20 < -c.rate_max else eta20)
-        eta21 = c.rate_max if eta21 > c.rate_max else (-c.rate_max if eta21 < -c.rate_max else eta21)
-        eta22 = c.rate_max if eta22 > c.rate_max else (-c.rate_max if eta22 < -c.rate_max else eta22)
+        eta20 = P.rate_max if eta20 > P.rate_max else (-P.rate_max if eta20 < -P.rate_max else eta20)
+        eta21 = P.rate_max if eta21 > P.rate_max else (-P.rate_max if eta21 < -P.rate_max else eta21)
+        eta22 = P.rate_max if eta22 > P.rate_max else (-P.rate_max if eta22 < -P.rate_max else eta22)
 
     # 9. e3 = s3 = q' - eta_bar2 (12), (13) with ERRATA 1; filter 2
     s30, s31, s32 = dq[0] - x[2], dq[1] - x[3], dq[2] - x[4]
-    deb20, deb21, deb22 = c.gamma2 * (eta20 - x[2]), c.gamma2 * (eta21 - x[3]), c.gamma2 * (eta22 - x[4])
+    deb20, deb21, deb22 = P.gamma2 * (eta20 - x[2]), P.gamma2 * (eta21 - x[3]), P.gamma2 * (eta22 - x[4])
 
     # 10. torque (25): tau = tau0 - W3^T Phi3(chi3), tau0 = -k3 e3 - Upsilon2^T s2
-    t0, t1, t2 = -c.k3 * s30 - Y2_0 * s20, -c.k3 * s31 - Y2_1 * s21, -c.k3 * s32 - s22
+    t0, t1, t2 = -P.k3 * s30 - Y2_0 * s20, -P.k3 * s31 - Y2_1 * s21, -P.k3 * s32 - s22
     # network inputs and outputs (in the work array): chi1 (27), chi2 (9), chi3 (12 or 9), Phi1..3 (N each)
     buf = work[15:]
     chi1 = buf[0:CHI1_DIM]
@@ -270,9 +270,9 @@ def proposed_kernel(t, x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v
     chi3[0], chi3[1], chi3[2] = dq[0], dq[1], dq[2]
     chi3[3], chi3[4], chi3[5] = deb20, deb21, deb22
     chi3[6], chi3[7], chi3[8] = s30, s31, s32
-    if c.chi3_tau != CHI3_OMIT:
+    if P.chi3_tau != CHI3_OMIT:
         chi3[9], chi3[10], chi3[11] = t0, t1, t2
-    rbf_into(chi3, c.C3, c.width, c.rbf_input, Phi3)
+    rbf_into(chi3, P.C3, P.width, P.rbf_input, Phi3)
     tau0, tau1, tau2 = t0, t1, t2
     for k in range(N):
         tau0 -= x[o3 + 3 * k] * Phi3[k]
@@ -287,44 +287,44 @@ def proposed_kernel(t, x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v
     chi1[13], chi1[14], chi1[15], chi1[16] = eta11, eta12, eb10, eb11
     chi1[17], chi1[18], chi1[19] = de10, de11, de12
     chi1[20], chi1[21], chi1[22] = s10, s11, s12
-    chi1[23], chi1[24], chi1[25], chi1[26] = psi, psi_i, dpsi_i, F
+    chi1[23], chi1[24], chi1[25], chi1[26] = psi, psi_leader, dpsi_leader, thrust
     # chi2 = [q, eta2, eta_bar2]
     chi2[0], chi2[1], chi2[2] = phi, theta, psi
     chi2[3], chi2[4], chi2[5] = eta20, eta21, eta22
     chi2[6], chi2[7], chi2[8] = x[2], x[3], x[4]
-    rbf_into(chi1, c.C1, c.width, c.rbf_input, Phi1)
-    rbf_into(chi2, c.C2, c.width, c.rbf_input, Phi2)
+    rbf_into(chi1, P.C1, P.width, P.rbf_input, Phi1)
+    rbf_into(chi2, P.C2, P.width, P.rbf_input, Phi2)
 
     dx[0], dx[1] = deb10, deb11
     dx[2], dx[3], dx[4] = deb20, deb21, deb22
-    s1 = (s10, s11, s12)
-    s2 = (s20, s21, s22)
-    s3 = (s30, s31, s32)
+    s1t = (s10, s11, s12)
+    s2t = (s20, s21, s22)
+    s3t = (s30, s31, s32)
     for j in range(3):
         wp1 = 0.0
         wp2 = 0.0
         for k in range(N):
             wp1 += x[o1 + 3 * k + j] * Phi1[k]
             wp2 += x[o2 + 3 * k + j] * Phi2[k]
-        dx[5 + j] = -k1 * x[5 + j] + wp1  # (14), n = 1
-        dx[8 + j] = -c.k2 * x[8 + j] + wp2  # (14), n = 2
+        dx[5 + j] = -k1_used * x[5 + j] + wp1  # (14), n = 1
+        dx[8 + j] = -P.k2 * x[8 + j] + wp2  # (14), n = 2
         for k in range(N):  # (15), (27): W_n' = Gamma_n (Phi_n s_n^T - sigma_n W_n)
-            dx[o1 + 3 * k + j] = c.Gamma1 * (Phi1[k] * s1[j] - c.sigma1 * x[o1 + 3 * k + j])
-            dx[o2 + 3 * k + j] = c.Gamma2 * (Phi2[k] * s2[j] - c.sigma2 * x[o2 + 3 * k + j])
-            dx[o3 + 3 * k + j] = c.Gamma3 * (Phi3[k] * s3[j] - c.sigma3 * x[o3 + 3 * k + j])
+            dx[o1 + 3 * k + j] = P.Gamma1 * (Phi1[k] * s1t[j] - P.sigma1 * x[o1 + 3 * k + j])
+            dx[o2 + 3 * k + j] = P.Gamma2 * (Phi2[k] * s2t[j] - P.sigma2 * x[o2 + 3 * k + j])
+            dx[o3 + 3 * k + j] = P.Gamma3 * (Phi3[k] * s3t[j] - P.sigma3 * x[o3 + 3 * k + j])
 
-    F_out[0] = F
-    tau_out[0], tau_out[1], tau_out[2] = tau0, tau1, tau2
-    e1_out[0], e1_out[1], e1_out[2] = e11, e12, e13
-    s1_out[0], s1_out[1], s1_out[2] = s10, s11, s12
-    s2_out[0], s2_out[1], s2_out[2] = s20, s21, s22
-    s3_out[0], s3_out[1], s3_out[2] = s30, s31, s32
-    zeta_out[0], zeta_out[1], zeta_out[2] = zeta1, zeta2, zeta3
-    eta1_out[0], eta1_out[1] = eta11, eta12
-    eta2_out[0], eta2_out[1], eta2_out[2] = eta20, eta21, eta22
-    guard_active_out[0] = 1.0 if guard else 0.0
-    guard_bits_out[0] = float(guard)
-    k1_out[0] = k1
+    F[0] = thrust
+    tau[0], tau[1], tau[2] = tau0, tau1, tau2
+    e1[0], e1[1], e1[2] = e11, e12, e13
+    s1[0], s1[1], s1[2] = s10, s11, s12
+    s2[0], s2[1], s2[2] = s20, s21, s22
+    s3[0], s3[1], s3[2] = s30, s31, s32
+    zeta[0], zeta[1], zeta[2] = zeta1, zeta2, zeta3
+    eta1[0], eta1[1] = eta11, eta12
+    eta2[0], eta2[1], eta2[2] = eta20, eta21, eta22
+    guard_active[0] = 1.0 if guard else 0.0
+    guard_bits[0] = float(guard)
+    k1[0] = k1_used
     return 0
 
 

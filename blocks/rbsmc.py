@@ -284,12 +284,14 @@ class RBSMCController(Block):
 
 
 @jitable
-def rbsmc_kernel(t, x, p_i, v_i, a_i, psi_i, dpsi_i, ddpsi_i, pos, vel, q, dq, P, F, tau, p_ref, q_des, dx):
+def rbsmc_kernel(t, x, p_leader, v_leader, a_leader, psi_leader, dpsi_leader, ddpsi_leader, p, v, q, dq, P,
+                 F, tau, p_ref, q_des, dx):
     """Fused kernel of ``RBSMCController``: steps 1-5 with the same functions as its methods."""
     (c_pos, k_pos, eta_pos, b_pos, c_att, k_att, eta_att, b_att, omega_f, zeta_f, m, J, g, comp,
      l_d, alpha_d, beta_d, psi_d, tilt_max, uz_min) = P
-    p_d, v_d, a_d = virtual_reference(p_i, v_i, a_i, psi_i, dpsi_i, ddpsi_i, l_d, alpha_d, beta_d)
-    a_c = position_loop(pos, vel, p_d, v_d, a_d, c_pos, k_pos, eta_pos, b_pos)
+    p_d, v_d, a_d = virtual_reference(p_leader, v_leader, a_leader, psi_leader, dpsi_leader, ddpsi_leader,
+                                      l_d, alpha_d, beta_d)
+    a_c = position_loop(p, v, p_d, v_d, a_d, c_pos, k_pos, eta_pos, b_pos)
     Fc, phi_c, theta_c = thrust_and_attitude(a_c, m, g, psi_d, tilt_max, uz_min)
     xf_dot = filter_derivatives(x, (phi_c, theta_c), omega_f, zeta_f)
     q_d = np.array([x[0], x[1], psi_d])

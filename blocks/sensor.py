@@ -25,7 +25,7 @@ FLAG_EPS = 1e-9
 
 @jitable
 def sensor_kernel(t, x, p_leader, v_leader, psi_leader, dpsi_leader, p, v, P,
-                  l_out, alpha_out, beta_out, e1, de1, margin_a, margin_c, in_range):
+                  l, alpha, beta, e1, de1, margin_a, margin_c, in_range):
     """Kernel: the measurement (4), e1 (12) and e1' into the output arrays.
 
     P = (l_d, alpha_d, beta_d, r_a, r_c, eps, stop). Returns 1 if ``stop`` and
@@ -35,33 +35,33 @@ def sensor_kernel(t, x, p_leader, v_leader, psi_leader, dpsi_leader, p, v, P,
     written entry by entry.
     """
     l_d, alpha_d, beta_d, r_a, r_c, eps, stop = P
-    l, alpha, beta = relative_measurement(p_leader, psi_leader, p)
+    l_ij, alpha_ij, beta_ij = relative_measurement(p_leader, psi_leader, p)
     h = formation_h(l_d, r_a, r_c)
-    delta = formation_delta(l, l_d, r_a)
-    inside = r_a < l < r_c
-    l_out[0] = l
-    alpha_out[0] = alpha
-    beta_out[0] = beta
+    delta = formation_delta(l_ij, l_d, r_a)
+    inside = r_a < l_ij < r_c
+    l[0] = l_ij
+    alpha[0] = alpha_ij
+    beta[0] = beta_ij
     if inside or eps > 0.0:
         if not inside:
             delta = clip_delta(delta, h, eps)
         rho = formation_rho(delta, h, l_d, r_a, r_c)
         e1[0] = math.log((h + delta) / (h * (1.0 - delta)))
-        e1[1] = alpha_d - alpha
-        e1[2] = wrap_angle(beta_d - beta)
-        sa, ca = math.sin(alpha), math.cos(alpha)
-        ang = psi_leader - beta
+        e1[1] = alpha_d - alpha_ij
+        e1[2] = wrap_angle(beta_d - beta_ij)
+        sa, ca = math.sin(alpha_ij), math.cos(alpha_ij)
+        ang = psi_leader - beta_ij
         c, s = math.cos(ang), math.sin(ang)
         w0, w1, w2 = v[0] - v_leader[0], v[1] - v_leader[1], v[2] - v_leader[2]
         de1[0] = (ca * c / rho) * w0 + (ca * s / rho) * w1 + (sa / rho) * w2
-        de1[1] = (-sa * c / l) * w0 + (-sa * s / l) * w1 + (ca / l) * w2
-        de1[2] = (s / (l * ca)) * w0 + (-c / (l * ca)) * w1 - dpsi_leader
+        de1[1] = (-sa * c / l_ij) * w0 + (-sa * s / l_ij) * w1 + (ca / l_ij) * w2
+        de1[2] = (s / (l_ij * ca)) * w0 + (-c / (l_ij * ca)) * w1 - dpsi_leader
     else:
         for i in range(3):
             e1[i] = math.nan
             de1[i] = math.nan
-    margin_a[0] = l - r_a
-    margin_c[0] = r_c - l
+    margin_a[0] = l_ij - r_a
+    margin_c[0] = r_c - l_ij
     in_range[0] = 1.0 if inside else 0.0
     return 1 if (stop and not inside) else 0
 

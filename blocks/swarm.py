@@ -33,9 +33,9 @@ def _n_param(doc: str = "number of vehicles") -> Param:
 
 # -- plant --------------------------------------------------------------------------------
 @jitable
-def plant_batch_output(t, x, thrust, tau, d, tau_d, P, p, v, q, dq):
+def plant_batch_output(t, x, u, tau, d, tau_d, P, p, v, q, dq):
     """Kernel: p, v, q, q' of every vehicle (the state)."""
-    n = thrust.shape[0]
+    n = u.shape[0]
     for j in range(n):
         for i in range(3):
             p[3 * j + i] = x[12 * j + i]
@@ -46,11 +46,11 @@ def plant_batch_output(t, x, thrust, tau, d, tau_d, P, p, v, q, dq):
 
 
 @jitable
-def plant_batch_derivatives(t, x, thrust, tau, d, tau_d, P, dx):
+def plant_batch_derivatives(t, x, u, tau, d, tau_d, P, dx):
     """Kernel: (1)-(2) for every vehicle (``plant_derivatives`` on vehicle j's slices)."""
-    n = thrust.shape[0]
+    n = u.shape[0]
     for j in range(n):
-        plant_derivatives(t, x[12 * j:12 * j + 12], thrust[j], tau[3 * j:3 * j + 3], d[3 * j:3 * j + 3],
+        plant_derivatives(t, x[12 * j:12 * j + 12], u[j], tau[3 * j:3 * j + 3], d[3 * j:3 * j + 3],
                           tau_d[3 * j:3 * j + 3], P, dx[12 * j:12 * j + 12])
     return 0
 
@@ -105,7 +105,7 @@ class QuadrotorBatch(Block):
 
 # -- PD controller ------------------------------------------------------------------------
 @jitable
-def pd_batch_output(t, x, p_leader, pos, vel, q, dq, P, F, tau):
+def pd_batch_output(t, x, p_leader, p, v, q, dq, P, F, tau):
     """Kernel: ``pd_hover_output`` for every vehicle, p_ref_j = p_leader + offset_j."""
     kp, kd, kq, kdq, m, J, g, psi, tilt, offsets = P
     single = (kp, kd, kq, kdq, m, J, g, psi, tilt)
@@ -114,7 +114,7 @@ def pd_batch_output(t, x, p_leader, pos, vel, q, dq, P, F, tau):
     for j in range(n):
         for i in range(3):
             pref[i] = p_leader[i] + offsets[j, i]
-        pd_hover_output(t, x, pref, pos[3 * j:3 * j + 3], vel[3 * j:3 * j + 3], q[3 * j:3 * j + 3],
+        pd_hover_output(t, x, pref, p[3 * j:3 * j + 3], v[3 * j:3 * j + 3], q[3 * j:3 * j + 3],
                         dq[3 * j:3 * j + 3], single, F[j:j + 1], tau[3 * j:3 * j + 3])
     return 0
 

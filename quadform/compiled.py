@@ -73,7 +73,7 @@ from .block import Block, CoSimBlock
 from .diagram import BuiltDiagram
 from .errors import SimulationError
 from .integrators import FixedStep, Integrator, Sink, System, Tableau
-from .kernel import JITABLE, Kernel
+from .kernel import JITABLE, Kernel, check_kernel
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -152,8 +152,8 @@ class _Slot:
     sample_time: float = 0.0
 
 
-def kernel_of(block: Block) -> tuple[Kernel | None, str, str | None]:
-    """(kernel, kind, reason it cannot compile).
+def kernel_of(block: Block, path: str | None = None) -> tuple[Kernel | None, str, str | None]:
+    """(kernel, kind, reason it cannot compile); BuildError if the kernel breaks its contract.
 
     A sampled block's kernel is its inner block's (``SampledBlock.kernel``); the loop generates
     its update.
@@ -166,6 +166,7 @@ def kernel_of(block: Block) -> tuple[Kernel | None, str, str | None]:
         return None, "", f"kernel() failed: {type(e).__name__}: {e}"
     if k is None:
         return None, "", "has no kernel"
+    check_kernel(block, k, path)
     if isinstance(block, SampledBlock):
         if k.output is None or (block.n_states and k.derivatives is None and not k.fused):
             return None, "", "has an incomplete kernel (sampled block without derivatives)"
@@ -189,7 +190,7 @@ def why_not(sim: Target) -> str | None:
     if integ.on_boundary is not None:
         return "a boundary hook (Integrator.on_boundary) runs in Python"
     for path, b in sim.diagram.blocks:
-        _, _, reason = kernel_of(b)
+        _, _, reason = kernel_of(b, path)
         if reason is not None:
             return f"block {path!r} ({type(b).__name__}) {reason}"
     return numba_available()
@@ -218,7 +219,7 @@ class Plan:
         self.slots: list[_Slot] = []
         order = {path: i for i, (path, _) in enumerate(sim.diagram.blocks)}
         for i, s in enumerate(sim.slots):
-            k, kind, reason = kernel_of(s.block)
+            k, kind, reason = kernel_of(s.block, s.path)
             assert k is not None, reason
             slot = _Slot(i, s.path, s.block, k, kind, period=s.period, n_states=s.block.n_states)
             for q in s.block.inputs:

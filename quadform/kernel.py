@@ -12,6 +12,13 @@ Calling convention (u_i are the block's inputs in declaration order, y_j its out
     derivatives(t, x, u_1, ..., u_n, P, dx) -> int
     update(t, x, u_1, ..., u_n, P, x_next) -> int
 
+The parameter names are part of the contract: u_i and y_j are spelled as the ports are named
+(``add_input`` / ``add_output``), in declaration order, so that a kernel cannot silently take
+its inputs in another order than the block declares them (``check_kernel``, run by the engine
+when it lays out a diagram and by the compiled path when it obtains a kernel). A port whose name
+is a reserved argument (``t``, ``x``, ``P``, ``dx``, ``x_next``), a Python keyword or the name of an
+earlier argument is spelled with a trailing ``_`` (``x`` -> ``x_``): see ``kernel_arguments``.
+
 * a scalar input port arrives as a float, a vector port as a 1-d array (a view: read only);
 * every output port is a 1-d array to fill in place (length 1 for a scalar port); ``dx`` and
   ``x_next`` likewise;
@@ -27,10 +34,14 @@ when it first compiles). Kernel entry points are marked the same way.
 """
 from __future__ import annotations
 
+import inspect
+import keyword
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
+
+from .errors import BuildError
 
 #: every function marked @jitable, in import order (registered with numba lazily)
 JITABLE: list[Callable] = []
@@ -53,6 +64,94 @@ class Kernel:
     update: Callable | None = None
     #: ``output`` also writes dx/dt (computed once per stage, e.g. the proposed controller)
     fused: bool = False
+
+
+# -- the contract: argument names -----------------------------------------------------------
+#: argument names of the calling convention that ports cannot take unchanged
+RESERVED = ("t", "x", "P", "dx", "x_next")
+_KINDS = ("output", "derivatives", "update")
+
+
+def port_arguments(inputs: Iterable[str], outputs: Iterable[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The kernel argument names of input and output ports (module docstring: ``x`` -> ``x_``)."""
+    taken = set(RESERVED)
+
+    def spell(name: str) -> str:
+        while name in taken or keyword.iskeyword(name):
+            name += "_"
+        taken.add(name)
+        return name
+
+    ins = tuple(spell(n) for n in inputs)
+    return ins, tuple(spell(n) for n in outputs)
+
+
+def kernel_arguments(inputs: Sequence[str], outputs: Sequence[str], what: str, fused: bool = False) -> tuple[str, ...]:
+    """The parameter list a kernel function ``what`` (output / derivatives / update) must have."""
+    ins, outs = port_arguments(inputs, outputs)
+    if what == "output":
+        return ("t", "x", *ins, "P", *outs, *(("dx",) if fused else ()))
+    if what == "derivatives":
+        return ("t", "x", *ins, "P", "dx")
+    if what == "update":
+        return ("t", "x", *ins, "P", "x_next")
+    raise ValueError(f"kernel function kind must be one of {', '.join(_KINDS)}, got {what!r}")
+
+
+def _parameters(fn: Callable) -> tuple[str, ...] | str:
+    """The parameter names of ``fn``, or why it has no fixed list."""
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError) as e:
+        return f"no inspectable signature ({e})"
+    names = []
+    for p in sig.parameters.values():
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD, p.KEYWORD_ONLY):
+            return f"a parameter {p.name!r} that is not positional"
+        names.append(p.name)
+    return tuple(names)
+
+
+_verified: set[tuple[Callable, tuple[str, ...]]] = set()
+
+
+def check_kernel(block: Any, k: "Kernel", path: str | None = None) -> None:
+    """Raise BuildError if a function of ``k`` does not take the arguments ``block``'s ports give.
+
+    Compares the parameter names of ``k.output`` / ``k.derivatives`` / ``k.update`` (by
+    ``inspect.signature``) with ``kernel_arguments`` of the block's ports; ``path`` names the block
+    in the message (default: its name). Verified (function, arguments) pairs are remembered.
+    """
+    inputs = [q.name for q in block.inputs]
+    outputs = [q.name for q in block.outputs]
+    for what in _KINDS:
+        fn = getattr(k, what)
+        if fn is None:
+            continue
+        want = kernel_arguments(inputs, outputs, what, k.fused)
+        try:
+            if (fn, want) in _verified:
+                continue
+        except TypeError:  # an unhashable callable: check every time
+            pass
+        got = _parameters(fn)
+        if got == want:
+            try:
+                _verified.add((fn, want))
+            except TypeError:
+                pass
+            continue
+        name = f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', repr(fn))}"
+        kind = getattr(block, "type_name", "") or type(block).__name__
+        where = f"block {path or block.name!r} ({kind})"
+        expected = f"({', '.join(want)})"
+        if isinstance(got, str):
+            raise BuildError(f"{where}: kernel function {name} ({what}) has {got}; expected the arguments {expected}")
+        first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), min(len(got), len(want)))
+        hint = (f"argument {first + 1} is {got[first]!r} where {want[first]!r} is expected" if first < min(len(got), len(want))
+                else f"it takes {len(got)} arguments, the ports give {len(want)}")
+        raise BuildError(f"{where}: kernel function {name} ({what}) takes ({', '.join(got)}), but the block's ports "
+                         f"(inputs in add_input order, then outputs) give {expected}: {hint}")
 
 
 # -- running a kernel from the block's Python methods ----------------------------------------

@@ -37,6 +37,7 @@ from .compiled import CompiledRun, why_not
 from .diagram import BuiltDiagram
 from .errors import ParamError, QuadformError, SimulationError
 from .integrators import Integrator, Sink, SolverOptions, integrator_for, whole_multiple
+from .kernel import check_kernel
 from .ports import Port
 from .result import Result, SignalInfo
 
@@ -69,6 +70,7 @@ class Simulator:
         #: the start of the step in progress
         self.time = options.t_start
         self._layout()
+        self._check_kernels()
 
     # -- layout ---------------------------------------------------------------------------
     def _layout(self) -> None:
@@ -118,6 +120,22 @@ class Simulator:
         if k is None:
             raise ParamError(f"block {path!r}: sample time {sample_time} s is not a whole multiple of the step {self.opt.dt} s")
         return k
+
+    def _check_kernels(self) -> None:
+        """The kernel of every block follows its declared ports (``quadform.kernel.check_kernel``).
+
+        Done for every engine: a block's Python methods run the same kernel functions. A block
+        whose ``kernel()`` raises is left to the engine choice, which reports why it cannot compile.
+        """
+        for s in self.slots:
+            if isinstance(s.block, CoSimBlock):
+                continue
+            try:
+                k = s.block.kernel()
+            except Exception:  # noqa: BLE001 - reported by compiled.why_not
+                continue
+            if k is not None:
+                check_kernel(s.block, k, s.path)
 
     @property
     def has_held(self) -> bool:

@@ -530,7 +530,7 @@ class FmuBlock(Block):
         """The compiled-path kernel: the same FMI calls from numba (``quadform.fmu.kernel``)."""
         ins = tuple(s.size if s.vector else 0 for s in self._in_specs)
         outs = tuple(s.size if s.vector else 0 for s in self._out_specs)
-        out_fn, der_fn = K.layout_kernel(ins, outs)
+        out_fn, der_fn = K.layout_kernel(ins, outs, [q.name for q in self.inputs], [q.name for q in self.outputs])
         o_u, o_y, o_dx, _ = self._float_offsets
         # addresses: the block keeps the arrays for as long as it lives (the kernel runs inside its run)
         P = K.FmuMeParams(int(self._ints.ctypes.data), int(self._floats.ctypes.data), self._nx, self._n_in, self._n_out,
