@@ -44,13 +44,13 @@ class Disturbance(Block):
     params = (
         Param("kind", "str", "sinusoid", "sinusoid | constant | random", choices=("sinusoid", "constant", "random")),
         Param("unit", "str", "N", "N for a force d, N*m for a torque tau_d", choices=("N", "N*m")),
-        Param("amplitude", "vector", [1.0, 1.0, 1.0], "sinusoid amplitude", shape=(3,), broadcast=True),
+        Param("amplitude", "vector", [1.0, 1.0, 1.0], "sinusoid amplitude", unit="{unit}", shape=(3,), broadcast=True),
         Param("omega", "vector", [1.0, 1.0, 1.0], "sinusoid angular frequency", unit="rad/s", shape=(3,), broadcast=True),
         Param("phase", "vector", [0.0, 0.0, HALF_PI], "sinusoid phase (pi/2 turns sin into cos)", unit="rad", shape=(3,), broadcast=True),
-        Param("offset", "vector", [0.0, 0.0, 0.0], "constant part (the value for kind=constant)", shape=(3,), broadcast=True),
-        Param("seed", "int", 0, "random: seed of the draw", low=0),
-        Param("bound", "float", 1.0, "random: bound on the norm of w (Assumption 1)", low=0.0),
-        Param("harmonics", "int", 5, "random: sinusoids per axis", low=1),
+        Param("offset", "vector", [0.0, 0.0, 0.0], "constant part (the value for kind=constant)", unit="{unit}", shape=(3,), broadcast=True),
+        Param("seed", "int", 0, "random: seed of the draw", unit="1", low=0),
+        Param("bound", "float", 1.0, "random: bound on the norm of w (Assumption 1)", unit="{unit}", low=0.0),
+        Param("harmonics", "int", 5, "random: sinusoids per axis", unit="1", low=1),
         Param("max_omega", "float", 2 * math.pi, "random: highest angular frequency", unit="rad/s", positive=True),
     )
 

@@ -206,7 +206,7 @@ class RBSMCController(Block):
         _vec("boundary_att", 0.5, "inner boundary-layer width b_q", "rad/s"),
         # command filter, step 4
         Param("omega_f", "float", 20.0, "command-filter natural frequency omega_f", unit="rad/s", positive=True),
-        Param("zeta_f", "float", 1.0, "command-filter damping zeta_f", positive=True),
+        Param("zeta_f", "float", 1.0, "command-filter damping ratio zeta_f", unit="1", positive=True),
         Param("filter_init", "str", "command", "filter start: 'command' (q_f(0) = q_c(0)) or 'zero'",
               choices=("command", "zero")),
         # nominal model

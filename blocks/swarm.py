@@ -28,7 +28,7 @@ HALF_PI = math.pi / 2
 
 
 def _n_param(doc: str = "number of vehicles") -> Param:
-    return Param("n", "int", 1, doc, low=1)
+    return Param("n", "int", 1, doc, unit="1", low=1)
 
 
 # -- plant --------------------------------------------------------------------------------
@@ -218,10 +218,10 @@ class DisturbanceBatch(Block):
     params = (
         _n_param(),
         Param("unit", "str", "N", "N for a force d, N*m for a torque tau_d", choices=("N", "N*m")),
-        Param("amplitude", "vector", [1.0, 1.0, 1.0], "amplitude", shape=(3,), broadcast=True),
+        Param("amplitude", "vector", [1.0, 1.0, 1.0], "amplitude", unit="{unit}", shape=(3,), broadcast=True),
         Param("omega", "vector", [1.0, 1.0, 1.0], "angular frequency", unit="rad/s", shape=(3,), broadcast=True),
         Param("phase", "vector", [0.0, 0.0, HALF_PI], "phase of vehicle 0", unit="rad", shape=(3,), broadcast=True),
-        Param("offset", "vector", [0.0, 0.0, 0.0], "constant part", shape=(3,), broadcast=True),
+        Param("offset", "vector", [0.0, 0.0, 0.0], "constant part", unit="{unit}", shape=(3,), broadcast=True),
         Param("phase_step", "float", 0.1, "phase added per vehicle", unit="rad"),
     )
 

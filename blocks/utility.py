@@ -30,7 +30,7 @@ class Constant(Block):
     type_name = "constant"
     summary = "constant source"
     params = (
-        Param("value", "any", 0.0, "a number (scalar port) or a list of numbers (vector port)", required=True),
+        Param("value", "any", 0.0, "a number (scalar port) or a list of numbers (vector port)", unit="{unit}", required=True),
         Param("unit", "str", "1", "unit of the output"),
     )
 
@@ -57,7 +57,7 @@ class Gain(Block):
     summary = "static gain y = k u"
     params = (
         Param("k", "any", 1.0, "scalar or n x n matrix"),
-        Param("size", "int", 0, "0 for a scalar port, n for vectors", low=0),
+        Param("size", "int", 0, "0 for a scalar port, n for vectors", unit="1", low=0),
         Param("unit_in", "str", "1", "unit of u"),
         Param("unit_out", "str", "1", "unit of y"),
     )
@@ -82,7 +82,7 @@ class Sum(Block):
     summary = "signed sum"
     params = (
         Param("signs", "str", "++", "one '+' or '-' per input", check=lambda s: None if s and set(s) <= {"+", "-"} else "use only '+' and '-'"),
-        Param("size", "int", 0, "0 for scalars, n for vectors", low=0),
+        Param("size", "int", 0, "0 for scalars, n for vectors", unit="1", low=0),
         Param("unit", "str", "1", "unit of inputs and output"),
     )
 
@@ -105,11 +105,11 @@ class StateSpace(Block):
     type_name = "state_space"
     summary = "linear state-space system"
     params = (
-        Param("A", "matrix", [[0.0]], "n x n state matrix"),
-        Param("B", "matrix", [[0.0]], "n x m input matrix"),
-        Param("C", "matrix", [[1.0]], "p x n output matrix"),
-        Param("D", "matrix", None, "p x m feedthrough (default zeros)"),
-        Param("x0", "vector", None, "initial state (default zeros)"),
+        Param("A", "matrix", [[0.0]], "n x n state matrix (entry i, j in [x_i] / ([x_j] s))", unit="mixed"),
+        Param("B", "matrix", [[0.0]], "n x m input matrix (entry i, j in [x_i] / ([u_j] s))", unit="mixed"),
+        Param("C", "matrix", [[1.0]], "p x n output matrix (entry i, j in [y_i] / [x_j])", unit="mixed"),
+        Param("D", "matrix", None, "p x m feedthrough (default zeros; entry i, j in [y_i] / [u_j])", unit="mixed"),
+        Param("x0", "vector", None, "initial state (default zeros; entry i in [x_i])", unit="mixed"),
         Param("unit_in", "str", "1", "unit of u"),
         Param("unit_out", "str", "1", "unit of y"),
     )

@@ -10,6 +10,15 @@
    and returns status 0; the block's Python ``output`` returns one value per output port with the
    port's shape. (An FMU kernel calls C by address and runs only compiled: there the Python
    methods are checked, on a started instance.)
+3. **Parameters are documented.** Every ``Param`` has a non-empty ``doc``. The unit rule: a
+   numeric parameter (kind float, int, vector, matrix) has a non-empty ``unit``, which is one of
+   * an SI unit expression of known symbols (``m``, ``rad/s``, ``kg*m^2``, ``N*m*s``, ...);
+   * ``"1"`` for a dimensionless number: ratios, gains between like quantities, counts, seeds;
+   * ``"{name}"`` (possibly inside an expression) for a unit chosen by the str parameter ``name``
+     of the same block (e.g. a disturbance amplitude in ``{unit}``, N or N*m);
+   * ``"mixed"`` for an array whose entries carry different units (its doc says which).
+   Non-numeric parameters (str, bool, any: choices, flags, paths, expressions) need no unit; if
+   they give one, it follows the same rule.
 
 And: swapping two ``add_input`` calls of a two-input kernel block (y = a - b), which without the
 contract silently flips the sign of y, is caught with an error naming the block, the kernel
@@ -19,6 +28,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import re
 
 import numpy as np
 import pytest
@@ -39,6 +49,7 @@ VALID_INPUTS = {
 #: the registered types without a kernel (they run in Python); a new kernel must update this
 NO_KERNEL = {"gain", "sum", "state_space", "leader_expr", "fmu/cs"}
 SENTINEL = 1.2345e300  # never a plausible output value
+UNIT_SYMBOLS = {"m", "s", "kg", "N", "rad", "deg", "Hz", "A", "V", "K", "W", "J", "Pa", "g"}
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +144,44 @@ def test_outputs_have_the_declared_sizes(case, request):
     finally:
         if started:
             b.stop()
+
+
+# -- 3. parameters ---------------------------------------------------------------------------------
+def unit_problem(unit: str, params: dict) -> str | None:
+    if unit in ("1", "mixed"):
+        return None
+    for ref in re.findall(r"\{(\w+)\}", unit):
+        if ref not in params or params[ref].kind != "str":
+            return f"unit {unit!r} refers to {ref!r}, which is not a str parameter of the block"
+    expr = re.sub(r"\{\w+\}", "1", unit)
+    if not re.fullmatch(r"[A-Za-z0-9*/^() .-]+", expr):
+        return f"unit {unit!r} is not a unit expression"
+    unknown = set(re.findall(r"[A-Za-z]+", expr)) - UNIT_SYMBOLS
+    return f"unit {unit!r} uses unknown symbols {sorted(unknown)}" if unknown else None
+
+
+@pytest.mark.parametrize("type_name", sorted(REGISTRY))
+def test_every_param_has_a_description_and_a_unit_where_physical(type_name):
+    cls = resolve_type(type_name)
+    params = {p.name: p for p in cls.params}
+    problems = []
+    for p in cls.params:
+        if not p.doc.strip():
+            problems.append(f"{p.name}: no doc")
+        if p.kind in ("float", "int", "vector", "matrix") and not p.unit:
+            problems.append(f"{p.name}: numeric parameter without a unit")
+        elif p.unit and (why := unit_problem(p.unit, params)):
+            problems.append(f"{p.name}: {why}")
+    assert not problems, f"{type_name}: {problems}"
+
+
+def test_the_unit_rule_rejects_what_it_should():
+    params = {"unit": type("P", (), {"kind": "str"})(), "k": type("P", (), {"kind": "float"})()}
+    assert unit_problem("kg*m^2", params) is None and unit_problem("1/s^2", params) is None
+    assert unit_problem("{unit}", params) is None and unit_problem("{unit}/s", params) is None
+    assert "not a str parameter" in unit_problem("{k}", params)
+    assert "unknown symbols" in unit_problem("furlong/s", params)
+    assert "not a unit expression" in unit_problem("m; s", params)
 
 
 # -- the swapped add_input --------------------------------------------------------------------------
