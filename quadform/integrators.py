@@ -10,8 +10,9 @@ checks solver settings against:
   length / step, sample time / step, log interval / step).
 
 Integrators (``Integrator``): ``FixedStep(tableau)`` -- an explicit Runge-Kutta method given as a
-Butcher tableau (``Tableau``; ``RK4`` is the classical fourth-order one, Butcher, *Numerical
-Methods for ODEs*, 2016, sec. 235, and the only one shipped) -- and ``SolveIvp`` (scipy's
+Butcher tableau (``Tableau``; ``RK4`` is the classical fourth-order one -- J. C. Butcher,
+*Numerical Methods for Ordinary Differential Equations*, 3rd ed., 2016, ch. 3 -- and the only
+one shipped) -- and ``SolveIvp`` (scipy's
 ``solve_ivp``, variable step, cut into segments at the hits of held blocks). Both drive a
 ``System``: the public stepping API of the engine (``quadform.simulator.Simulator``). The same
 ``RK4`` tableau drives the Python stepper (``FixedStep``), the sampled blocks
@@ -419,7 +420,8 @@ class SolveIvp(Integrator):
 
     method = "solve_ivp"
 
-    def __init__(self, ivp_method: str = "RK45", rtol: float = 1e-6, atol: float = 1e-9, max_step: float = math.inf) -> None:
+    def __init__(self, ivp_method: str = SolverOptions.ivp_method, rtol: float = SolverOptions.rtol,
+                 atol: float = SolverOptions.atol, max_step: float = SolverOptions.max_step) -> None:
         super().__init__()
         self.ivp_method, self.rtol, self.atol, self.max_step = ivp_method, rtol, atol, max_step
 

@@ -115,7 +115,7 @@ def _parameters(fn: Callable) -> tuple[str, ...] | str:
 _verified: set[tuple[Callable, tuple[str, ...]]] = set()
 
 
-def check_kernel(block: Any, k: "Kernel", path: str | None = None) -> None:
+def check_kernel(block: Any, k: Kernel, path: str | None = None) -> None:
     """Raise BuildError if a function of ``k`` does not take the arguments ``block``'s ports give.
 
     Compares the parameter names of ``k.output`` / ``k.derivatives`` / ``k.update`` (by

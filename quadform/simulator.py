@@ -65,7 +65,8 @@ class Simulator:
     def __init__(self, diagram: BuiltDiagram, options: SolverOptions, sinks: Sequence[Sink] = ()) -> None:
         self.diagram, self.opt, self.sinks = diagram, options, list(sinks)
         options.validate()
-        #: what advances the run in Python (replace it before ``run`` to attach a boundary hook)
+        #: what advances the run in Python; before ``run``, set its ``on_boundary`` or replace it
+        #: (e.g. ``FixedStep(tableau)``: the compiled path generates that tableau's stages)
         self.integrator: Integrator = integrator_for(options)
         #: the start of the step in progress
         self.time = options.t_start

@@ -43,7 +43,8 @@ def test_rk4_is_the_classical_tableau():
 
 
 def order_conditions(tab: Tableau) -> dict[str, tuple[Fraction, Fraction]]:
-    """(value, required) of the order conditions up to order 4 (Butcher 2016, sec. 312), exactly."""
+    """(value, required) of the order conditions up to order 4 (the eight of Hairer, Norsett and
+    Wanner, *Solving Ordinary Differential Equations I*, ch. II), exactly."""
     A, b, c, s = tab.A, tab.b, tab.c, tab.stages
     Ac = [sum(A[i][j] * c[j] for j in range(s)) for i in range(s)]
     Ac2 = [sum(A[i][j] * c[j] ** 2 for j in range(s)) for i in range(s)]
