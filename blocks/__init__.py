@@ -6,4 +6,5 @@ the generic engine through the entry points in ``pyproject.toml`` (see ``quadfor
 """
 from __future__ import annotations
 
-from .resources import layout_file as layout_file, scenario_file as scenario_file  # the shipped files
+from .resources import layout_file as layout_file  # the shipped files
+from .resources import scenario_file as scenario_file

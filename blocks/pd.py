@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from quadform import Block, Param
 from quadform.kernel import Kernel, jitable, py_output
 

@@ -13,11 +13,9 @@ import numpy as np
 
 from quadform import Block, Param
 from quadform.errors import ParamError, SimulationError
-
 from quadform.kernel import Kernel, jitable, py_output
 
-from .formation import (clip_delta, formation_delta, formation_h, formation_rho, relative_measurement,
-                        wrap_angle)
+from .formation import clip_delta, formation_delta, formation_h, formation_rho, relative_measurement, wrap_angle
 
 #: how far inside (-h, 1) delta is clipped in ``flag`` mode so that e1 stays finite
 FLAG_EPS = 1e-9

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 from . import plugins
 
-#: block types that are part of the engine itself
-BUILTIN: dict[str, str] = {"fmu": "quadform.fmu.block:FmuBlock"}
+#: block types that are part of the engine itself: an FMU, and the domain-free standard blocks
+BUILTIN: dict[str, str] = {
+    "fmu": "quadform.fmu.block:FmuBlock",
+    "constant": "quadform.stdblocks:Constant",
+    "gain": "quadform.stdblocks:Gain",
+    "sum": "quadform.stdblocks:Sum",
+    "state_space": "quadform.stdblocks:StateSpace",
+}
 
 
 def known() -> dict[str, str]:

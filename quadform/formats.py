@@ -12,23 +12,13 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from .integrators import ENGINES, IVP_METHODS, METHODS, SolverOptions, whole_multiple
 from .yamlio import eval_number
 
-#: solver methods, ``solve_ivp`` methods and engines (the one list of each)
-METHODS = ("rk4", "solve_ivp")
-IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
-ENGINES = ("auto", "compiled", "python")
+__all__ = ["METHODS", "IVP_METHODS", "ENGINES", "whole_multiple", "MAX_STEPS", "TIME", "SOLVER", "LOG", "scenario_schema"]
+
 #: the most steps one run may take
 MAX_STEPS = 50_000_000
-#: relative tolerance of "a whole number of steps" (time span, log interval, sample time)
-STEP_TOLERANCE = 1e-9
-
-
-def whole_multiple(span: float, step: float) -> int | None:
-    """``span / step`` if it is a whole number (to STEP_TOLERANCE relative), else None."""
-    n = span / step
-    k = round(n)
-    return int(k) if abs(n - k) <= STEP_TOLERANCE * max(1.0, abs(n)) else None
 
 
 @dataclass(frozen=True)
@@ -150,14 +140,14 @@ TIME = Table("time", "simulated time span and the fixed step", (
 ), "{stop: <s>, step: <s>}")
 
 SOLVER = Table("solver", "how the diagram is integrated", (
-    Key("method", "enum", "rk4 (fixed step) or solve_ivp (scipy, adaptive)", default="rk4", choices=METHODS),
-    Key("ivp_method", "enum", "the solve_ivp method", default="RK45", choices=IVP_METHODS),
-    Key("rtol", "number", "solve_ivp relative tolerance", default=1e-6, positive=True),
-    Key("atol", "number", "solve_ivp absolute tolerance", default=1e-9, positive=True),
-    Key("max_step", "number", "solve_ivp largest step in s", default=math.inf, positive=True),
-    Key("check_finite", "bool", "stop with an error naming the first non-finite state", default=True),
+    Key("method", "enum", "rk4 (fixed step) or solve_ivp (scipy, adaptive)", default=SolverOptions.method, choices=METHODS),
+    Key("ivp_method", "enum", "the solve_ivp method", default=SolverOptions.ivp_method, choices=IVP_METHODS),
+    Key("rtol", "number", "solve_ivp relative tolerance", default=SolverOptions.rtol, positive=True),
+    Key("atol", "number", "solve_ivp absolute tolerance", default=SolverOptions.atol, positive=True),
+    Key("max_step", "number", "solve_ivp largest step in s", default=SolverOptions.max_step, positive=True),
+    Key("check_finite", "bool", "stop with an error naming the first non-finite state", default=SolverOptions.check_finite),
     Key("engine", "enum", "auto: the compiled fast path (numba) when every block has a kernel and the method "
-        "is rk4, else Python; compiled: require it; python: the interpreted engine", default="auto", choices=ENGINES),
+        "is rk4, else Python; compiled: require it; python: the interpreted engine", default=SolverOptions.engine, choices=ENGINES),
 ), "{method: rk4}")
 
 LOG = Table("log", "what is logged and how often", (

@@ -27,9 +27,7 @@ and what was expected.
 from __future__ import annotations
 
 import copy
-import fnmatch
 import json
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,12 +39,12 @@ import yaml
 from . import blocktypes, formats, sections
 from .block import Block
 from .diagram import BuiltDiagram, Diagram
-from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError, SimulationError
-from .params import Param
-from .result import Result
-from .simulator import Sink, Simulator, SolverOptions
+from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError
 from .formats import whole_multiple
 from .layering import format_resolved, load_layers, materialize, merge, override_layer, prune_wires, read_file, replace_block_layer, resolve_doc
+from .params import Param
+from .result import Result
+from .simulator import Simulator, Sink, SolverOptions
 from .yamlio import LDict, LList, eval_number, load_yaml, origin
 
 TOP_KEYS = tuple(k for k in formats.ENGINE_KEYS if k not in ("extends", "use"))

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import quadform
 from quadform import Diagram, Simulator, SolverOptions
-from quadform_blocks.utility import Gain, StateSpace
+from quadform.stdblocks import Gain, StateSpace
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from quadform import Simulator, SolverOptions
 from quadform.fmu.build import build_fmus
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the checkout: tests.support
 from tests.support.fmu import closed_loop  # noqa: E402
 
@@ -45,10 +46,9 @@ def time_runs(configs: list[tuple[str, object]], steps: int, dt: float, repeats:
 def time_blocks(fmus: dict, steps: int, repeats: int) -> list[tuple[str, float]]:
     """The airframe blocks alone, called as the engine calls them in one RK4 step: four stages of
     output + derivatives (native, ME) or one output + do_step (CS); µs per step, median."""
+    from quadform.fmu.block import FmuBlock, FmuCoSimBlock
     from quadform_blocks.plant import QuadrotorPlant
     from quadform_blocks.saturation import ThrustSaturation
-
-    from quadform.fmu.block import FmuBlock, FmuCoSimBlock
     from tests.support.fmu import QUADROTOR_PORT_MAP
 
     rng = np.random.default_rng(0)

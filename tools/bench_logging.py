@@ -39,9 +39,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from quadform import Block, Diagram, Param, Simulator, SolverOptions  # noqa: E402
 from quadform.mcaplog import McapSink  # noqa: E402
+from quadform.stdblocks import Constant  # noqa: E402
 from quadform_blocks.plant import QuadrotorPlant  # noqa: E402
 from quadform_blocks.saturation import ThrustSaturation  # noqa: E402
-from quadform_blocks.utility import Constant  # noqa: E402
 
 
 class Leader(Block):

@@ -14,8 +14,8 @@ import numpy as np
 from foxglove.websocket import Capability
 
 from ..result import SignalInfo
-from .errors import McapLogError
 from .cast import SceneOptions
+from .errors import McapLogError
 from .topics import Publisher
 
 

@@ -21,8 +21,18 @@ from typing import Any, Sequence
 
 import numpy as np
 from foxglove.messages import (
-    Color, CubePrimitive, LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
-    TextPrimitive, Timestamp, Vector3,
+    Color,
+    CubePrimitive,
+    LinePrimitive,
+    Point3,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    TextPrimitive,
+    Timestamp,
+    Vector3,
 )
 
 from .cast import GOLD, Body, Scene, SceneOptions

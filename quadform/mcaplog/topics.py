@@ -50,8 +50,8 @@ from foxglove.messages import FrameTransforms, SceneUpdate
 
 from ..result import SignalInfo
 from . import schemas
-from .errors import McapLogError
 from .cast import Scene, SceneOptions, bind_scene
+from .errors import McapLogError
 from .scene import SceneBuilder
 
 

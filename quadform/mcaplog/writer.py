@@ -21,8 +21,8 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from ..result import SignalInfo
 from . import metadata as md
-from .errors import McapLogError
 from .cast import SceneOptions
+from .errors import McapLogError
 from .topics import Publisher, signal_record, topic_of
 
 

@@ -19,8 +19,8 @@ import pytest
 import quadform
 from quadform import Block, Diagram, Param, ParamError, ScenarioError, SimulationError, Simulator, SolverOptions
 from quadform.compiled import cache_dir, generated_source, why_not
-
 from tests.support.paths import ROOT
+
 IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
 HOVER = ROOT / "scenarios" / "hover_pd.yaml"
 TOL = 1e-9
@@ -175,11 +175,11 @@ class PlainGain(Block):
 
 
 def hover_with_user_block() -> Diagram:
+    from quadform.stdblocks import Constant
     from quadform_blocks.disturbance import Disturbance
     from quadform_blocks.pd import PDPositionController
     from quadform_blocks.plant import QuadrotorPlant
     from quadform_blocks.saturation import ThrustSaturation
-    from quadform_blocks.utility import Constant
 
     d = Diagram("hover_user")
     for b in (Constant("ref", value=[1.0, -1.0, 5.0], unit="m"), PDPositionController("ctrl"), PlainGain("g"),

@@ -1,4 +1,4 @@
-"""Contracts every registered block type keeps (``quadform_blocks.REGISTRY``), checked per type.
+"""Contracts every registered block type keeps (``quadform.blocktypes.known()``), checked per type.
 
 1. **Kernel arguments follow the ports.** A kernel function's parameter names are, in order,
    ``t, x``, the input ports (``add_input`` order), ``P``, the output ports (``add_output``
@@ -34,10 +34,11 @@ import numpy as np
 import pytest
 
 from quadform import Block, BuildError, Diagram, Simulator, SolverOptions
+from quadform.blocktypes import known
+from quadform.blocktypes import resolve as resolve_type
 from quadform.compiled import kernel_of
 from quadform.kernel import Kernel, check_kernel, jitable, kernel_arguments, port_arguments, py_inputs, py_output
-from quadform_blocks import REGISTRY, resolve_type
-from quadform_blocks.utility import Constant
+from quadform.stdblocks import Constant
 
 #: parameters a type needs to be built at all (FMU paths come from the fixture)
 REQUIRED = {"constant": {"value": [1.0, 2.0]}}
@@ -57,6 +58,9 @@ def fmu_path():
     from quadform.fmu.build import build_fmu
 
     return build_fmu("quadrotor", 2)
+
+
+REGISTRY = known()
 
 
 def case_ids() -> list[str]:

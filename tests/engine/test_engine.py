@@ -10,7 +10,7 @@ from scipy.linalg import expm
 import quadform
 from quadform import Block, BuildError, Diagram, Param, SimulationError, Simulator, SolverOptions
 from quadform.errors import ParamError
-from quadform_blocks.utility import Constant, Gain, StateSpace, Sum
+from quadform.stdblocks import Constant, Gain, StateSpace, Sum
 
 # a lightly damped oscillator plus a real pole: x' = A x
 A = np.array([[0.0, 1.0, 0.0], [-4.0, -0.4, 0.0], [0.0, 0.0, -1.5]])

@@ -19,10 +19,8 @@ import pytest
 import quadform
 from quadform import Diagram, ParamError, Simulator, SolverOptions
 from quadform.compiled import generated_source, why_not
-from quadform.integrators import (ENGINES, IVP_METHODS, METHODS, RK4, WHOLE_TOL, FixedStep, SolveIvp, Tableau,
-                                  integrator_for, whole_multiple)
-from quadform_blocks.utility import Constant, StateSpace
-
+from quadform.integrators import ENGINES, IVP_METHODS, METHODS, RK4, WHOLE_TOL, FixedStep, SolveIvp, Tableau, integrator_for, whole_multiple
+from quadform.stdblocks import Constant, StateSpace
 from tests.support.paths import ROOT
 
 HOVER = ROOT / "scenarios" / "hover_pd.yaml"

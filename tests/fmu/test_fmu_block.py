@@ -19,13 +19,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from quadform_blocks.plant import QuadrotorPlant
-from quadform_blocks.saturation import ThrustSaturation
-from quadform_blocks.utility import Constant
 
 from quadform import Diagram, Simulator, SolverOptions
 from quadform.fmu.block import FmuBlock, FmuCoSimBlock
 from quadform.fmu.build import build_fmus
+from quadform.stdblocks import Constant
+from quadform_blocks.plant import QuadrotorPlant
+from quadform_blocks.saturation import ThrustSaturation
 from tests.support.fmu import QUADROTOR_PORT_MAP, WAVES, closed_loop, fmu_vs_native
 
 PORTS = ("p", "v", "q", "dq")

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
-from quadform_blocks.plant import coriolis
 
 from quadform.errors import QuadformError
 from quadform.fmu import build as fmubuild
 from quadform.fmu.build import MODELS, build_fmu, build_fmus
+from quadform_blocks.plant import coriolis
 
 ALL = [f"{m}_fmi{v}" for m in MODELS for v in (2, 3)]
 

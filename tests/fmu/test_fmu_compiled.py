@@ -9,16 +9,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from quadform_blocks.utility import Constant
 
 import quadform
 from quadform import Diagram, Simulator, SolverOptions
 from quadform.errors import SimulationError
 from quadform.fmu.block import FmuBlock
 from quadform.fmu.build import build_fmus
+from quadform.stdblocks import Constant
 from tests.support.fmu import closed_loop
-
 from tests.support.paths import ROOT
+
 SCEN, SCEN_FMU = ROOT / "scenarios/paper_iv_a.yaml", ROOT / "scenarios/paper_iv_a_fmu.yaml"
 
 PM_PORTS = {"inputs": {"thrust": "thrust_in"},

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from quadform_blocks.utility import Constant
 
 from quadform import Diagram, Simulator, SolverOptions
 from quadform.errors import ParamError, QuadformError, SimulationError
 from quadform.fmu.block import FmuBlock, FmuCoSimBlock
 from quadform.fmu.build import build_fmus
+from quadform.stdblocks import Constant
 from tests.support.fmu import QUADROTOR_PORT_MAP
 
 PM_PORTS = {"inputs": {"thrust": "thrust_in"},

@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from quadform_blocks.utility import Constant, Gain, Sum
 
 from quadform import Diagram, Simulator, SolverOptions
 from quadform.errors import BuildError
 from quadform.fmu.block import FmuBlock
 from quadform.fmu.build import build_fmus
+from quadform.stdblocks import Constant, Gain, Sum
 
 PORT_MAP = {
     "inputs": {"thrust": "thrust_in", "f": ["f_ext[1]", "f_ext[2]", "f_ext[3]"]},

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
+from quadform.cli import main as cli_main
 from quadform.errors import SimulationError
 from quadform.mcaplog import McapSink, TruncatedLogError, load_mcap, load_truncated, read_mcap
-from quadform.cli import main as cli_main
 from tests.support.mcap import ROOT, child, formation, run, wait_for_line
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")

@@ -83,7 +83,8 @@ def test_shipped_layout_fits_the_paper_scenario(tmp_path):
     scen = os.path.join(ROOT, "scenarios", "paper_iv_a.yaml")
     if not os.path.exists(scen):
         pytest.skip("scenarios/paper_iv_a.yaml is not there")
-    from quadform.scenario import load_scenario, run as run_scenario
+    from quadform.scenario import load_scenario
+    from quadform.scenario import run as run_scenario
 
     path = str(tmp_path / "iva.mcap")
     run_scenario(load_scenario(scen, ["time.stop=0.05"]), out=path)

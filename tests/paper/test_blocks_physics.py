@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from quadform import Diagram, Simulator, SolverOptions
+from quadform.stdblocks import Constant
 from quadform_blocks.disturbance import Disturbance
 from quadform_blocks.leader import LeaderExpression, LeaderIVA, LeaderIVB
 from quadform_blocks.plant import QuadrotorPlant, coriolis, thrust_direction
 from quadform_blocks.saturation import ThrustSaturation, saturate
-from quadform_blocks.utility import Constant
 
 M, G = 4.34, 9.8
 JX, JY, JZ = 0.082, 0.0845, 0.1377

@@ -2,15 +2,14 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import quadform
 from quadform.fmu.build import build_fmus
-
 from tests.support.paths import ROOT
+
 SCEN = ROOT / "scenarios/paper_iv_a.yaml"
 SCEN_FMU = ROOT / "scenarios/paper_iv_a_fmu.yaml"
 T_STOP, T_SS = 12.0, 8.0  # the saturated climb and turn-in, then 4 s of the paper's steady state

@@ -6,13 +6,13 @@ from __future__ import annotations
 import jsonschema
 import pytest
 import yaml
-from quadform_blocks.metrics import formation_summary
-from quadform_blocks.section import FORMATION, SUMMARY, formation_of, t_ss_of
 
 import quadform
 from quadform import plugins
 from quadform.errors import ScenarioError, SimulationError
 from quadform.scenario import load_scenario
+from quadform_blocks.metrics import formation_summary
+from quadform_blocks.section import FORMATION, SUMMARY, formation_of, t_ss_of
 from tests.support.paths import DATA, SCENARIOS
 
 TINY = DATA / "sweep" / "tiny_formation.yaml"

@@ -20,9 +20,10 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from quadform import Diagram, Simulator, SimulationError, SolverOptions
+from quadform import Diagram, SimulationError, Simulator, SolverOptions
 from quadform.ports import Port
 from quadform.result import Result, SignalInfo
+from quadform.stdblocks import Constant
 from quadform_blocks.disturbance import Disturbance
 from quadform_blocks.leader import HarmonicLeader, LeaderIVA
 from quadform_blocks.metrics import formation_summary
@@ -30,7 +31,6 @@ from quadform_blocks.plant import QuadrotorPlant
 from quadform_blocks.proposed import ProposedController
 from quadform_blocks.saturation import ThrustSaturation
 from quadform_blocks.sensor import FormationSensor
-from quadform_blocks.utility import Constant
 
 T_END, DT, LOG_EVERY = 20.0, 1e-3, 10
 FOLLOWERS = {1: ([15.0, 5.0, 0.0], math.pi / 3, math.pi / 3), 2: ([15.0, 0.0, 0.0], -math.pi / 3, -math.pi / 3)}

@@ -20,8 +20,7 @@ from quadform import Diagram, Result, Simulator, SolverOptions
 from quadform_blocks.disturbance import Disturbance
 from quadform_blocks.leader import LeaderIVB
 from quadform_blocks.plant import QuadrotorPlant, coriolis, thrust_direction
-from quadform_blocks.rbsmc import (RBSMCController, attitude_loop, sat, thrust_and_attitude,
-                                   virtual_reference)
+from quadform_blocks.rbsmc import RBSMCController, attitude_loop, sat, thrust_and_attitude, virtual_reference
 from quadform_blocks.saturation import ThrustSaturation
 
 L_D = 6.0

@@ -46,8 +46,20 @@ def test_formation_scene_messages_are_what_foxglove_objects_encode():
     """/tf and /scene/dynamic of the formation are encoded by hand (all rows of a batch at once):
     they decode to the same messages as the foxglove-sdk objects built for a row; the models are
     quadrotors and a leader with its r_a and r_c spheres."""
-    from foxglove.messages import (ArrowPrimitive, Color, FrameTransform, FrameTransforms, LinePrimitive, Point3, Pose,
-                                   Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3)
+    from foxglove.messages import (
+        ArrowPrimitive,
+        Color,
+        FrameTransform,
+        FrameTransforms,
+        LinePrimitive,
+        Point3,
+        Pose,
+        Quaternion,
+        SceneEntity,
+        SceneUpdate,
+        Timestamp,
+        Vector3,
+    )
 
     from quadform import Simulator, SolverOptions
     from quadform.mcaplog.cast import bind_scene

@@ -6,22 +6,21 @@ blocks compute (its kernels call theirs), in both engines.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import quadform
 from quadform import Diagram, Simulator, SolverOptions
+from quadform.stdblocks import Constant, Sum
 from quadform_blocks.disturbance import Disturbance
 from quadform_blocks.leader import LeaderIVA
 from quadform_blocks.pd import PDPositionController
 from quadform_blocks.plant import QuadrotorPlant
 from quadform_blocks.saturation import ThrustSaturation
 from quadform_blocks.swarm import ring_offsets
-from quadform_blocks.utility import Constant, Sum
-
 from tests.support.paths import ROOT
+
 SWARM = ROOT / "scenarios" / "swarm_pd.yaml"
 STEP = 0.1
 

@@ -1,12 +1,10 @@
 """Table 1 of the paper through the sweep equals Table 1 through three separate runs."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import quadform
 from quadform.sweep import expand, load_sweep, read_table, run_sweep
-
 from tests.support.paths import ROOT
+
 METRICS = ("rms_e1_ss", "rms_e1", "l_min", "l_max", "safe", "rms_tau", "max_tilt_deg", "thrust_saturated_s")
 
 

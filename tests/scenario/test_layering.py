@@ -132,7 +132,7 @@ def test_errors_name_the_layer_that_wrote_the_value(tmp_path, base):
     with pytest.raises(ScenarioError) as e:
         load_scenario(top)
     assert e.value.file.endswith("top.yaml") and e.value.line == 3 and "nosuch" in str(e.value)
-    bad_base = write(tmp_path, "b2.yaml", BASE.replace("k: 3.0", "k: oops"))
+    write(tmp_path, "b2.yaml", BASE.replace("k: 3.0", "k: oops"))
     top2 = write(tmp_path, "t2.yaml", "extends: b2.yaml\nname: t2\n")
     with pytest.raises(ScenarioError) as e:
         load_scenario(top2)

@@ -5,10 +5,6 @@ feeds the loader random and mutated documents: only clean errors, never another 
 """
 from __future__ import annotations
 
-from tests.support.paths import DATA as DATA_DIR
-
-from tests.support.paths import SCENARIOS as SCENARIOS_DIR
-
 import copy
 import re
 import subprocess
@@ -23,6 +19,8 @@ from hypothesis import strategies as st
 from quadform.cli import main
 from quadform.errors import QuadformError
 from quadform.scenario import load_scenario
+from tests.support.paths import DATA as DATA_DIR
+from tests.support.paths import SCENARIOS as SCENARIOS_DIR
 
 BAD = sorted((DATA_DIR / "bad").glob("*.yaml"))
 GOOD = SCENARIOS_DIR / "hover_pd.yaml"

@@ -110,10 +110,9 @@ def fmu_vs_native(fmu_path: str | Path, kind: str = "me", step: float | None = N
                   native_sample_time: float | None = None, **fmu_params: Any) -> Diagram:
     """The quadrotor FMU (block ``fmu``) and QuadrotorPlant + ThrustSaturation (``plant``, ``sat``)
     driven by the inputs WAVES (the native side optionally delayed or sampled)."""
+    from quadform.fmu.block import FmuBlock
     from quadform_blocks.plant import QuadrotorPlant
     from quadform_blocks.saturation import ThrustSaturation
-
-    from quadform.fmu.block import FmuBlock
 
     d = Diagram("fmu_vs_native")
     src = add_waves(d)
@@ -136,11 +135,10 @@ def fmu_vs_native(fmu_path: str | Path, kind: str = "me", step: float | None = N
 def closed_loop(plant: str, fmu_path: str | Path | None = None, kind: str = "me", step: float | None = None) -> Diagram:
     """HoverPD around one airframe: ``plant`` is "native" (QuadrotorPlant + ThrustSaturation) or
     "fmu" (the quadrotor FMU); disturbances zero. The plant block is called ``plant``."""
+    from quadform.fmu.block import FmuBlock
+    from quadform.stdblocks import Constant
     from quadform_blocks.plant import QuadrotorPlant
     from quadform_blocks.saturation import ThrustSaturation
-    from quadform_blocks.utility import Constant
-
-    from quadform.fmu.block import FmuBlock
 
     d = Diagram(f"loop_{plant}")
     d.add(HoverPD("ctrl"))

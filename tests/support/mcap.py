@@ -14,9 +14,9 @@ import pytest
 
 from quadform import Block, Diagram, Param, Simulator, SolverOptions
 from quadform.errors import SimulationError
+from quadform.stdblocks import Constant
 from quadform_blocks.plant import QuadrotorPlant
 from quadform_blocks.saturation import ThrustSaturation
-from quadform_blocks.utility import Constant
 
 TESTS = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROOT = os.path.dirname(TESTS)

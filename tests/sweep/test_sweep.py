@@ -5,8 +5,6 @@ followers, runs of 0.1-0.4 s) so that the whole file takes seconds.
 """
 from __future__ import annotations
 
-from tests.support.paths import DATA as DATA_DIR
-
 import csv
 import dataclasses
 import json
@@ -33,9 +31,11 @@ from quadform.sweep import (
     run_sweep,
     sweep_report,
 )
+from tests.support.paths import DATA as DATA_DIR
+from tests.support.paths import ROOT
 
 DATA = DATA_DIR / "sweep"
-from tests.support.paths import ROOT
+
 BAD = sorted((DATA / "bad").glob("*.yaml"))
 
 

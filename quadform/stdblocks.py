@@ -1,4 +1,5 @@
-"""Constant, gain and sum: the utility blocks."""
+"""The engine's domain-free standard blocks: constant, gain, signed sum, linear state space
+(registered as built-in block types in ``quadform.blocktypes``)."""
 from __future__ import annotations
 
 import numpy as np
