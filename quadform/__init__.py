@@ -1,4 +1,4 @@
-"""quadform: typed-port block diagrams and FMU co-simulation for quadrotor formation control."""
+"""quadform: typed-port block diagrams and FMU co-simulation (first use: quadrotor teams, see quadform_blocks)."""
 from __future__ import annotations
 
 __version__ = "0.1.0"

@@ -1,7 +1,7 @@
 """Diagrams: blocks wired port to port; a diagram is itself usable as a block (subsystem).
 
 ``Diagram.build()`` flattens nested diagrams into leaf blocks with dotted paths
-(``follower1.plant``), checks every connection (shape and unit), reports unconnected inputs
+(``vehicle1.plant``), checks every connection (shape and unit), reports unconnected inputs
 and unknown ports by name, orders evaluation by direct feedthrough and reports algebraic loops
 with their cycle. Every wiring error surfaces here, before anything runs (as in Drake).
 """
@@ -95,7 +95,7 @@ class Diagram:
         if not isinstance(ref, str) or "." not in ref:
             raise BuildError(_at(where, f"port reference {ref!r} must be 'block.port'"))
         elem_name, port = ref.rsplit(".", 1)
-        if "." in elem_name:  # reach into a sub-diagram: "follower1.plant.p"
+        if "." in elem_name:  # reach into a sub-diagram: "vehicle1.plant.p"
             head, rest = elem_name.split(".", 1)
             sub = self.elements.get(head)
             if not isinstance(sub, Diagram):
@@ -172,7 +172,7 @@ class Diagram:
         return BuiltDiagram(self.name, [(p, leaves[p]) for p in order], {k: v[0] for k, v in drivers.items()}, aliases)
 
     def _collect_aliases(self, prefix: str, aliases: dict[str, str]) -> None:
-        """Exported outputs of sub-diagrams: "follower1.p" -> "follower1.plant.p"."""
+        """Exported outputs of sub-diagrams: "vehicle1.p" -> "vehicle1.plant.p"."""
         for name, elem in self.elements.items():
             if isinstance(elem, Diagram):
                 for out in elem.exported_outputs:

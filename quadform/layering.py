@@ -3,7 +3,7 @@
 A file names its bases and libraries at the top::
 
     extends: paper_iv_a.yaml        # one base or a list, relative to this file; chains allowed
-    use: followers.yaml             # subsystems taken from a library file (one or a list)
+    use: vehicles.yaml              # subsystems taken from a library file (one or a list)
 
 The merged document is the bases (in order), then the libraries' ``subsystems``, then the file
 itself, each layer deep-merged onto what came before:
