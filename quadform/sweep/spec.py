@@ -139,26 +139,26 @@ class _Loc:
     file: str
 
     def err(self, msg: str, node: Any = None, key: Any = None) -> SweepError:
-        line = None
-        if hasattr(node, "line_of") and key is not None:
-            line = node.line_of(key)
-        elif hasattr(node, "line"):
-            line = node.line
-        return SweepError(msg, self.file, line or None)
+        from ..yamlio import origin
+
+        f, line = origin(node, key)  # the layer (file) that wrote the value
+        return SweepError(msg, f or self.file, line or None)
 
 
 def load_sweep(path: str | Path) -> Sweep:
     """Parse and check a sweep file; every error is a one-line ``SweepError`` at its line."""
-    from ..yamlio import LDict, load_yaml
+    from ..layering import load_layers
+    from ..shipped import find_scenario
+    from ..yamlio import LDict
 
-    file = str(path)
     p = Path(path)
+    if not p.exists() and find_scenario(str(path)) is not None:
+        p = find_scenario(str(path))  # type: ignore[assignment]  # a shipped sweep, by name
+    file = str(p)
     if not p.is_file():
         raise SweepError("no such sweep file" if not p.exists() else "not a file", file)
     try:
-        doc = load_yaml(p.read_text(encoding="utf-8"), file)
-    except (OSError, UnicodeDecodeError) as e:
-        raise SweepError(f"cannot read: {e}", file) from None
+        doc = load_layers(p, find_scenario)  # the scenario loader's front-end: extends, use, merge keys
     except ScenarioError as e:
         raise SweepError(e.reason, e.file, e.line) from None
     loc = _Loc(file)
@@ -192,7 +192,14 @@ def _scenario_path(doc: dict, loc: _Loc, p: Path) -> str:
     s = doc.get("scenario")
     if not isinstance(s, str) or not s:
         raise loc.err("missing 'scenario': the base scenario file, relative to the sweep file", doc, "scenario" if "scenario" in doc else None)
-    path = (p.resolve().parent / s).resolve()
+    from ..shipped import find_scenario
+    from ..yamlio import origin
+
+    wrote = origin(doc, "scenario")[0]  # relative to the file (layer) that names it
+    base = Path(wrote).resolve().parent if wrote and not wrote.startswith("<") else p.resolve().parent
+    path = (base / s).resolve()
+    if not path.is_file() and find_scenario(s) is not None:
+        path = find_scenario(s)  # type: ignore[assignment]  # a shipped scenario, by name
     if not path.is_file():
         raise loc.err(f"scenario {s!r}: no such file ({path})", doc, "scenario")
     return str(path)
