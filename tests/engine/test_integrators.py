@@ -128,13 +128,19 @@ def hand_written_rk4_step(f, t, x, h, K):
 
 
 def test_tableau_users_round_like_the_hand_written_rk4():
+    """Over 200 random points of a 40-state system (another summation order of the same weights,
+    ``k0 + 2*k1 + 2*k2 + k3``, differs from the hand-written step at about one point in five)."""
     rng = np.random.default_rng(1)
-    M = rng.normal(size=(7, 7))
+    n = 40
+    M = rng.normal(size=(n, n))
     f = lambda t, x: np.sin(M @ x) * (1.0 + t) - x ** 3 / 7.0  # noqa: E731
     h = 0.0123
-    for trial in range(50):
-        x, t = rng.normal(size=7) * 3.0, float(rng.uniform(0, 10))
-        want = hand_written_rk4_step(f, t, x, h, np.zeros((4, 7)))
+    left = Tableau(name="rk4_left", A=RK4.A, b=RK4.b, c=RK4.c, combination="k0 + 2*k1 + 2*k2 + k3", order=4)
+    left_differs = 0
+    for trial in range(200):
+        x, t = rng.normal(size=n) * 3.0, float(rng.uniform(0, 10))
+        want = hand_written_rk4_step(f, t, x, h, np.zeros((4, n)))
+        left_differs += not np.array_equal(left.step(f, t, x, h), want)
         # the sampled blocks' form (new arrays)
         assert np.array_equal(RK4.step(f, t, x, h), want)
         # the generated source's combination, evaluated elementwise as the generated loop does
@@ -143,24 +149,36 @@ def test_tableau_users_round_like_the_hand_written_rk4():
             ks.append(f(RK4.stage_time(t, h, s), RK4.stage_state(ks, x, h, s)))
         src = RK4.combination_source(lambda j: f"K[{j}][i]")
         hw = h / float(RK4.denominator)
-        gen = np.array([x[i] + hw * eval(src, {"K": ks, "i": i}) for i in range(7)])
+        gen = np.array([x[i] + hw * eval(src, {"K": ks, "i": i}) for i in range(n)])
         assert np.array_equal(gen, want), trial
+    assert left_differs > 10  # the comparison sees rounding
 
 
 def test_fixed_step_python_stepper_equals_the_hand_written_rk4():
-    """FixedStep(RK4) on a linear system reproduces the hand-written loop bit for bit."""
-    A = np.array([[0.0, 1.0, 0.0], [-4.0, -0.4, 0.0], [0.0, 0.3, -1.5]])
-    d = Diagram("lti")
-    d.add(StateSpace("sys", A=A.tolist(), B=[[0.0], [1.0], [0.0]], C=np.eye(3).tolist(), x0=[1.0, 0.0, 2.0]))
-    d.add(Constant("u", value=[0.7]))
-    d.connect("u.y", "sys.u")
-    res = Simulator(d.build(), SolverOptions(t_stop=1.0, dt=0.01)).run()
-    f = lambda t, x: A @ x + np.array([0.0, 0.7, 0.0])  # noqa: E731  (StateSpace: A x + B u)
-    x, K = np.array([1.0, 0.0, 2.0]), np.zeros((4, 3))
+    """FixedStep(RK4) on a 12-state linear system reproduces the hand-written loop bit for bit
+    (where another summation order of RK4's weights changes about half of the logged values)."""
+    rng = np.random.default_rng(3)
+    n = 12
+    A, B, x0 = rng.normal(size=(n, n)) - 3.0 * np.eye(n), rng.normal(size=(n, 1)), rng.normal(size=n)
+
+    def run(tableau):
+        d = Diagram("lti")
+        d.add(StateSpace("sys", A=A.tolist(), B=B.tolist(), C=np.eye(n).tolist(), x0=x0.tolist()))
+        d.add(Constant("u", value=[0.7]))
+        d.connect("u.y", "sys.u")
+        sim = Simulator(d.build(), SolverOptions(t_stop=1.0, dt=0.01))
+        sim.integrator = FixedStep(tableau)
+        return sim.run()["sys.y"]
+
+    y = run(RK4)
+    f = lambda t, x: A @ x + B[:, 0] * 0.7  # noqa: E731  (StateSpace: A x + B u, the same products)
+    x, K = x0.copy(), np.zeros((4, n))
     for k in range(100):
-        assert np.array_equal(res["sys.y"][k], x), k
+        assert np.array_equal(y[k], x), k
         x = hand_written_rk4_step(f, k * 0.01, x, 0.01, K)
-    assert np.array_equal(res["sys.y"][100], x)
+    assert np.array_equal(y[100], x)
+    left = Tableau(name="rk4_left", A=RK4.A, b=RK4.b, c=RK4.c, combination="k0 + 2*k1 + 2*k2 + k3", order=4)
+    assert (run(left) != y).sum() > y.size // 10
 
 
 def test_generated_loop_emits_the_stages_of_the_runs_tableau():
