@@ -23,7 +23,7 @@ def _positive_int(text: str) -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (see quadform/sweep_schema.json)")
+    p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (quadform schema --sweep prints its JSON Schema); or a shipped sweep's name")
     p.add_argument("--workers", type=_positive_int, metavar="N", help="worker processes (default: all cores; with --dask local: 2)")
     p.add_argument("--dask", metavar="ADDRESS|local", help="run on a Dask scheduler (tcp://host:8786) or a local Dask cluster on 127.0.0.1")
     p.add_argument("--out", metavar="DIR", help="output directory (default: sweeps/<sweep name>)")

@@ -1,6 +1,6 @@
 """The sweep file: a base scenario and what varies, parsed and checked against the scenario.
 
-A sweep file (YAML; JSON Schema in ``quadform/sweep_schema.json``) names a base scenario and
+A sweep file (YAML; JSON Schema: ``quadform.sweep.schema``, ``quadform schema --sweep``) names a base scenario and
 what varies. Every case is the base scenario with a list of ``--set``-style overrides::
 
     scenario: paper_iv_a.yaml          # base scenario, relative to this file (required)

@@ -328,8 +328,15 @@ def test_sweep_files_match_the_json_schema():
     jsonschema = pytest.importorskip("jsonschema")
     import yaml
 
-    schema = json.loads((ROOT / "quadform" / "sweep_schema.json").read_text())
+    from quadform.sweep.schema import sweep_schema
+    from quadform.sweep.spec import CONSTRAINTS, DISTRIBUTIONS, RANDOM_KEYS, TOP_KEYS
+
+    schema = sweep_schema()
     jsonschema.Draft202012Validator.check_schema(schema)
+    assert set(schema["properties"]) == {*TOP_KEYS, "extends"}  # the parser's keys, and the layering
+    assert tuple(schema["properties"]["random"]["properties"]) == RANDOM_KEYS
+    assert {next(iter(a["required"])) for a in schema["$defs"]["distribution"]["oneOf"]} == set(DISTRIBUTIONS)
+    assert set(schema["$defs"]["constraint"]["properties"]) == set(CONSTRAINTS)
     validator = jsonschema.Draft202012Validator(schema)
     for path in [ROOT / "scenarios" / "table1.yaml", ROOT / "scenarios" / "montecarlo_safety.yaml", *DATA.glob("*.yaml")]:
         doc = yaml.safe_load(path.read_text())
