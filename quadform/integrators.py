@@ -377,12 +377,7 @@ class FixedStep(Integrator):
             if progress is not None and k % tick == 0:
                 progress(system.time)
         t = opt.t_start + n * h
-        system.time = t
-        system.evaluate(t, X, hit_step=n)
-        if opt.check_finite:
-            system.check(t, X)
-        if n % opt.log_every == 0:
-            system.record(sinks, t)
+        _grid_point(system, n, t, X, sinks)
         system.X_final = X
         if progress is not None:
             progress(t)
@@ -394,12 +389,7 @@ class FixedStep(Integrator):
         K = self._stages(X.shape[0])
         h = opt.dt
         t = opt.t_start + k * h
-        system.time = t
-        system.evaluate(t, X, hit_step=k)
-        if opt.check_finite:
-            system.check(t, X)
-        if k % opt.log_every == 0:
-            system.record(sinks, t)
+        _grid_point(system, k, t, X, sinks)
         system.derivatives(t, K[0])
         system.advance_held(t, k)
         for s in range(1, tab.stages):
@@ -476,6 +466,17 @@ class SolveIvp(Integrator):
         if n % opt.log_every == 0:
             system.record(sinks, t)
         system.X_final = X
+
+
+def _grid_point(system: System, k: int, t: float, X: np.ndarray, sinks: Sequence[Sink]) -> None:
+    """At grid point k (time t, state X): every output (held blocks at their hits), the finite
+    check and, at a log time, the sinks."""
+    system.time = t
+    system.evaluate(t, X, hit_step=k)
+    if system.opt.check_finite:
+        system.check(t, X)
+    if k % system.opt.log_every == 0:
+        system.record(sinks, t)
 
 
 def integrator_for(opt: SolverOptions) -> Integrator:

@@ -8,7 +8,7 @@ import pytest
 
 from quadform import Simulator, SolverOptions
 from quadform_blocks.plant import thrust_direction
-from tests.support.mcap import DT, bodies, formation
+from tests.support.mcap import DT, bodies, formation, message_class
 
 
 def _rotate(q: tuple[float, float, float, float], v: np.ndarray) -> np.ndarray:
@@ -29,14 +29,6 @@ def test_quaternion_rotates_body_z_like_the_plant(angles):
     np.testing.assert_allclose(_rotate(qy, np.array([1.0, 0.0, 0.0])), [math.cos(angles[2]), math.sin(angles[2]), 0.0], atol=1e-12)
 
 
-def _message_class(fds: bytes, name: str):
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-
-    pool = descriptor_pool.DescriptorPool()
-    for f in descriptor_pb2.FileDescriptorSet.FromString(fds).file:
-        pool.Add(f)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
-
 
 def test_block_messages_decode_with_protobuf_and_back():
     """A block message (t, scalar, 3-vector, other vector) and a flat message of doubles (the
@@ -45,8 +37,8 @@ def test_block_messages_decode_with_protobuf_and_back():
     from quadform.mcaplog import schemas
 
     ports = [("F", ()), ("p", (3,)), ("eta1", (2,)), ("k", (20,)), ("big", (1,))]
-    Block = _message_class(schemas.block_descriptor_set("Ctrl", ports), "quadform.Ctrl")
-    Flat = _message_class(schemas.doubles_descriptor_set("test.Flat", ("a", "b", "c")), "test.Flat")
+    Block = message_class(schemas.block_descriptor_set("Ctrl", ports), "quadform.Ctrl")
+    Flat = message_class(schemas.doubles_descriptor_set("test.Flat", ("a", "b", "c")), "test.Flat")
     rng = np.random.default_rng(1)
     V = rng.normal(size=(5, 30)) * 10.0 ** rng.integers(-300, 300, size=(5, 30))
     V[0, 3] = -0.0
@@ -112,7 +104,7 @@ def test_engine_scene_of_plain_bodies_is_what_foxglove_objects_encode():
     assert not sb.has_dynamic
     rows = np.random.default_rng(2).normal(size=(4, 1 + sum(s.port.size for s in sigs)))
     ns = [0, 7, 1_000_000_000, 3_000_000_001]
-    FT = _message_class(FrameTransforms.get_schema().data, "foxglove.FrameTransforms")
+    FT = message_class(FrameTransforms.get_schema().data, "foxglove.FrameTransforms")
     car, goal = scene.bodies
     for row, t, tf in zip(rows, ns, sb.transforms(rows, ns)):
         ts = Timestamp(t // 10**9, t % 10**9)
@@ -124,7 +116,7 @@ def test_engine_scene_of_plain_bodies_is_what_foxglove_objects_encode():
                                translation=Vector3(x=row[goal.p[0]], y=row[goal.p[1]], z=row[goal.p[2]]),
                                rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))]
         assert FT.FromString(tf) == FT.FromString(FrameTransforms(transforms=want).encode())
-    SU = _message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
+    SU = message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
     models = SU.FromString(sb.models(5))
     assert [(e.id, e.frame_id, e.frame_locked, len(e.cubes), e.texts[0].text) for e in models.entities] == \
         [("vehicle/car", "car", True, 2, "car"), ("vehicle/goal", "goal", True, 2, "goal")]
@@ -162,7 +154,7 @@ def test_a_decorator_adds_topics_entities_and_reshapes_models():
     sb = SceneBuilder(scene)
     assert sb.has_dynamic
     rows = np.random.default_rng(4).normal(size=(3, 1 + sum(s.port.size for s in sigs)))
-    SU = _message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
+    SU = message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
     for row, dyn in zip(rows, sb.dynamic(rows, [0, 1, 2])):
         (ent,) = SU.FromString(dyn).entities
         line = ent.lines[0]

@@ -10,6 +10,7 @@ import pytest
 
 import quadform
 from tests.support.fingerprint import mcap_digest
+from tests.support.mcap import message_class
 from tests.support.paths import DATA, SCENARIOS
 
 
@@ -24,14 +25,6 @@ def test_iv_a_log_has_the_reference_message_data_on_every_topic(tmp_path):
     changed = sorted(t for t in ref if got[t] != ref[t])
     assert not changed, f"message data changed on {changed}"
 
-
-def _message_class(fds: bytes, name: str):
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-
-    pool = descriptor_pool.DescriptorPool()
-    for f in descriptor_pb2.FileDescriptorSet.FromString(fds).file:
-        pool.Add(f)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
 
 
 def test_formation_decorator_is_registered_as_a_plugin():
@@ -79,8 +72,8 @@ def test_formation_scene_messages_are_what_foxglove_objects_encode():
     rows[1, thrust["plant1"]] = -2.0  # no negative arrow
     rows[2, plant2.p] = rows[2, leader.p] + 1.0  # inside r_a: a red link
     ns = [0, 5, 999_999_999, 1_000_000_000, 12_345_678_901, 20_000_000_000]
-    FT = _message_class(FrameTransforms.get_schema().data, "foxglove.FrameTransforms")
-    SU = _message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
+    FT = message_class(FrameTransforms.get_schema().data, "foxglove.FrameTransforms")
+    SU = message_class(SceneUpdate.get_schema().data, "foxglove.SceneUpdate")
     v3 = lambda row, c: Vector3(x=float(row[c[0]]), y=float(row[c[1]]), z=float(row[c[2]]))  # noqa: E731
     p3 = lambda row, c: Point3(x=float(row[c[0]]), y=float(row[c[1]]), z=float(row[c[2]]))  # noqa: E731
     h = math.sqrt(0.5)

@@ -184,3 +184,13 @@ def wait_for_line(proc: subprocess.Popen, prefix: str, timeout: float = 120.0) -
     err = proc.stderr.read() if proc.stderr else ""
     proc.kill()
     pytest.fail(f"child never printed {prefix!r}; stderr:\n{err}")
+
+
+def message_class(fds: bytes, name: str):
+    """The protobuf message class ``name`` from a serialized FileDescriptorSet (to decode a log)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    pool = descriptor_pool.DescriptorPool()
+    for f in descriptor_pb2.FileDescriptorSet.FromString(fds).file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
