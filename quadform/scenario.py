@@ -102,14 +102,15 @@ def load_scenario(source: str | Path | dict, overrides: Iterable[str] | dict = (
         _top_mapping(top, file)
         base = Path(base_dir) if base_dir else path.resolve().parent
         doc = load_layers(path, find_scenario)
+    # the log records the scenario as its files give it (layers merged); the --set values reach
+    # it through the resolved parameters (so that, e.g., solver.engine leaves the log unchanged)
+    text = format_resolved(doc, with_origins=False)
     items = list(overrides.items()) if isinstance(overrides, dict) else [parse_override(o, file) for o in overrides]
     for key, value in items:
         doc = merge(doc, _override_layer(key, value, doc), "")
     for spec in [doc, *((doc.get("subsystems") or {}).values() if isinstance(doc.get("subsystems"), dict) else ())]:
         prune_wires(spec)
-    ctx = _Ctx(file, base)
-    text = format_resolved(doc, with_origins=False)
-    return _build_scenario(doc, ctx, text)
+    return _build_scenario(doc, _Ctx(file, base), text)
 
 
 def _top_mapping(doc: Any, file: str) -> Any:

@@ -76,12 +76,13 @@ def test_run_prints_one_row_per_follower(capsys):
 
 
 def test_schema_fragments_accept_the_shipped_scenarios_and_reject_bad_entries():
-    from quadform.layering import format_resolved
+    from quadform.layering import format_resolved, load_layers
+    from quadform.shipped import find_scenario
     from quadform.scenario import load_scenario
 
     for path in sorted(SCENARIOS.glob("*.yaml")):
-        raw = yaml.safe_load(path.read_text())
-        if "scenario" in raw or "blocks" not in raw and "extends" not in raw:
+        merged = load_layers(path, find_scenario)
+        if "scenario" in merged or "blocks" not in merged:
             continue  # a sweep, or the followers library
         doc = yaml.safe_load(format_resolved(load_scenario(path).doc, with_origins=False))  # layers merged
         for section in (FORMATION, SUMMARY):
