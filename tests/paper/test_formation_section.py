@@ -77,8 +77,8 @@ def test_run_prints_one_row_per_follower(capsys):
 
 def test_schema_fragments_accept_the_shipped_scenarios_and_reject_bad_entries():
     from quadform.layering import format_resolved, load_layers
-    from quadform.shipped import find_scenario
     from quadform.scenario import load_scenario
+    from quadform.shipped import find_scenario
 
     for path in sorted(SCENARIOS.glob("*.yaml")):
         merged = load_layers(path, find_scenario)
