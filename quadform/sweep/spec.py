@@ -141,6 +141,8 @@ class _Loc:
     def err(self, msg: str, node: Any = None, key: Any = None) -> SweepError:
         from ..yamlio import origin
 
+        if isinstance(node, _Item):  # a list item: where the list's layer wrote it
+            node, key = node.parent, node.index
         f, line = origin(node, key)  # the layer (file) that wrote the value
         return SweepError(msg, f or self.file, line or None)
 

@@ -8,13 +8,14 @@ import yaml
 
 from quadform import formats
 from quadform.formats import scenario_schema
-from quadform.layering import format_resolved
+from quadform.layering import format_resolved, load_layers
 from quadform.scenario import load_scenario
+from quadform.shipped import find_scenario
 from tests.support.paths import ROOT
 
 SCHEMA = scenario_schema()
 SCENARIOS = [p for p in sorted((ROOT / "scenarios").glob("*.yaml"))
-             if "scenario" not in (yaml.safe_load(p.read_text()) or {}) and p.stem != "followers"]
+             if "blocks" in (merged := load_layers(p, find_scenario)) and "scenario" not in merged]  # not sweeps, libraries
 
 
 def test_schema_is_a_valid_draft_2020_12_schema():
