@@ -41,7 +41,7 @@ from .block import Block
 from .diagram import BuiltDiagram, Diagram
 from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError
 from .formats import whole_multiple
-from .layering import format_resolved, load_layers, materialize, merge, override_layer, prune_wires, read_file, replace_block_layer, resolve_doc
+from .layering import format_resolved, load_layers, merge, override_layer, prune_wires, replace_block_layer, resolve_doc
 from .params import Param
 from .result import Result
 from .simulator import Simulator, Sink, SolverOptions
@@ -85,10 +85,9 @@ def load_scenario(source: str | Path | dict, overrides: Iterable[str] | dict = (
 
     if isinstance(source, dict):
         file = "<dict>"
-        top = materialize(load_yaml(yaml.safe_dump(_plain(source), sort_keys=False), file), "")
+        top = load_yaml(yaml.safe_dump(_plain(source), sort_keys=False), file)  # located like a file
         base = Path(base_dir) if base_dir else Path.cwd()
-        doc = _top_mapping(top, file)
-        doc = resolve_doc(doc, base, find_scenario, file)
+        doc = resolve_doc(_top_mapping(top, file), base, find_scenario, file)
     elif isinstance(source, str) and "\n" in source:
         file = "<text>"
         base = Path(base_dir) if base_dir else Path.cwd()
@@ -98,8 +97,6 @@ def load_scenario(source: str | Path | dict, overrides: Iterable[str] | dict = (
         if not path.exists() and find_scenario(str(source)) is not None:
             path = find_scenario(str(source))  # type: ignore[assignment]
         file = str(path)
-        top = read_file(path)
-        _top_mapping(top, file)
         base = Path(base_dir) if base_dir else path.resolve().parent
         doc = load_layers(path, find_scenario)
     # the log records the scenario as its files give it (layers merged); the --set values reach
