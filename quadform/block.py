@@ -6,6 +6,14 @@ and, if it has continuous state, ``derivatives(t, x, u, p)``; a discrete block h
 tuple of the input values in declaration order (a float-like 0-d array for a scalar port, a 1-d
 array for a vector port), ``p`` the namedtuple of resolved parameters. Blocks know nothing of
 YAML, logging or FMI; ports and state are declared once, in ``setup``, as in Drake.
+
+Events (``quadform.events``): a block may declare zero-crossing functions
+(``declare_indicators``) computed by ``indicators(t, x, u, p)``; the engine locates the time at
+which one changes sign inside a step and calls ``handle_event`` there, which may reset the
+block's continuous state (a bounce) or end the run (``quadform.errors.Terminated``). A block can
+also announce time events (``next_event_time``) and ask for event handling at the end of a step
+(``step_completed``; FMI's step events). Like Drake's witness functions: declared once,
+evaluated by the engine, acted on by the block.
 """
 from __future__ import annotations
 
@@ -41,6 +49,8 @@ class Block:
         self.state_names: list[str] = []
         #: None for continuous time; a period in s for a discrete block
         self.sample_time: float | None = None
+        #: names of the zero-crossing functions (``declare_indicators``)
+        self.indicator_names: list[str] = []
         ptype = Block._ptype_cache.setdefault(type(self), params_type(self._kind_name(), self.params))
         self.p = resolve_params(self.params, params, f"block {name!r} ({self._kind_name()})", ptype)
         self.setup(self.p)
@@ -83,6 +93,13 @@ class Block:
             raise ParamError(f"block {self.name!r}: sample_time must be > 0, got {sample_time}")
         self.sample_time = sample_time
 
+    def declare_indicators(self, names: Sequence[str]) -> None:
+        """Declare zero-crossing functions (``indicators`` computes them; see ``quadform.events``).
+
+        An event fires where one changes domain between ``z > 0`` and ``z <= 0`` (as in FMI).
+        """
+        self.indicator_names = [str(n) for n in names]
+
     # -- behaviour (pure) ----------------------------------------------------------------
     def output(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple:
         """Values of all outputs, in declaration order."""
@@ -103,6 +120,37 @@ class Block:
         are known (e.g. to start a command filter at the virtual control it filters).
         """
         return x0
+
+    # -- events (quadform.events); the defaults: a block without events ---------------------
+    #: whether ``step_completed`` must be called at the end of every step (FMI step events)
+    needs_step_completed: bool = False
+    #: whether the block may announce time events (``next_event_time``)
+    has_time_events: bool = False
+
+    def indicators(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
+        """The values of the declared zero-crossing functions at (t, x, u)."""
+        raise NotImplementedError(f"{type(self).__name__}.indicators")
+
+    def handle_event(self, t: float, x: np.ndarray, u: tuple, p: Any, cause: Any) -> np.ndarray | None:
+        """Act on an event at t (``cause``: a ``quadform.events.Cause``); the new continuous
+        state, or None if it is unchanged. Raise ``quadform.errors.Terminated`` to end the run."""
+        return None
+
+    def next_event_time(self) -> float | None:
+        """The time of the next time event this block announces (None: none)."""
+        return None
+
+    def step_completed(self, t: float, x: np.ndarray, u: tuple, p: Any) -> bool:
+        """Called at the end of every step (``needs_step_completed``); True asks for event handling now."""
+        return False
+
+    @property
+    def n_indicators(self) -> int:
+        return len(self.indicator_names)
+
+    @property
+    def has_events(self) -> bool:
+        return bool(self.indicator_names) or self.has_time_events or self.needs_step_completed
 
     def kernel(self) -> "Kernel | None":
         """The compilable form of this block (``quadform.kernel.Kernel``), or None.

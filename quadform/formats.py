@@ -146,6 +146,8 @@ SOLVER = Table("solver", "how the diagram is integrated", (
     Key("atol", "number", "solve_ivp absolute tolerance", default=SolverOptions.atol, positive=True),
     Key("max_step", "number", "solve_ivp largest step in s", default=SolverOptions.max_step, positive=True),
     Key("check_finite", "bool", "stop with an error naming the first non-finite state", default=SolverOptions.check_finite),
+    Key("event_tol", "number", "width in s of the bracket a zero crossing is located to (quadform.events)",
+        default=SolverOptions.event_tol, positive=True),
     Key("engine", "enum", "auto: the compiled fast path (numba) when every block has a kernel and the method "
         "is rk4, else Python; compiled: require it; python: the interpreted engine", default=SolverOptions.engine, choices=ENGINES),
 ), "{method: rk4}")

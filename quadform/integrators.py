@@ -27,10 +27,14 @@ denominator d (RK4: 1, 2, 2, 1 over 6) and ``combination`` is the expression, in
 evaluation order is used: the step is ``X + (h / d) * combination``. For RK4,
 ``(k0 + 2*(k1 + k2)) + k3``.
 
-Room for events (next issue): every integrator calls ``on_boundary(k, t, X)`` (if set) with the
-state after initialisation and at the end of every step (``FixedStep``) or segment
-(``SolveIvp``); event functions will be evaluated and located there. A run with a boundary hook
-runs in Python (the compiled path has no such callback).
+Events (``quadform.events``): at every grid point of a fixed-step run whose diagram has event
+blocks, ``_grid_point`` calls ``System.grid_events(k, t, X)`` after the evaluation and before the
+log row; that is where zero crossings of the step just taken are found and located (by
+``FixedStep.substep``: one step of the tableau of any length from any point, without the held
+blocks' hits), where time and step events are handled, and where the step is redone in pieces
+when an event splits it. ``SolveIvp`` does not locate events (a run with event blocks must use
+``rk4``). Every integrator also calls ``on_boundary(k, t, X)`` (if set) with the state after
+initialisation and at the end of every step or segment; a run with a boundary hook runs in Python.
 """
 from __future__ import annotations
 
@@ -83,6 +87,8 @@ class SolverOptions:
     atol: float = 1e-9
     max_step: float = math.inf
     check_finite: bool = True
+    #: width of the bracket a zero crossing is located to [s] (``quadform.events``)
+    event_tol: float = 1e-10
     #: auto (compiled when every block has a kernel and method is rk4), compiled, python
     engine: str = "auto"
 
@@ -315,6 +321,11 @@ class System(Protocol):
     def check(self, t: float, X: np.ndarray) -> None: ...
     def record(self, sinks: Sequence[Sink], t: float) -> None: ...
 
+    #: whether any block has events (zero crossings, time or step events)
+    has_events: bool
+
+    def grid_events(self, k: int, t: float, X: np.ndarray) -> None: ...
+
 
 Progress = Callable[[float], None]
 #: ``on_boundary(k, t, X)``: the state X at t = t_start + k h, at a step / segment boundary
@@ -399,6 +410,24 @@ class FixedStep(Integrator):
             system.derivatives(ts, K[s])
         X += (h / tab.denominator) * K[tab.combine_rows(K)]
 
+    def substep(self, system: System, t: float, X: np.ndarray, h: float) -> np.ndarray:
+        """One step of the tableau from (t, X) over any h, held blocks holding (no hits, no log).
+
+        The arithmetic of ``step`` (for t = t_k, h = dt the same bits, held outputs aside): what
+        event location integrates with (``quadform.events``). Returns a new array.
+        """
+        tab, Xe = self.tableau, system.Xe
+        assert tab is not None
+        K = self._stages(X.shape[0])
+        system.evaluate(t, X)
+        system.derivatives(t, K[0])
+        for s in range(1, tab.stages):
+            ts = tab.stage_time(t, h, s)
+            tab.stage_state_into(K, X, h, s, out=Xe)
+            system.evaluate(ts)
+            system.derivatives(ts, K[s])
+        return X + (h / tab.denominator) * K[tab.combine_rows(K)]
+
 
 class SolveIvp(Integrator):
     """scipy's ``solve_ivp`` (``method`` one of ``IVP_METHODS``), logging on the step grid.
@@ -475,6 +504,8 @@ def _grid_point(system: System, k: int, t: float, X: np.ndarray, sinks: Sequence
     system.evaluate(t, X, hit_step=k)
     if system.opt.check_finite:
         system.check(t, X)
+    if system.has_events:
+        system.grid_events(k, t, X)
     if k % system.opt.log_every == 0:
         system.record(sinks, t)
 

@@ -11,6 +11,8 @@ Calling convention (u_i are the block's inputs in declaration order, y_j its out
     output(t, x, u_1, ..., u_n, P, y_1, ..., y_m, dx) -> int      # fused=True: also dx/dt
     derivatives(t, x, u_1, ..., u_n, P, dx) -> int
     update(t, x, u_1, ..., u_n, P, x_next) -> int
+    indicators(t, x, u_1, ..., u_n, P, z) -> int                   # zero-crossing functions into z
+    step_completed(t, x, u_1, ..., u_n, P) -> int                   # 0, or EVENT_REQUESTED
 
 The parameter names are part of the contract: u_i and y_j are spelled as the ports are named
 (``add_input`` / ``add_output``), in declaration order, so that a kernel cannot silently take
@@ -64,12 +66,20 @@ class Kernel:
     update: Callable | None = None
     #: ``output`` also writes dx/dt (computed once per stage, e.g. the proposed controller)
     fused: bool = False
+    #: the block's zero-crossing functions (``Block.indicators``) -- see ``quadform.events``
+    indicators: Callable | None = None
+    #: FMI step events (``Block.step_completed``): returns 0 or ``EVENT_REQUESTED``
+    step_completed: Callable | None = None
+
+
+#: what ``Kernel.step_completed`` returns when the block wants event handling now
+EVENT_REQUESTED = -1
 
 
 # -- the contract: argument names -----------------------------------------------------------
 #: argument names of the calling convention that ports cannot take unchanged
-RESERVED = ("t", "x", "P", "dx", "x_next")
-_KINDS = ("output", "derivatives", "update")
+RESERVED = ("t", "x", "P", "dx", "x_next", "z")
+_KINDS = ("output", "derivatives", "update", "indicators", "step_completed")
 
 
 def port_arguments(inputs: Iterable[str], outputs: Iterable[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -95,6 +105,10 @@ def kernel_arguments(inputs: Sequence[str], outputs: Sequence[str], what: str, f
         return ("t", "x", *ins, "P", "dx")
     if what == "update":
         return ("t", "x", *ins, "P", "x_next")
+    if what == "indicators":
+        return ("t", "x", *ins, "P", "z")
+    if what == "step_completed":
+        return ("t", "x", *ins, "P")
     raise ValueError(f"kernel function kind must be one of {', '.join(_KINDS)}, got {what!r}")
 
 
@@ -118,7 +132,8 @@ _verified: set[tuple[Callable, tuple[str, ...]]] = set()
 def check_kernel(block: Any, k: Kernel, path: str | None = None) -> None:
     """Raise BuildError if a function of ``k`` does not take the arguments ``block``'s ports give.
 
-    Compares the parameter names of ``k.output`` / ``k.derivatives`` / ``k.update`` (by
+    Compares the parameter names of ``k.output`` / ``k.derivatives`` / ``k.update`` /
+    ``k.indicators`` / ``k.step_completed`` (by
     ``inspect.signature``) with ``kernel_arguments`` of the block's ports; ``path`` names the block
     in the message (default: its name). Verified (function, arguments) pairs are remembered.
     """

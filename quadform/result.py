@@ -60,6 +60,8 @@ class Result:
     summary: dict[str, Any] = field(default_factory=dict)
     #: the error that ended the run early (None if it completed)
     error: Any = None
+    #: the events handled during the run (``quadform.events.Event``), in time order
+    events: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._index = {s.path: s for s in self.signals}

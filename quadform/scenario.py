@@ -232,7 +232,8 @@ def _solver_options(doc: dict, ctx: _Ctx) -> SolverOptions:
     solver = formats.SOLVER.read(doc.get("solver"), ctx.err)
     return SolverOptions(t_stop=stop, dt=step, t_start=start, method=solver["method"], ivp_method=solver["ivp_method"],
                          check_finite=solver["check_finite"], engine=solver["engine"], rtol=solver["rtol"],
-                         atol=solver["atol"], max_step=solver["max_step"])
+                         atol=solver["atol"], max_step=solver["max_step"],
+                         event_tol=solver["event_tol"])
 
 
 def _log_spec(doc: dict, ctx: _Ctx, opt: SolverOptions) -> tuple[int, list[str]]:

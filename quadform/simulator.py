@@ -19,6 +19,7 @@ or ``SolveIvp``, the ``Simulator.integrator`` of a run) or to the compiled drive
 ``check(t, X)``                   SimulationError naming the first non-finite state / output
 ``record(sinks, t)``              the signal buffer to the sinks
 ``replay(index, what, t)``        one block's method as the hot loop calls it: its error, or None
+``grid_events(k, t, X)``          events at grid point k (``quadform.events``; ``has_events``)
 ``time``                          the start of the step in progress (reported on SIGINT)
 
 The modules import one way only: ``integrators`` <- ``compiled`` <- ``simulator`` (this module
@@ -36,7 +37,8 @@ from .block import Block, CoSimBlock
 from .compiled import CompiledRun, why_not
 from .diagram import BuiltDiagram
 from .errors import ParamError, QuadformError, SimulationError
-from .integrators import Integrator, Sink, SolverOptions, integrator_for, whole_multiple
+from .events import EventEngine
+from .integrators import FixedStep, Integrator, Sink, SolverOptions, integrator_for, whole_multiple
 from .kernel import check_kernel
 from .ports import Port
 from .result import Result, SignalInfo
@@ -72,6 +74,8 @@ class Simulator:
         self.time = options.t_start
         self._layout()
         self._check_kernels()
+        #: the run's event handling (``quadform.events``), None if no block has events
+        self.events: EventEngine | None = EventEngine(self, options.event_tol) if self.has_events else None
 
     # -- layout ---------------------------------------------------------------------------
     def _layout(self) -> None:
@@ -115,6 +119,8 @@ class Simulator:
             self.slots.append(slot)
         self.cont = [s for s in self.slots if s.kind == "continuous" and s.block.n_states]
         self.held = [s for s in self.slots if s.kind != "continuous"]
+        #: whether any block has events (zero crossings, time or step events)
+        self.has_events = any(s.block.has_events for s in self.slots)
 
     def _period(self, path: str, sample_time: float) -> int:
         k = whole_multiple(sample_time, self.opt.dt)
@@ -197,6 +203,11 @@ class Simulator:
             except Exception as e:
                 raise _block_failure(s, "update", t, e)
 
+    def grid_events(self, k: int, t: float, X: np.ndarray) -> None:
+        """Events at grid point k (``quadform.events.EventEngine.at_grid``); X updated in place."""
+        assert self.events is not None
+        self.events.at_grid(k, t, X)
+
     def replay(self, index: int, what: str, t: float) -> SimulationError | None:
         """Call ``what`` (output / derivatives / update) of block ``slots[index]`` as the hot loop
         does, on the current buffers; the SimulationError it raises, or None.
@@ -210,6 +221,10 @@ class Simulator:
                 s.block.output(t, s.x_view, s.u, s.block.p)
             elif what == "derivatives":
                 s.block.derivatives(t, s.x_view, s.u, s.block.p)
+            elif what == "indicators":
+                s.block.indicators(t, s.x_view, s.u, s.block.p)
+            elif what == "step_completed":
+                s.block.step_completed(t, s.x_view, s.u, s.block.p)
             else:
                 s.block.update(t, s.x_view, s.u, s.block.p)
         except Exception as e:
@@ -269,6 +284,12 @@ class Simulator:
         self.time = opt.t_start
         wall0 = _time.perf_counter()
         error: SimulationError | None = None
+        if self.events is not None:
+            if not isinstance(self.integrator, FixedStep):
+                bad = next(s.path for s in self.events.slots)
+                raise ParamError(f"block {bad!r} has events, which are located by the fixed-step engine only: "
+                                 f"use solver method rk4 (got {opt.method!r})")
+            self.events.start(sinks)
         engine, reason = self.engine()
         compiled = None
         if engine == "compiled":
@@ -312,7 +333,10 @@ class Simulator:
             run_meta["engine_reason"] = reason
         if compiled is not None:
             run_meta["engine_cache"] = str(compiled.path)
+        if self.events is not None:
+            run_meta["events"] = self.events.summary()
         result = recorder.result(self.diagram.aliases, run_meta, wall)
+        result.events = list(self.events.events) if self.events is not None else []
         result.error = error
         summary: dict[str, Any] | None = None
         if summarize is not None and result.t.size:
