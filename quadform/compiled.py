@@ -80,7 +80,7 @@ from .sampled import SampledBlock
 #: simulation time run per call of the compiled function (sinks get rows between calls)
 CHUNK_SECONDS = 0.5
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 5
+GENERATOR_VERSION = 6
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -131,6 +131,7 @@ class Target(System, Protocol):
     S: np.ndarray
     XD: np.ndarray
     integrator: Integrator
+    events: Any  # quadform.events.EventEngine | None
 
     def replay(self, index: int, what: str, t: float) -> SimulationError | None: ...
 
@@ -173,6 +174,10 @@ def kernel_of(block: Block, path: str | None = None) -> tuple[Kernel | None, str
         return k, "sampled", None
     if k.output is None:
         return None, "", "has an incomplete kernel (no output function)"
+    if block.n_indicators and k.indicators is None:
+        return None, "", "has zero-crossing functions but its kernel has no indicators function"
+    if block.needs_step_completed and k.step_completed is None:
+        return None, "", "needs step_completed but its kernel has no step_completed function"
     if block.is_discrete:
         if block.n_states and k.update is None:
             return None, "", "has an incomplete kernel (discrete block without update)"
@@ -245,7 +250,7 @@ class Plan:
         L: list[str] = []
         kern_names: dict[tuple[int, str], str] = {}
         for s in self.slots:
-            for what in ("output", "derivatives", "update"):
+            for what in ("output", "derivatives", "update", "indicators", "step_completed"):
                 if getattr(s.kernel, what) is not None:
                     kern_names[(s.index, what)] = f"K{s.index}_{what[:3]}"
         self.kernel_globals = {name: getattr(self.slots[i].kernel, what) for (i, what), name in kern_names.items()}
@@ -260,7 +265,7 @@ class Plan:
                     f"{ind}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = {what}",
                     f"{ind}    return"]
 
-        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, P"
+        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P"
         head = ["import math", "import numpy as np", "import numba", "from quadform.borrow import borrowed", "",
                 "", "@numba.njit(cache=True, error_model='numpy', nogil=True)",
                 f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}):",
@@ -333,6 +338,7 @@ class Plan:
               f"{I}        if acc != acc:",
               f"{I}            info[0] = -1; info[1] = k; info[2] = 0; info[3] = -1; info[4] = nrow; info[5] = 3",
               f"{I}            return",
+              *self._event_lines(I + "    ", call, fail),
               f"{I}    for i in range(nx):  # backup of the step's start, for the replay of a failure",
               f"{I}        Xb[i] = X[i]",
               f"{I}    for i in range(nxd):",
@@ -379,6 +385,45 @@ class Plan:
               "    info[0] = 0; info[1] = k1; info[4] = nrow",
               ""]
         return "\n".join(L) + "\n"
+
+    def _event_lines(self, I: str, call: Callable, fail: Callable) -> list[str]:
+        """Grid point k (stage 0, after the non-finite check): the event checks of quadform.events.
+
+        Indicators into Z; a domain change against Zp (grid point k-1) or the grid point of the
+        next time event (``ev[0]``) returns to Python (info[0] = -2, info[6] = 1); then each
+        step_completed kernel, in order; one asking for an event returns (info[6] = 2, info[7]:
+        its position). ``ev[1]``: the checks at k0 were made by Python (skip them).
+        """
+        ind = [s for s in self.slots if s.kernel.indicators is not None and s.block.n_indicators]
+        stp = [s for s in self.slots if s.kernel.step_completed is not None and s.block.needs_step_completed]
+        if not ind and not stp and not any(s.block.has_events for s in self.slots):
+            return []
+        events = self.sim.events
+        assert events is not None
+        L = [f"{I}if not (k == k0 and ev[1] != 0):  # -- events (quadform.events)"]
+        J = I + "    "
+        for s in ind:
+            sl = events.z_slices[s.index]
+            z = f"z_{sl.start}_{sl.stop}"
+            L.append(f"{J}{z} = Z[{sl.start}:{sl.stop}]")
+            L.append(f"{J}st_ = {call(s, 'indicators', s.x, [z])}  # {s.path}")
+            L += fail(J, s, 4)
+        L += [f"{J}if k > 0:",
+              f"{J}    cross = k == ev[0]",
+              f"{J}    for i in range({events.nz}):",
+              f"{J}        if (Z[i] > 0.0) != (Zp[i] > 0.0):",
+              f"{J}            cross = True",
+              f"{J}    if cross:",
+              f"{J}        info[0] = -2; info[1] = k; info[4] = nrow; info[6] = 1",
+              f"{J}        return"]
+        for pos, s in enumerate(stp):
+            L.append(f"{J}st_ = {call(s, 'step_completed', s.x, [])}  # {s.path}")
+            L += [f"{J}if st_ == -1:",
+                  f"{J}    info[0] = -2; info[1] = k; info[4] = nrow; info[6] = 2; info[7] = {events.step_slots.index(events.sim.slots[s.index])}",
+                  f"{J}    return"]
+            L += fail(J, s, 5)
+        L += [f"{J}for i in range({events.nz}):", f"{J}    Zp[i] = Z[i]"]
+        return L
 
     def _coefficients(self) -> list[tuple[str, float]]:
         """(variable name, a_sj) of every nonzero entry of A: the variable holds a_sj h."""
@@ -534,14 +579,22 @@ class CompiledRun:
         self.steps = max(1, int(round(CHUNK_SECONDS / opt.dt)))
         self.LOG = np.zeros((self.steps // opt.log_every + 2, ns))
         self.LOGT = np.zeros(self.LOG.shape[0])
-        self.info = np.zeros(6, dtype=np.int64)
+        self.info = np.zeros(8, dtype=np.int64)
+        self.events = sim.events
+        if self.events is not None:  # the backups are the event engine's (a step redone from them)
+            self.Xb, self.Sb = self.events.Xb, self.events.Sb
+            self.Z, self.Zp = self.events.Z, self.events.Zp
+        else:
+            self.Z, self.Zp = np.zeros(0), np.zeros(0)
+        self.ev = np.array([-1, 0], dtype=np.int64)
         self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing
         self.load_time = _time.perf_counter() - t0
 
     def _call(self, k0: int, k1: int) -> None:
         sim, opt = self.sim, self.sim.opt
         self.fn(k0, k1, opt.n_steps, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X, sim.Xe, sim.XD,
-                sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info, self.P)
+                sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info, self.Z, self.Zp,
+                self.ev, self.P)
 
     def run(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
         sim, opt = self.sim, self.sim.opt
@@ -550,16 +603,27 @@ class CompiledRun:
         X[:] = sim.X0
         sim.initialize(X)  # Block.initialize in Python (once), exactly as the Python path
         k = 0
+        events, ev = self.events, self.ev
         while k <= n:
             k1 = min(n + 1, k + self.steps)
             info[:] = 0
+            if events is not None:
+                ev[0] = _event_step(events.next_time(), opt.t_start, h)
             try:
                 self._call(k, k1)
             except KeyboardInterrupt:
                 self._deliver(sinks, LOG, LOGT, int(info[4]))
                 sim.time = opt.t_start + k * h
                 raise
+            ev[1] = 0
             nrow = int(info[4])
+            if info[0] == -2 and events is not None:  # an event at grid point info[1]: quadform.events
+                self._deliver(sinks, LOG, LOGT, nrow)
+                k = int(info[1])
+                sim.time = t = opt.t_start + k * h
+                events.at_grid(k, t, X, resume=None if info[6] == 1 else int(info[7]))
+                ev[1] = 1  # the checks of grid point k are done
+                continue
             if info[0] != 0:
                 err, drop = self._failure(info, X, LOGT, nrow)
                 self._deliver(sinks, LOG, LOGT, nrow - drop)
@@ -589,7 +653,7 @@ class CompiledRun:
         if status > 0:
             ts = self.plan.tableau.stage_time(t, h, st)
             slot = sim.slots[index]
-            err = sim.replay(index, ("output", "derivatives", "update")[what], ts)
+            err = sim.replay(index, ("output", "derivatives", "update", "", "indicators", "step_completed")[what], ts)
             if err is None:
                 err = SimulationError(f"block {slot.path!r} ({type(slot.block).__name__}): its compiled kernel "
                                       f"returned status {status}, but its Python method gives a value", ts, block=slot.path)
@@ -631,6 +695,14 @@ class CompiledRun:
         except SimulationError as e:
             return e, 0
         return SimulationError("non-finite value", t), 0  # pragma: no cover - check always names one
+
+
+def _event_step(te: float | None, t0: float, h: float) -> int:
+    """The first grid point at or after the time event ``te`` (-1: none), as ``EventEngine.at_grid``
+    sees it: a time event within 1e-9 steps of a grid point belongs to that grid point."""
+    if te is None:
+        return -1
+    return max(0, int(np.ceil((te - t0) / h - 1e-9)))
 
 
 def generated_source(sim: Target) -> str:

@@ -44,7 +44,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .errors import ParamError, SimulationError
+from .errors import ParamError, SimulationError, Terminated
 from .integrators import SolverOptions
 
 #: default width of the bracket a zero crossing is located to [s]
@@ -288,11 +288,13 @@ class EventEngine:
             sim.time = t
             try:
                 x_new = s.block.handle_event(t, s.x_view.copy(), s.u, s.block.p, cause)
+            except Terminated as e:
+                if e.block is None:
+                    e.block = s.path
+                raise
             except SimulationError:
                 raise
             except Exception as e:
-                if type(e).__name__ == "Terminated":
-                    raise
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.handle_event) failed: "
                                       f"{type(e).__name__}: {e}", t, block=s.path) from e
             names = tuple(s.block.indicator_names[i] for i in cause.indicators)

@@ -61,6 +61,7 @@ from ..kernel import Kernel
 from ..params import Param
 from . import kernel as K
 from .loader import REAL_TYPES, FmuFile, open_fmu, port_name, port_unit, variable_unit
+from .me_events import FmuMeEvents
 
 log = logging.getLogger("quadform.fmu")
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -122,7 +123,7 @@ class _PortSpec:
         return len(self.variables)
 
 
-class FmuBlock(Block):
+class FmuBlock(FmuMeEvents, Block):
     """An FMU as a block (see the module docstring). ``kind: cs`` gives an ``FmuCoSimBlock``."""
 
     type_name = "fmu"
@@ -187,7 +188,6 @@ class FmuBlock(Block):
 
         fmpy.extract(str(f.path), self._unzipdir)
         self._buffers()
-        self._warn_unsupported()
         self._setup_kind(p)
 
     def _port_specs(self, port_map: Any) -> tuple[list[_PortSpec], list[_PortSpec]]:
@@ -295,22 +295,12 @@ class FmuBlock(Block):
         self._u_views = _views(self._ustage, self._in_specs)
         self._y_views = tuple(_views(self._ybuf, self._out_specs))
 
-    def _warn_unsupported(self) -> None:
-        md = self.fmu_file.md
-        if self.kind == "me":
-            me = md.modelExchange
-            if md.numberOfEventIndicators:
-                log.warning("%s: %d event indicators: state events are not located by the fixed-step engine",
-                            self._where, md.numberOfEventIndicators)
-            if getattr(me, "needsCompletedIntegratorStep", False):
-                log.warning("%s: the FMU wants completedIntegratorStep after each step; the engine does not report "
-                            "steps to blocks, so it is not called", self._where)
-
     def _setup_kind(self, p: Any) -> None:
         """ME: the FMU's continuous states become the block's state, initial values from the FMU."""
         md = self.fmu_file.md
         self._state_names = [d.variable.derivative.name if d.variable.derivative is not None else d.variable.name
                              for d in md.derivatives]
+        self._setup_events()
         fmu = self._instantiate(0.0)
         try:
             x0 = self._read_states(fmu, 0.0)
@@ -347,16 +337,9 @@ class FmuBlock(Block):
             fmu.enterInitializationMode() if f.fmi == 2 else fmu.enterInitializationMode(startTime=t0)
             call = f"fmi{f.fmi}ExitInitializationMode"
             fmu.exitInitializationMode()
-            if kind == "me":
-                for _ in range(100):  # event iteration at the initial time
-                    call = "fmi2NewDiscreteStates" if f.fmi == 2 else "fmi3UpdateDiscreteStates"
-                    info = fmu.newDiscreteStates() if f.fmi == 2 else fmu.updateDiscreteStates()
-                    if info[1]:
-                        raise SimulationError(f"FMU {self._where}: {call} asked to terminate the simulation", t0)
-                    if not info[0]:
-                        break
-                    if info[4]:
-                        log.warning("%s: the FMU has time events; the engine does not handle them", self._where)
+            if kind == "me":  # the event iteration at the initial time (records nextEventTime)
+                call = "fmi2NewDiscreteStates" if f.fmi == 2 else "fmi3UpdateDiscreteStates"
+                self._event_iteration(fmu, t0)
                 call = f"fmi{f.fmi}EnterContinuousTimeMode"
                 fmu.enterContinuousTimeMode()
         except FMICallException as e:
@@ -433,6 +416,7 @@ class FmuBlock(Block):
             h[K.H_VR_IN] = ctypes.addressof(self._in_vr)
             h[K.H_VR_OUT] = ctypes.addressof(self._out_vr)
             h[K.H_FMI] = v
+            self._bind_events(fmu)
             h[K.H_COMP] = c or 0  # last: nonzero marks the handles as ready
 
     def stop(self) -> None:
@@ -530,12 +514,14 @@ class FmuBlock(Block):
         """The compiled-path kernel: the same FMI calls from numba (``quadform.fmu.kernel``)."""
         ins = tuple(s.size if s.vector else 0 for s in self._in_specs)
         outs = tuple(s.size if s.vector else 0 for s in self._out_specs)
-        out_fn, der_fn = K.layout_kernel(ins, outs, [q.name for q in self.inputs], [q.name for q in self.outputs])
+        out_fn, der_fn, ind_fn, stc_fn = K.layout_kernel(ins, outs, [q.name for q in self.inputs],
+                                                         [q.name for q in self.outputs])
         o_u, o_y, o_dx, _ = self._float_offsets
         # addresses: the block keeps the arrays for as long as it lives (the kernel runs inside its run)
         P = K.FmuMeParams(int(self._ints.ctypes.data), int(self._floats.ctypes.data), self._nx, self._n_in, self._n_out,
-                        bool(self._out_needs_u), o_u, o_y, o_dx)
-        return Kernel(P, output=out_fn, derivatives=der_fn)
+                          bool(self._out_needs_u), o_u, o_y, o_dx, **self._event_params())
+        return Kernel(P, output=out_fn, derivatives=der_fn, indicators=ind_fn if self.n_indicators else None,
+                      step_completed=stc_fn if self.needs_step_completed else None)
 
 
 class FmuCoSimBlock(FmuBlock, CoSimBlock):

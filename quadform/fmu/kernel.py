@@ -48,15 +48,22 @@ N_HANDLES = 9
 I_VALID, I_FAIL = N_HANDLES, N_HANDLES + 3
 N_INTS = N_HANDLES + 5
 # which call failed (index into call_names)
-C_NOT_STARTED, C_SET_TIME, C_SET_X, C_SET_U, C_GET_Y, C_GET_DX = range(6)
+C_NOT_STARTED, C_SET_TIME, C_SET_X, C_SET_U, C_GET_Y, C_GET_DX, C_GET_Z, C_COMPLETED = range(8)
+# Events (quadform.fmu.me_events) use a third array, int64 ``evi``: the addresses of
+# fmiXGetEventIndicators and fmiXCompletedIntegratorStep, whether the FMU needs the latter, a
+# flag "no step completed yet" (the call at t_start is skipped), and the two flags that
+# completedIntegratorStep writes (enterEventMode, terminateSimulation; zeroed before the call).
+E_GET_Z, E_COMPLETED, E_NEEDS, E_FIRST, E_ENTER, E_TERM = range(6)
+N_EVENT_INTS = 6
 
 
 def call_names(fmi: int) -> tuple[str, ...]:
     """Names of the calls of the fail code for FMI version ``fmi``."""
     if fmi == 2:
-        return ("start", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2SetReal", "fmi2GetReal", "fmi2GetDerivatives")
+        return ("start", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2SetReal", "fmi2GetReal", "fmi2GetDerivatives",
+                "fmi2GetEventIndicators", "fmi2CompletedIntegratorStep")
     return ("start", "fmi3SetTime", "fmi3SetContinuousStates", "fmi3SetFloat64", "fmi3GetFloat64",
-            "fmi3GetContinuousStateDerivatives")
+            "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators", "fmi3CompletedIntegratorStep")
 
 
 def float_layout(nx: int, n_in: int, n_out: int) -> tuple[int, int, int, int]:
@@ -79,6 +86,9 @@ class FmuMeParams(NamedTuple):
     o_u: int  # offsets in floats (float_layout)
     o_y: int
     o_dx: int
+    evi: int = 0  # address of int64[N_EVENT_INTS] (events)
+    zf: int = 0  # address of float64[nz]: the event indicators as the FMU gave them
+    nz: int = 0
 
 
 def geti(P: Any, k: int) -> int:
@@ -184,7 +194,44 @@ def fmu_me_derivatives(t: float, x: Any, P: Any, dx: Any) -> int:
     return 0
 
 
-_CORE = (geti, seti, getf, setf, _fail, _values, _sync, fmu_me_output, fmu_me_derivatives)
+def fmu_me_indicators(t: float, x: Any, P: Any, z: Any) -> int:
+    """The event indicators into ``z`` (the inputs already staged): fmiXGetEventIndicators."""
+    st = _sync(t, x, P, True)
+    if st != 0:
+        return st
+    nz = P.nz
+    if nz > 0:
+        s = ccall(load_i64(P.evi + 8 * E_GET_Z), (geti(P, H_COMP), P.zf, np.int64(nz)))
+        if s > 1:
+            return _fail(P, C_GET_Z, s)
+        for i in range(nz):
+            z[i] = load_f64(P.zf + 8 * i)
+    return 0
+
+
+def fmu_me_step_completed(t: float, x: Any, P: Any) -> int:
+    """fmiXCompletedIntegratorStep at the end of a step (not at t_start): -1 if the FMU asks for
+    event mode or to terminate (quadform.kernel.EVENT_REQUESTED; the flags stay in ``evi``)."""
+    if load_i64(P.evi + 8 * E_NEEDS) == 0:
+        return 0
+    if load_i64(P.evi + 8 * E_FIRST) != 0:
+        store_i64(P.evi + 8 * E_FIRST, 0)
+        return 0
+    st = _sync(t, x, P, True)
+    if st != 0:
+        return st
+    store_i64(P.evi + 8 * E_ENTER, 0)
+    store_i64(P.evi + 8 * E_TERM, 0)
+    s = ccall(load_i64(P.evi + 8 * E_COMPLETED), (geti(P, H_COMP), np.int32(1), P.evi + 8 * E_ENTER, P.evi + 8 * E_TERM))
+    if s > 1:
+        return _fail(P, C_COMPLETED, s)
+    if load_i64(P.evi + 8 * E_ENTER) != 0 or load_i64(P.evi + 8 * E_TERM) != 0:
+        return -1
+    return 0
+
+
+_CORE = (geti, seti, getf, setf, _fail, _values, _sync, fmu_me_output, fmu_me_derivatives, fmu_me_indicators,
+         fmu_me_step_completed)
 _registered = False
 _lock = threading.Lock()
 _layouts: dict[tuple, tuple[Callable, Callable]] = {}
@@ -234,7 +281,9 @@ def _layout(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str]
                          f"{len(out_names)} output names for {len(outs)} outputs")
     u, y = port_arguments(in_names, out_names)
     taken = {"t", "x", "P", "dx", *u, *y}
-    g = {n: _fresh(n, taken) for n in ("fmu_me_output", "fmu_me_derivatives", "getf", "setf", "o", "oy", "i", "st")}
+    taken.add("z")
+    g = {n: _fresh(n, taken) for n in ("fmu_me_output", "fmu_me_derivatives", "fmu_me_indicators", "fmu_me_step_completed",
+                                       "getf", "setf", "o", "oy", "i", "st")}
     tag = hashlib.sha1(repr((ins, outs, u, y)).encode()).hexdigest()[:12]
     name_out, name_der = f"fmu_me_output_{tag}", f"fmu_me_derivatives_{tag}"
     o_, i_, setf_ = g["o"], g["i"], g["setf"]
@@ -265,14 +314,22 @@ def _layout(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str]
     L += ["    return 0", "", "",
           f"def {name_der}(t, x, {', '.join((*u, 'P', 'dx'))}):",
           *pack(),
-          f"    return {g['fmu_me_derivatives']}(t, x, P, dx)", ""]
-    helpers = {k: g[k] for k in ("fmu_me_output", "fmu_me_derivatives", "getf", "setf")}
+          f"    return {g['fmu_me_derivatives']}(t, x, P, dx)", "", "",
+          f"def fmu_me_indicators_{tag}(t, x, {', '.join((*u, 'P', 'z'))}):",
+          *pack(),
+          f"    return {g['fmu_me_indicators']}(t, x, P, z)", "", "",
+          f"def fmu_me_step_completed_{tag}(t, x, {', '.join((*u, 'P'))}):",
+          *pack(),
+          f"    return {g['fmu_me_step_completed']}(t, x, P)", ""]
+    helpers = {k: g[k] for k in ("fmu_me_output", "fmu_me_derivatives", "fmu_me_indicators", "fmu_me_step_completed",
+                                 "getf", "setf")}
     return "\n".join(L), name_out, name_der, helpers
 
 
 def layout_kernel(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str] = (),
-                  out_names: Sequence[str] = ()) -> tuple[Callable, Callable]:
-    """The (output, derivatives) kernel functions for a port layout (generated once per process)."""
+                  out_names: Sequence[str] = ()) -> tuple[Callable, Callable, Callable, Callable]:
+    """The (output, derivatives, indicators, step_completed) kernel functions for a port layout
+    (generated once per process)."""
     key = (ins, outs, tuple(in_names), tuple(out_names))
     with _lock:
         fns = _layouts.get(key)
@@ -282,11 +339,14 @@ def layout_kernel(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequenc
         from numba.extending import register_jitable
 
         src, name_out, name_der, helpers = _layout(ins, outs, in_names, out_names)
-        fns_by_name = {"fmu_me_output": fmu_me_output, "fmu_me_derivatives": fmu_me_derivatives, "getf": getf, "setf": setf}
+        fns_by_name = {"fmu_me_output": fmu_me_output, "fmu_me_derivatives": fmu_me_derivatives,
+                       "fmu_me_indicators": fmu_me_indicators, "fmu_me_step_completed": fmu_me_step_completed,
+                       "getf": getf, "setf": setf}
         ns: dict[str, Any] = {helpers[k]: fn for k, fn in fns_by_name.items()}
         ns["__name__"] = __name__
         exec(compile(src, f"<quadform.fmu.kernel {name_out}>", "exec"), ns)
-        fns = (ns[name_out], ns[name_der])
+        tag = name_out.rsplit("_", 1)[1]
+        fns = (ns[name_out], ns[name_der], ns[f"fmu_me_indicators_{tag}"], ns[f"fmu_me_step_completed_{tag}"])
         for fn in fns:
             fn.__quadform_source__ = src  # part of the compiled path's cache key
             fn.__quadform_sources__ = (__file__,)
