@@ -7,6 +7,11 @@ table, read from the freshly built library through ``qfModelInfo``, is the singl
 ``modelDescription.xml``. Each FMU carries its ``sources/`` (and, for FMI 3,
 ``sources/buildDescription.xml``) so that ``fmpy compile`` can rebuild it.
 
+The third-party-style test models of ``fmus/testmodels/`` (all but ``pointmass``) are built
+differently, as other tools' exports are: each ships hand-written ``fmi2/modelDescription.xml``
+and/or ``fmi3/modelDescription.xml`` (the versions it offers) and is compiled with the small
+framework of ``fmus/testmodels/common/`` (``tm.h``, ``tm_core.c``, ``tm_fmi<N>.c``).
+
 A build is skipped when the FMU exists and a hash of everything that goes into it (sources,
 FMI headers, compiler, flags, this file) is unchanged.
 """
@@ -32,7 +37,11 @@ from ..errors import QuadformError
 FMUS_DIR = Path(str(importlib.resources.files("quadform.fmu.sources")))
 COMMON = ("model_api.h", "instance.h", "instance.c")
 #: short name -> folder (relative to fmus/) holding model.c and model.h
-MODELS: dict[str, str] = {"quadrotor": "quadrotor", "pointmass": "testmodels/pointmass"}
+MODELS: dict[str, str] = {"quadrotor": "quadrotor", "pointmass": "testmodels/pointmass",
+                          **{m: f"testmodels/{m}" for m in ("bouncingball", "stair", "stopper", "typesdemo", "arrays",
+                                                            "tunable")}}
+#: the framework of the models with hand-written descriptions (fmus/testmodels/<model>/fmi<N>/)
+TM_COMMON = "testmodels/common"
 CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99", "-Wall", "-Wextra", "-ffp-contract=off", "-fvisibility=hidden")
 GENERATION_TOOL = "quadform.fmu.build"
 _ZIP_DATE = (2024, 1, 1, 0, 0, 0)  # fixed timestamps: the same sources give the same zip
@@ -235,11 +244,11 @@ def model_description(t: ModelTable, fmi: int, sources: Sequence[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def build_description(t: ModelTable, sources: Sequence[str]) -> str:
+def build_description(model_identifier: str, sources: Sequence[str]) -> str:
     """sources/buildDescription.xml (FMI 3) so that ``fmpy compile`` can rebuild the binary."""
     files = "\n".join(f"      <SourceFile name={quoteattr(f)}/>" for f in sources if f.endswith(".c"))
     return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f"  <BuildConfiguration modelIdentifier={quoteattr(t.name)}>\n"
+            f"  <BuildConfiguration modelIdentifier={quoteattr(model_identifier)}>\n"
             f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
             f"  </BuildConfiguration>\n</fmiBuildDescription>\n")
 
@@ -272,16 +281,61 @@ def default_out() -> Path:
     return Path(os.environ.get("QUADFORM_CACHE") or Path.home() / ".cache" / "quadform").expanduser() / "fmus"
 
 
+def _description(model: str, fmi: int) -> Path:
+    return FMUS_DIR / MODELS[model] / f"fmi{fmi}" / "modelDescription.xml"
+
+
+def is_described(model: str) -> bool:
+    """True for a model that ships hand-written modelDescription.xml files (the test models)."""
+    return any(_description(model, v).is_file() for v in (2, 3))
+
+
+def fmi_versions(model: str) -> tuple[int, ...]:
+    """The FMI versions ``model`` is built for."""
+    if not is_described(model):
+        return (2, 3)
+    return tuple(v for v in (2, 3) if _description(model, v).is_file())
+
+
 def built_fmu(name: str) -> Path:
     """The FMU ``<model>_fmi<2|3>.fmu`` built from the shipped sources (built now if needed)."""
     m = re.fullmatch(r"(?P<model>[a-z0-9_]+)_fmi(?P<fmi>[23])\.fmu", name)
-    if m is None or m.group("model") not in MODELS:
-        names = ", ".join(f"@{k}_fmi2.fmu" for k in MODELS)
-        raise QuadformError(f"@{name}: not an FMU quadform builds; those are {names} (and _fmi3)")
+    if m is None or m.group("model") not in MODELS or int(m.group("fmi")) not in fmi_versions(m.group("model")):
+        names = ", ".join(f"@{k}_fmi{v}.fmu" for k in MODELS for v in fmi_versions(k))
+        raise QuadformError(f"@{name}: not an FMU quadform builds; those are {names}")
     return build_fmu(m.group("model"), int(m.group("fmi")))
 
 
+def _described_sources(model: str, fmi: int) -> dict[str, Path]:
+    folder, common = FMUS_DIR / MODELS[model], FMUS_DIR / TM_COMMON
+    files = {"model.c": folder / "model.c", "model.h": folder / "model.h", "tm.h": common / "tm.h",
+             "tm_core.c": common / "tm_core.c", f"tm_fmi{fmi}.c": common / f"tm_fmi{fmi}.c"}
+    for path in [*files.values(), _description(model, fmi)]:
+        if not path.is_file():
+            raise QuadformError(f"FMU sources incomplete: {path} is missing")
+    return dict(sorted(files.items()))
+
+
+def _check_description(model: str, fmi: int, xml: str, model_h: str) -> str:
+    """The modelIdentifier of a hand-written description, after checking it against model.h."""
+    where = _description(model, fmi)
+    token_attr = "guid" if fmi == 2 else "instantiationToken"
+    token = re.search(rf'\b{token_attr}="([^"]*)"', xml)
+    c_token = re.search(r'#define\s+TM_TOKEN\s+"([^"]*)"', model_h)
+    if token is None or c_token is None or token.group(1) != c_token.group(1):
+        raise QuadformError(f"{where}: {token_attr} {token.group(1) if token else None!r} differs from TM_TOKEN "
+                            f"{c_token.group(1) if c_token else None!r} of model.h")
+    if f'fmiVersion="{fmi}.0"' not in xml:
+        raise QuadformError(f"{where}: expected fmiVersion=\"{fmi}.0\"")
+    ids = set(re.findall(r'modelIdentifier="([^"]*)"', xml))
+    if len(ids) != 1:
+        raise QuadformError(f"{where}: expected one modelIdentifier for ME and CS, found {sorted(ids)}")
+    return ids.pop()
+
+
 def _sources(model: str, fmi: int) -> dict[str, Path]:
+    if is_described(model):
+        return _described_sources(model, fmi)
     folder = FMUS_DIR / MODELS[model]
     files = {n: FMUS_DIR / "common" / n for n in COMMON}
     files[f"fmi{fmi}.c"] = FMUS_DIR / "common" / f"fmi{fmi}.c"
@@ -334,13 +388,16 @@ def build_fmu(model: str, fmi: int, out: Path | None = None, force: bool = False
         raise QuadformError(f"unknown FMU model {model!r}; models are: {', '.join(MODELS)}")
     if fmi not in (2, 3):
         raise QuadformError(f"FMI version must be 2 or 3, got {fmi!r}")
+    if fmi not in fmi_versions(model):
+        raise QuadformError(f"FMU model {model!r} is built for FMI {' and '.join(map(str, fmi_versions(model)))} only")
     out = Path(out) if out is not None else default_out()
     out.mkdir(parents=True, exist_ok=True)
     dest = out / f"{model}_fmi{fmi}.fmu"
     stamp = out / f".{dest.name}.sha256"
     cc = find_compiler()
     files = _sources(model, fmi)
-    digest = _hash(files, fmi, cc)
+    hashed = {**files, "modelDescription.xml": _description(model, fmi)} if is_described(model) else files
+    digest = _hash(hashed, fmi, cc)
     if not force and dest.is_file() and stamp.is_file() and stamp.read_text().strip() == digest:
         return dest
     plat, ext = _platform_dir(fmi)
@@ -351,12 +408,18 @@ def build_fmu(model: str, fmi: int, out: Path | None = None, force: bool = False
             shutil.copyfile(path, src_dir / name)
         scratch = Path(tmp) / f"{model}{ext}"
         _compile(cc, src_dir, list(files), scratch, f"{model} (FMI {fmi})")
-        table = read_model_table(scratch)
         entries = {f"sources/{n}": (src_dir / n).read_bytes() for n in files}
-        entries["modelDescription.xml"] = model_description(table, fmi, list(files)).encode()
+        if is_described(model):
+            xml = _description(model, fmi).read_text(encoding="utf-8")
+            identifier = _check_description(model, fmi, xml, files["model.h"].read_text(encoding="utf-8"))
+            entries["modelDescription.xml"] = xml.encode("utf-8")
+        else:
+            table = read_model_table(scratch)
+            identifier = table.name
+            entries["modelDescription.xml"] = model_description(table, fmi, list(files)).encode()
         if fmi == 3:
-            entries["sources/buildDescription.xml"] = build_description(table, list(files)).encode()
-        entries[f"binaries/{plat}/{table.name}{ext}"] = scratch.read_bytes()
+            entries["sources/buildDescription.xml"] = build_description(identifier, list(files)).encode()
+        entries[f"binaries/{plat}/{identifier}{ext}"] = scratch.read_bytes()
         _zip(dest, entries)
     stamp.write_text(digest + "\n")
     return dest
@@ -364,8 +427,10 @@ def build_fmu(model: str, fmi: int, out: Path | None = None, force: bool = False
 
 def build_fmus(fmi: str = "all", out: Path | None = None, models: Sequence[str] | None = None,
                force: bool = False) -> list[Path]:
-    """Build every model of ``fmus/`` for FMI ``"2"``, ``"3"`` or ``"all"``; return the FMU paths."""
+    """Build every model of ``fmus/`` for FMI ``"2"``, ``"3"`` or ``"all"`` (the versions each model
+    offers); return the FMU paths."""
     versions = {"2": [2], "3": [3], "all": [2, 3]}.get(str(fmi))
     if versions is None:
         raise QuadformError(f"--fmi must be 2, 3 or all, got {fmi!r}")
-    return [build_fmu(m, v, out, force) for m in (models or list(MODELS)) for v in versions]
+    return [build_fmu(m, v, out, force) for m in (models or list(MODELS)) for v in versions
+            if m not in MODELS or v in fmi_versions(m)]
