@@ -1,5 +1,9 @@
 /* bouncingball: der(h) = v, der(v) = -g; event indicator z = h. At the event (h <= 0 while falling)
- * v := -e*v and h := 0; if then |v| < v_min the ball rests (h = v = 0, derivatives 0, no events). */
+ * v := -e*v and h := DBL_MIN, the smallest positive double: the ball restarts just above the floor, so
+ * that the indicator is back in its domain z > 0 and leaving the floor is not a second zero crossing (the
+ * Modelica Reference FMU does the same); if then |v| < v_min the ball rests (h = v = 0, derivatives 0,
+ * no events). */
+#include <float.h>
 #include <math.h>
 
 #include "tm.h"
@@ -47,7 +51,7 @@ void tm_model_get_z(TmInstance *c, double z[]) { z[0] = c->m.h; }
 
 static void bounce(TmInstance *c) {
     ModelData *m = &c->m;
-    m->h = 0.0;
+    m->h = DBL_MIN;
     m->v = -m->e * m->v;
     if (fabs(m->v) < m->v_min) {
         m->v = 0.0;

@@ -1,0 +1,97 @@
+"""Model Exchange events of third-party-style FMUs (fmus/testmodels), on both engines and against
+fmpy.simulate_fmu as the independent reference.
+
+bouncingball: between bounces the motion is a quadratic in t, which one RK4 step integrates
+exactly, so the bounce times and the apex heights depend on the event location only (bracket
+width solver.event_tol = 1e-10 s by default: the velocity after a bounce is off by at most
+g * 1e-10, relative ~2e-10, far inside the 1e-6 asked for).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadform import Diagram, Simulator, SolverOptions
+from quadform.fmu.block import FmuBlock
+from quadform.fmu.build import build_fmus
+
+G, E, H0, V_MIN = 9.81, 0.7, 1.0, 0.1
+
+
+@pytest.fixture(scope="module")
+def fmus() -> dict[str, Path]:
+    return {p.stem: p for p in build_fmus(models=["bouncingball", "stair"])}
+
+
+def closed_form_bounces() -> list[tuple[float, float]]:
+    """(time, speed after) of every bounce until the speed after falls below v_min (the ball rests)."""
+    t1 = math.sqrt(2 * H0 / G)
+    v = G * t1
+    out, t = [], t1
+    while True:
+        v *= E
+        out.append((t, v if v >= V_MIN else 0.0))
+        if v < V_MIN:
+            return out
+        t += 2 * v / G
+
+
+def ball_run(path: Path, engine: str, stop: float = 3.0, **params):
+    d = Diagram("ball")
+    d.add(FmuBlock("ball", path=str(path), kind="me", parameters=params or None))
+    return Simulator(d.build(), SolverOptions(t_stop=stop, dt=1e-3, engine=engine)).run()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_bounces_match_the_closed_form(fmus, fmi, engine):
+    res = ball_run(fmus[f"bouncingball_fmi{fmi}"], engine)
+    assert res.meta["engine"] == engine
+    want = closed_form_bounces()
+    assert len(want) == 11
+    got = [e.t for e in res.events]
+    assert len(got) == len(want)
+    assert all(e.kinds == ("state",) and e.block == "ball" for e in res.events)
+    np.testing.assert_allclose(got, [t for t, _ in want], rtol=0, atol=1e-8)
+    h, v, t = res["ball.h"], res["ball.v"], res.t
+    for n, ((t0, v_after), nxt) in enumerate(zip(want, want[1:] + [(3.0, 0.0)]), start=1):
+        inside = np.flatnonzero((t > t0) & (t < nxt[0]))
+        i = inside[len(inside) // 2]
+        apex = h[i] + v[i] ** 2 / (2 * G)  # energy between bounces: h + v^2 / 2g
+        assert apex == pytest.approx(v_after**2 / (2 * G), rel=1e-6, abs=1e-300)
+        if v_after > 0:
+            assert apex == pytest.approx(E ** (2 * n) * H0, rel=1e-6)
+    assert h.min() >= 0.0 and (h[t > want[-1][0]] < 1e-300).all()  # rests on the floor at the end
+    assert res.meta["events"]["count"] == 11
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_engines_give_the_same_bits(fmus, fmi):
+    a = ball_run(fmus[f"bouncingball_fmi{fmi}"], "python", stop=2.0)
+    b = ball_run(fmus[f"bouncingball_fmi{fmi}"], "compiled", stop=2.0)
+    assert b.meta["engine"] == "compiled"
+    np.testing.assert_array_equal(a.data, b.data)
+    assert [e.t for e in a.events] == [e.t for e in b.events]
+
+
+def test_bounce_times_agree_with_fmpy(fmus):
+    """fmpy's CVode locates the same bounces (its root finding and rtol 1e-10: agreement to 1e-6 s)."""
+    from fmpy import simulate_fmu
+
+    path = fmus["bouncingball_fmi2"]
+    ref = simulate_fmu(str(path), fmi_type="ModelExchange", stop_time=2.0, output_interval=1e-3,
+                       relative_tolerance=1e-10, output=["h", "v"])
+    jumps = np.flatnonzero(np.diff(ref["v"]) > 1.0)  # v jumps up at a bounce
+    t_ref = ref["time"][jumps]
+    ours = [e.t for e in ball_run(path, "compiled", stop=2.0).events]
+    assert len(ours) == len(t_ref) >= 4
+    np.testing.assert_allclose(ours, t_ref, rtol=0, atol=1e-6)
+
+
+def test_restitution_is_a_settable_parameter(fmus):
+    res = ball_run(fmus["bouncingball_fmi3"], "compiled", stop=1.5, e=0.5)
+    t1 = math.sqrt(2 * H0 / G)
+    assert [e.t for e in res.events][:2] == pytest.approx([t1, t1 + 2 * 0.5 * G * t1 / G], abs=1e-8)
