@@ -95,3 +95,30 @@ def test_restitution_is_a_settable_parameter(fmus):
     res = ball_run(fmus["bouncingball_fmi3"], "compiled", stop=1.5, e=0.5)
     t1 = math.sqrt(2 * H0 / G)
     assert [e.t for e in res.events][:2] == pytest.approx([t1, t1 + 2 * 0.5 * G * t1 / G], abs=1e-8)
+
+
+def stair_run(path: Path, engine: str, stop: float = 3.5, dt: float = 1e-3, **params):
+    d = Diagram("stair")
+    blk = d.add(FmuBlock("stair", path=str(path), kind="me", parameters=params or None))
+    res = Simulator(d.build(), SolverOptions(t_stop=stop, dt=dt, engine=engine)).run()
+    return res, blk
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_time_events_happen_at_their_time(fmus, fmi, engine):
+    """stair announces t = 1, 2, 3 (nextEventTime); with dt = 0.03 they fall inside steps (1/0.03 = 33.3)."""
+    res, _ = stair_run(fmus[f"stair_fmi{fmi}"], engine, dt=0.03, stop=3.6)
+    assert res.meta["engine"] == engine
+    time_events = [e.t for e in res.events if "time" in e.kinds]
+    assert time_events == pytest.approx([1.0, 2.0, 3.0], abs=1e-12)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_step_events_from_completed_integrator_step(fmus, fmi, engine):
+    """completedIntegratorStep after each of the 1000 steps of 1 s; every 100th asks for event mode."""
+    res, _ = stair_run(fmus[f"stair_fmi{fmi}"], engine, stop=1.0, event_every=100)
+    steps = [e.t for e in res.events if "step" in e.kinds]
+    assert steps == pytest.approx([0.1 * i for i in range(1, 11)], abs=1e-12)
+    assert [e.t for e in res.events if "time" in e.kinds] == [1.0]  # t = 1 is also the first time event
