@@ -9,7 +9,10 @@ error vector e1 ... for t >= 8 s"):
 * ``rms_e1_ss`` = sqrt(mean over logged samples with t >= t_ss of ||e1||^2) (Euclidean norm of
   the 3-vector e1 = [e11, e12, e13], e12 and e13 in rad); ``rms_e1`` the same over the whole run.
 * ``rms_tau`` = sqrt(mean over samples of ||tau||^2) [N*m].
-* ``l_min``, ``l_max`` over logged samples; ``safe``: r_a < l < r_c at every logged sample.
+* ``l_min``, ``l_max`` over logged samples; ``t_violation``: the first time l reached r_a or
+  r_c, located inside its step by the sensor's zero-crossing functions (``quadform.events``;
+  t_start if l(0) is outside already; None if never); ``safe``: r_a < l < r_c at every logged
+  sample and no located violation between them.
 * ``max_tilt_deg`` = max over samples of arccos(cos phi cos theta) in degrees.
 * ``thrust_saturated_s`` = (number of logged samples with ``saturated`` = 1, the last sample
   excluded) x log interval: each sample stands for the interval that follows it.
@@ -30,6 +33,14 @@ def _rms_norm(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(a * a, axis=1))))
 
 
+def _first_violation(result: Any, f: dict, t: np.ndarray, l: np.ndarray) -> float | None:
+    """The first located crossing of r_a or r_c by the sensor's distance (see the module docstring)."""
+    if l.size and not (f["r_a"] < l[0] < f["r_c"]):
+        return float(t[0])
+    times = [e.t for e in getattr(result, "events", ()) if e.block == f["sensor"] and e.indicators]
+    return float(min(times)) if times else None
+
+
 def follower_summary(result: Any, f: dict, t_ss: float = 8.0) -> dict:
     """Metrics of one follower ``f`` (a dict as in ``formation_summary``)."""
     t = np.asarray(result.t)
@@ -40,10 +51,12 @@ def follower_summary(result: Any, f: dict, t_ss: float = 8.0) -> dict:
         "rms_e1": _rms_norm(e1),
         "l_min": float(np.min(l)) if l.size else float("nan"),
         "l_max": float(np.max(l)) if l.size else float("nan"),
+        "t_violation": _first_violation(result, f, t, l),
         "safe": bool(l.size and np.all((l > f["r_a"]) & (l < f["r_c"]))),
         "t_end": float(t[-1]) if t.size else float("nan"),
         "n_ss": int(np.count_nonzero(t >= t_ss)),
     }
+    out["safe"] = out["safe"] and out["t_violation"] is None
     if f.get("controller"):
         out["rms_tau"] = _rms_norm(np.asarray(result[f"{f['controller']}.tau"]))
     if f.get("plant"):

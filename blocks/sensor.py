@@ -64,6 +64,17 @@ def sensor_kernel(t, x, p_leader, v_leader, psi_leader, dpsi_leader, p, v, P,
     return 1 if (stop and not inside) else 0
 
 
+@jitable
+def sensor_indicators(t, x, p_leader, v_leader, psi_leader, dpsi_leader, p, v, P, z):
+    """Zero-crossing functions (quadform.events): z = (l - r_a, r_c - l), both > 0 inside the
+    safe range r_a < l < r_c. P as ``sensor_kernel``."""
+    r_a, r_c = P[3], P[4]
+    l_ij, _, _ = relative_measurement(p_leader, psi_leader, p)
+    z[0] = l_ij - r_a
+    z[1] = r_c - l_ij
+    return 0
+
+
 def sensor_outputs(p_leader, v_leader, psi_leader, dpsi_leader, p, v,
                    l_d, alpha_d, beta_d, r_a, r_c, eps):
     """Pure measurement: (l, alpha, beta, e1, de1, margin_a, margin_c, in_range).
@@ -83,10 +94,16 @@ def sensor_outputs(p_leader, v_leader, psi_leader, dpsi_leader, p, v,
 class FormationSensor(Block):
     """Limited-range relative measurement of follower j: l, alpha, beta (4), e1 (12), e1'.
 
+    The bounds are zero-crossing functions (``l - r_a``, ``r_c - l``: ``quadform.events``), so in
+    a fixed-step run the time at which l reaches r_a or r_c is located inside the step (to
+    ``solver.event_tol``) and recorded as an event of this block; ``formation.t_violation`` of
+    the summary is the first one.
+
     ``on_violation``: ``"stop"`` raises ``SimulationError`` (naming the block, the distance and
-    the bound) at the first evaluation with l <= r_a or l >= r_c; with RK4 the reported time is
-    the time of that evaluation, possibly an intermediate stage (t + h/2, t + h); ``"flag"`` only sets
-    ``in_range`` = 0 and keeps e1, de1 finite by clipping delta just inside (-h, 1).
+    the bound) at that located time -- where events are not located (``solve_ivp``, or
+    ``locate: false``), at the first evaluation with l <= r_a or l >= r_c, possibly an
+    intermediate RK4 stage; ``"flag"`` only sets ``in_range`` = 0 and keeps e1, de1 finite by
+    clipping delta just inside (-h, 1) (also what the stages just past a located crossing see).
     """
 
     type_name = "formation_sensor"
@@ -99,6 +116,7 @@ class FormationSensor(Block):
         Param("r_c", "float", 15.0, "maximum measurement range r_c", unit="m", positive=True),
         Param("on_violation", "str", "stop", "stop: raise SimulationError when r_a < l < r_c is violated; flag: only set in_range = 0",
               choices=("stop", "flag")),
+        Param("locate", "bool", True, "locate the crossings of r_a and r_c as events (quadform.events)"),
     )
 
     def setup(self, p) -> None:
@@ -119,21 +137,42 @@ class FormationSensor(Block):
         self.add_output("margin_a", (), "m", "l - r_a (> 0: no collision)")
         self.add_output("margin_c", (), "m", "r_c - l (> 0: leader in range)")
         self.add_output("in_range", (), "1", "1 if r_a < l < r_c, else 0")
+        if p.locate:
+            self.declare_indicators(["margin_a", "margin_c"])
+
+    def _located(self) -> bool:
+        return bool(self.p.locate and self.events_located)
 
     def kernel(self) -> Kernel:
         p = self.p
-        eps = FLAG_EPS if p.on_violation == "flag" else 0.0
-        return Kernel((p.l_d, p.alpha_d, p.beta_d, p.r_a, p.r_c, eps, p.on_violation == "stop"), output=sensor_kernel)
+        stop = p.on_violation == "stop" and not self._located()  # located: handle_event stops the run
+        eps = 0.0 if stop else FLAG_EPS
+        return Kernel((p.l_d, p.alpha_d, p.beta_d, p.r_a, p.r_c, eps, stop), output=sensor_kernel,
+                      indicators=sensor_indicators if p.locate else None)
+
+    def indicators(self, t, x, u, p):
+        z = np.empty(2)
+        sensor_indicators(t, x, np.asarray(u[0], dtype=float), None, float(u[2]), 0.0, np.asarray(u[4], dtype=float),
+                          None, self.kernel().params, z)
+        return z
+
+    def handle_event(self, t, x, u, p, cause):
+        """l reached r_a or r_c (located): ``stop`` ends the run here; ``flag`` goes on."""
+        if p.on_violation == "stop":
+            l, _, _ = relative_measurement(np.asarray(u[0], dtype=float), float(u[2]), np.asarray(u[4], dtype=float))
+            raise SimulationError(f"block {self.name!r} (formation_sensor): {self._why(l)} (crossing located)", t)
+        return None
+
+    def _why(self, l: float) -> str:
+        p = self.p
+        if not math.isfinite(l):
+            return f"distance to the leader is not finite ({l})"
+        if l <= p.r_a or (l - p.r_a < p.r_c - l):
+            return f"distance to the leader l = {l:.6g} m <= r_a = {p.r_a:g} m (minimum avoidance range: collision)"
+        return f"distance to the leader l = {l:.6g} m >= r_c = {p.r_c:g} m (maximum measurement range: leader lost)"
 
     def output(self, t, x, u, p):
         status, y = py_output(self, self.kernel(), t, x, u)
         if status:
-            l = y[0]
-            if not math.isfinite(l):
-                why = f"distance to the leader is not finite ({l})"
-            elif l <= p.r_a:
-                why = f"distance to the leader l = {l:.6g} m <= r_a = {p.r_a:g} m (minimum avoidance range: collision)"
-            else:
-                why = f"distance to the leader l = {l:.6g} m >= r_c = {p.r_c:g} m (maximum measurement range: leader lost)"
-            raise SimulationError(f"block {self.name!r} (formation_sensor): {why}", t)
+            raise SimulationError(f"block {self.name!r} (formation_sensor): {self._why(y[0])}", t)
         return y

@@ -126,6 +126,9 @@ class Block:
     needs_step_completed: bool = False
     #: whether the block may announce time events (``next_event_time``)
     has_time_events: bool = False
+    #: set by the engine before a run: whether its events are located (fixed-step runs) -- a
+    #: block may fall back on a check of its own where they are not (e.g. under solve_ivp)
+    events_located: bool = False
 
     def indicators(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
         """The values of the declared zero-crossing functions at (t, x, u)."""

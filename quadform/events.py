@@ -286,6 +286,11 @@ class EventEngine:
             if cause is None:
                 continue
             sim.time = t
+            names = tuple(s.block.indicator_names[i] for i in cause.indicators)
+            ev = Event(t, s.path, cause.kinds, names)
+            self.events.append(ev)  # before the block acts: an event that ends the run is kept too
+            for sink in self.sinks:
+                sink.event(ev)
             try:
                 x_new = s.block.handle_event(t, s.x_view.copy(), s.u, s.block.p, cause)
             except Terminated as e:
@@ -297,11 +302,6 @@ class EventEngine:
             except Exception as e:
                 raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.handle_event) failed: "
                                       f"{type(e).__name__}: {e}", t, block=s.path) from e
-            names = tuple(s.block.indicator_names[i] for i in cause.indicators)
-            ev = Event(t, s.path, cause.kinds, names)
-            self.events.append(ev)
-            for sink in self.sinks:
-                sink.event(ev)
             if x_new is not None:
                 x_new = np.asarray(x_new, dtype=float).reshape(-1)
                 if x_new.shape != (s.block.n_states,):

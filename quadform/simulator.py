@@ -27,6 +27,7 @@ chooses the engine; the compiled driver knows the simulator only through that AP
 """
 from __future__ import annotations
 
+import logging
 import time as _time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -44,6 +45,7 @@ from .ports import Port
 from .result import Result, SignalInfo
 
 __all__ = ["Simulator", "SolverOptions", "Sink", "Slot"]
+_log = logging.getLogger("quadform")
 
 
 @dataclass
@@ -285,11 +287,14 @@ class Simulator:
         wall0 = _time.perf_counter()
         error: SimulationError | None = None
         if self.events is not None:
-            if not isinstance(self.integrator, FixedStep):
-                bad = next(s.path for s in self.events.slots)
-                raise ParamError(f"block {bad!r} has events, which are located by the fixed-step engine only: "
-                                 f"use solver method rk4 (got {opt.method!r})")
-            self.events.start(sinks)
+            located = isinstance(self.integrator, FixedStep)
+            for s in self.events.slots:
+                s.block.events_located = located
+            if located:
+                self.events.start(sinks)
+            else:
+                _log.warning("events of %s are not located by solver method %r (only by rk4)",
+                             ", ".join(repr(s.path) for s in self.events.slots), opt.method)
         engine, reason = self.engine()
         compiled = None
         if engine == "compiled":
@@ -333,7 +338,7 @@ class Simulator:
             run_meta["engine_reason"] = reason
         if compiled is not None:
             run_meta["engine_cache"] = str(compiled.path)
-        if self.events is not None:
+        if self.events is not None and isinstance(self.integrator, FixedStep):
             run_meta["events"] = self.events.summary()
         result = recorder.result(self.diagram.aliases, run_meta, wall)
         result.events = list(self.events.events) if self.events is not None else []

@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 from quadform import Block, Diagram, Param, SimulationError, Simulator, SolverOptions
-from quadform.errors import ParamError
 from quadform.events import Cause
 from quadform.kernel import Kernel, jitable
 
@@ -274,11 +273,13 @@ def test_chattering_ends_the_run_with_a_clear_error():
         Simulator(d.build(), SolverOptions(t_stop=1.0, dt=0.01)).run()
 
 
-def test_events_need_the_fixed_step_solver():
+def test_solve_ivp_does_not_locate_events_and_says_so(caplog):
     d = Diagram("ivp")
     d.add(Ball("ball"))
-    with pytest.raises(ParamError, match="block 'ball' has events.*rk4"):
-        Simulator(d.build(), SolverOptions(t_stop=1.0, dt=1e-2, method="solve_ivp")).run()
+    with caplog.at_level("WARNING", logger="quadform"):
+        res = Simulator(d.build(), SolverOptions(t_stop=1.0, dt=1e-2, method="solve_ivp")).run()
+    assert "events of 'ball' are not located by solver method 'solve_ivp'" in caplog.text
+    assert res.events == [] and res["ball.h"].min() < -0.5
 
 
 def test_cause_merges_and_names_its_kinds():

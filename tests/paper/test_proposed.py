@@ -220,7 +220,7 @@ def test_guard_settings_record_the_configuration():
 
 
 # -- the sensor ------------------------------------------------------------------------------------
-def _falling_follower(on_violation):
+def _falling_follower(on_violation, locate=True):
     """Leader hovering at 10 m; follower 6 m below it with zero thrust: free fall, so
     l(t) = 6 + g t^2 / 2 reaches r_c = 15 m at t = sqrt(18 / 9.8) = 1.3553 s."""
     D = Diagram("fall")
@@ -229,7 +229,7 @@ def _falling_follower(on_violation):
     D.add(Constant("zero_u", value=0.0, unit="N"))
     D.add(Constant("zero3", value=[0.0, 0.0, 0.0], unit="N*m"))
     D.add(Constant("zero_d", value=[0.0, 0.0, 0.0], unit="N"))
-    D.add(FormationSensor("sensor", alpha_d=math.pi / 3, on_violation=on_violation))
+    D.add(FormationSensor("sensor", alpha_d=math.pi / 3, on_violation=on_violation, locate=locate))
     for port in ("p", "v", "psi", "dpsi"):
         D.connect(f"leader.{port}", f"sensor.{port}_leader")
     D.connect("plant.p", "sensor.p")
@@ -246,16 +246,27 @@ def test_sensor_stops_when_the_leader_is_lost():
         _falling_follower("stop").run()
     e = info.value
     t_lost = math.sqrt(2 * 9.0 / 9.8)
-    # the first evaluation beyond r_c is an RK4 stage of the step that starts <= 1 step before
-    assert t_lost - 1e-3 <= e.t <= t_lost + 1e-3
+    # the crossing of r_c is located inside its step (quadform.events, bracket 1e-10 s); RK4 is exact
+    # for the free fall (a quadratic in t), so only the bracket separates it from the closed form
+    assert 0 <= e.t - t_lost <= 1e-9
     msg = str(e)
-    assert "'sensor'" in msg and "r_c = 15 m" in msg and "leader lost" in msg and "l = 15.0" in msg
+    assert "'sensor'" in msg and "r_c = 15 m" in msg and "leader lost" in msg and "l = 15 m" in msg
     assert e.result.t[-1] < t_lost  # the partial log stops there
+    assert [ev.t for ev in e.result.events] == [e.t] and e.result.events[0].indicators == ("margin_c",)
+
+
+def test_sensor_without_location_stops_at_the_first_stage_beyond_the_bound():
+    """locate: false (or solve_ivp): the check of the sensor's own output, at an RK4 stage."""
+    with pytest.raises(SimulationError) as info:
+        _falling_follower("stop", locate=False).run()
+    t_lost = math.sqrt(2 * 9.0 / 9.8)
+    assert t_lost - 1e-3 <= info.value.t <= t_lost + 1e-3 and "leader lost" in str(info.value)
 
 
 def test_sensor_flag_mode_keeps_running():
     res = _falling_follower("flag").run()
     t_lost = math.sqrt(2 * 9.0 / 9.8)
+    assert [e.t for e in res.events] == pytest.approx([t_lost], abs=1e-9)  # located, the run goes on
     inr = res["sensor.in_range"]
     assert np.all(inr[res.t < t_lost - 1e-3] == 1.0) and np.all(inr[res.t > t_lost + 1e-3] == 0.0)
     assert np.all(np.isfinite(res["sensor.e1"])) and np.all(np.isfinite(res["sensor.de1"]))
