@@ -132,3 +132,13 @@ def outcome(error: str | None, rows: int, t_first: float | None, t_last: float |
     status = "ok" if error is None else ("interrupted" if "SIGINT" in error or "interrupted" in error else "error")
     return {"status": status, "error": error or "", "rows": str(rows),
             "t_first": "" if t_first is None else repr(t_first), "t_last": "" if t_last is None else repr(t_last)}
+
+
+#: the topic of the events of a run (``quadform.events``): one JSON message per handled event
+EVENTS_TOPIC = "/quadform/events"
+EVENT_SCHEMA = {
+    "type": "object", "title": "quadform.Event",
+    "properties": {"t": {"type": "number", "description": "simulation time [s]"},
+                   "block": {"type": "string"}, "kind": {"type": "string", "description": "state, time, step (joined by +)"},
+                   "indicators": {"type": "array", "items": {"type": "string"}}},
+}

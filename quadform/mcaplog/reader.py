@@ -20,6 +20,7 @@ from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from ..events import Event
 from ..ports import Port
 from ..result import Result, SignalInfo
 from . import metadata as md
@@ -126,6 +127,7 @@ def read_mcap(path: str | os.PathLike[str], *, allow_truncated: bool = False) ->
     log = McapLog(path, result, st.metadata, st.attachments, {st.channels[c].topic: st.topics[c] for c in st.channels},
                   st.library, st.chunks, truncated, note)
     result.summary = log.summary or {}
+    result.events = _events(path, st.events)
     result.meta = dict(log.meta)
     result.meta["log"] = {"file": os.path.basename(path), "truncated": truncated, "note": note,
                           "outcome": log.outcome, "versions": log.versions, "library": st.library}
@@ -139,6 +141,8 @@ class _State:
         self.channels: dict[int, Channel] = {}
         self.topics: dict[int, TopicInfo] = {}
         self.data: dict[int, list[bytes]] = {}  # data channel (block or RawRow) -> its messages
+        self.events: list[bytes] = []  # messages of the events topic (JSON)
+        self.events_channel: int | None = None
         self.metadata: dict[str, dict[str, str]] = {}
         self.attachments: dict[str, bytes] = {}
         self.chunks = 0
@@ -162,6 +166,8 @@ def _record(rec: Any, st: _State) -> None:
         msgs = st.data.get(rec.channel_id)
         if msgs is not None:
             msgs.append(rec.data)
+        elif rec.channel_id == st.events_channel:
+            st.events.append(bytes(rec.data))
     elif isinstance(rec, Channel):
         if rec.id not in st.channels:
             st.channels[rec.id] = rec
@@ -169,6 +175,8 @@ def _record(rec: Any, st: _State) -> None:
             st.topics[rec.id] = TopicInfo(rec.topic, name, rec.message_encoding, 0, dict(rec.metadata))
             if "signals" in rec.metadata and rec.message_encoding == "protobuf":  # a block (or RawRow) channel
                 st.data[rec.id] = []
+            elif rec.topic == md.EVENTS_TOPIC and rec.message_encoding == "json":
+                st.events_channel = rec.id
     elif isinstance(rec, Schema):
         st.schemas.setdefault(rec.id, rec.name)
     elif isinstance(rec, Metadata):
@@ -179,6 +187,19 @@ def _record(rec: Any, st: _State) -> None:
         st.library = rec.library
     elif isinstance(rec, Footer):
         st.footer = True
+
+
+def _events(path: str, msgs: list[bytes]) -> list[Event]:
+    """The events of the log (``md.EVENTS_TOPIC``), in time order."""
+    out = []
+    for m in msgs:
+        try:
+            d = json.loads(m)
+            out.append(Event(float(d["t"]), str(d["block"]), tuple(str(d["kind"]).split("+")),
+                             tuple(str(i) for i in d.get("indicators", ()))))
+        except (ValueError, KeyError, TypeError) as e:
+            raise McapLogError(f"{path}: a message of {md.EVENTS_TOPIC} is not an event ({type(e).__name__}: {e})") from None
+    return sorted(out, key=lambda e: e.t)
 
 
 def _decode(topic: str, schema: str, sigs: list[dict[str, Any]], msgs: list[bytes]) -> tuple[np.ndarray, np.ndarray]:

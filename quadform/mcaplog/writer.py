@@ -12,6 +12,7 @@ with the error in the ``quadform.outcome`` metadata record.
 """
 from __future__ import annotations
 
+import json
 import os
 from typing import Any, Sequence
 
@@ -74,6 +75,7 @@ class McapSink:
         self._scenario_name, self._keep_paths = scenario_name, keep_paths
         self._writer: Any = None
         self._pub: Publisher | None = None
+        self._events: Any = None  # the /quadform/events channel, made at the first event
         self.closed = False
 
     def open(self, signals: Sequence[SignalInfo], meta: dict[str, Any]) -> None:
@@ -110,12 +112,25 @@ class McapSink:
                 while self._next_flush <= t:
                     self._next_flush += self._flush_every
 
+    def event(self, ev: Any) -> None:
+        """One handled event (``quadform.events.Event``) as a JSON message on ``md.EVENTS_TOPIC``
+        (the channel is made at the first event: a run without events writes the same file)."""
+        pub = self._pub
+        assert pub is not None, "McapSink.event before open"
+        if self._events is None:
+            schema = foxglove.Schema(name="quadform.Event", encoding="jsonschema", data=json.dumps(md.EVENT_SCHEMA).encode())
+            self._events = foxglove.Channel(md.EVENTS_TOPIC, schema=schema, message_encoding="json", context=self._ctx)
+        origin = pub._origin if pub._origin is not None else min(0.0, ev.t)
+        self._events.log(json.dumps(ev.as_dict(), sort_keys=True).encode(), log_time=int(round((ev.t - origin) * 1e9)))
+
     def close(self, summary: dict[str, Any] | None, error: str | None) -> None:
         if self.closed or self._pub is None:
             return
         self.closed = True
         pub, w = self._pub, self._writer
         try:
+            if self._events is not None:
+                self._events.close()
             pub.close()
             t_end = pub.ns(pub.t_last) if pub.t_last is not None else 0
             w.write_metadata(md.OUTCOME, md.outcome(error, pub.rows, pub.t_first, pub.t_last))

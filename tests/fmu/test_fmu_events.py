@@ -122,3 +122,27 @@ def test_step_events_from_completed_integrator_step(fmus, fmi, engine):
     steps = [e.t for e in res.events if "step" in e.kinds]
     assert steps == pytest.approx([0.1 * i for i in range(1, 11)], abs=1e-12)
     assert [e.t for e in res.events if "time" in e.kinds] == [1.0]  # t = 1 is also the first time event
+
+
+def test_events_are_logged_to_mcap_and_read_back(fmus, tmp_path):
+    """One JSON message per event on /quadform/events (read by the mcap package as a third-party
+    reader), reloaded as result.events; the file is the same bytes run to run."""
+    from mcap.reader import make_reader
+
+    from quadform.mcaplog import McapSink, load_mcap
+
+    paths = []
+    for i in range(2):
+        out = tmp_path / f"ball{i}.mcap"
+        d = Diagram("ball")
+        d.add(FmuBlock("ball", path=str(fmus["bouncingball_fmi2"]), kind="me"))
+        res = Simulator(d.build(), SolverOptions(t_stop=1.5, dt=1e-3), sinks=[McapSink(out)]).run()
+        paths.append(out)
+    assert out.read_bytes() == paths[0].read_bytes()
+    with open(out, "rb") as f:
+        msgs = [(ch.topic, m.log_time, m.data) for _, ch, m in make_reader(f).iter_messages(topics=["/quadform/events"])]
+    assert len(msgs) == len(res.events) == 2  # bounces at 0.45 s and 1.08 s
+    assert [t for _, t, _ in msgs] == [round(e.t * 1e9) for e in res.events]
+    back = load_mcap(out)
+    assert [(e.t, e.block, e.kinds, e.indicators) for e in back.events] == \
+        [(e.t, e.block, e.kinds, e.indicators) for e in res.events]
