@@ -57,14 +57,24 @@ def run(args: argparse.Namespace) -> int:
     summary["engine"] = res.meta.get("engine")
     if res.meta.get("engine_reason"):
         summary["engine_reason"] = res.meta["engine_reason"]
+    if res.meta.get("events"):
+        summary["events"] = res.meta["events"]
     if args.summary:
         _write_json(args.summary, summary)
     if not args.quiet:
         print(format_summary(res.summary, res.wall_time) + f"\n  engine: {res.meta.get('engine')}"
               + (f" ({res.meta['engine_reason']})" if res.meta.get("engine_reason") else ""))
+        if res.meta.get("events"):
+            print(f"  {format_events(res.meta['events'])}")
         if args.out:
             print(f"log: {args.out}")
     return 0
+
+
+def format_events(counts: dict) -> str:
+    """``events: 11 (ball: 11)``, from ``quadform.events.EventEngine.summary``."""
+    per = ", ".join(f"{b}: {n}" for b, n in counts.get("per_block", {}).items())
+    return f"events: {counts.get('count', 0)}" + (f" ({per})" if per else "")
 
 
 def format_summary(summary: dict, wall: float | None = None) -> str:
