@@ -49,8 +49,10 @@ class Block:
     def setup(self, p: Any) -> None:
         """Declare ports and state from the resolved parameters. Override."""
 
-    def add_input(self, name: str, shape: Sequence[int] | int, unit: str, description: str = "") -> Port:
-        port = Port(name, _shape(shape), unit, description)
+    def add_input(self, name: str, shape: Sequence[int] | int, unit: str, description: str = "",
+                  kind: str = "real", enum: str = "") -> Port:
+        """Declare an input; ``kind``/``enum``: what its float64 values mean (``quadform.ports``)."""
+        port = Port(name, _shape(shape), unit, description, kind, enum)
         if any(q.name == name for q in self.inputs):
             raise PortError(f"block {self.name!r}: duplicate input port {name!r}")
         self.inputs.append(port)
@@ -63,9 +65,11 @@ class Block:
         unit: str,
         description: str = "",
         depends: Iterable[str] | None = ALL_INPUTS,
+        kind: str = "real",
+        enum: str = "",
     ) -> Port:
         """Declare an output; ``depends`` lists the inputs it reads directly (feedthrough)."""
-        port = Port(name, _shape(shape), unit, description)
+        port = Port(name, _shape(shape), unit, description, kind, enum)
         if any(q.name == name for q in self.outputs):
             raise PortError(f"block {self.name!r}: duplicate output port {name!r}")
         self.outputs.append(port)
@@ -120,6 +124,11 @@ class Block:
 
     def stop(self) -> None:
         """Called once after the run, also when it failed."""
+
+    def run_info(self) -> dict[str, Any] | None:
+        """What the run's metadata keeps of this block after the run
+        (``result.meta['blocks_info'][path]``), or None."""
+        return None
 
     # -- introspection -------------------------------------------------------------------
     @property

@@ -11,6 +11,7 @@ BUILTIN: dict[str, str] = {
     "gain": "quadform.stdblocks:Gain",
     "sum": "quadform.stdblocks:Sum",
     "state_space": "quadform.stdblocks:StateSpace",
+    "convert": "quadform.stdblocks:Convert",
 }
 
 

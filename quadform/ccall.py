@@ -10,7 +10,9 @@ carries a pointer or a ``size_t``: the same register on the 64-bit platforms the
 builds for), ``float64`` as ``double``. Only usable inside numba-compiled code.
 
 ``load_f64 / store_f64 / load_i64 / store_i64(addr[, value])`` read and write a ``double`` /
-``int64_t`` at an integer address: memory shared with C (or a numpy array's buffer, by its
+``int64_t`` at an integer address (and ``load_/store_`` ``f32``, ``i8``, ``u8``, ``i16``, ``u16``,
+``i32``, ``u32``, ``u64`` the other C value types of FMI; a store converts its value to the
+type as numba's cast does: float64 -> float32 rounds to nearest, integers truncate): memory shared with C (or a numpy array's buffer, by its
 ``ctypes.data``) used without an array object, hence without numba's reference counting.
 """
 from __future__ import annotations
@@ -84,3 +86,15 @@ load_f64 = _load(types.float64, ir.DoubleType(), "load_f64")
 load_i64 = _load(types.int64, ir.IntType(64), "load_i64")
 store_f64 = _store(types.float64, ir.DoubleType(), types.Float, "store_f64")
 store_i64 = _store(types.int64, ir.IntType(64), types.Integer, "store_i64")
+load_f32 = _load(types.float32, ir.FloatType(), "load_f32")
+store_f32 = _store(types.float32, ir.FloatType(), types.Float, "store_f32")
+load_i8 = _load(types.int8, ir.IntType(8), "load_i8")
+load_u8 = _load(types.uint8, ir.IntType(8), "load_u8")
+load_i16 = _load(types.int16, ir.IntType(16), "load_i16")
+load_u16 = _load(types.uint16, ir.IntType(16), "load_u16")
+load_i32 = _load(types.int32, ir.IntType(32), "load_i32")
+load_u32 = _load(types.uint32, ir.IntType(32), "load_u32")
+load_u64 = _load(types.uint64, ir.IntType(64), "load_u64")
+store_i8 = _store(types.int8, ir.IntType(8), types.Integer, "store_i8")
+store_i16 = _store(types.int16, ir.IntType(16), types.Integer, "store_i16")
+store_i32 = _store(types.int32, ir.IntType(32), types.Integer, "store_i32")

@@ -1,13 +1,13 @@
 """Diagrams: blocks wired port to port; a diagram is itself usable as a block (subsystem).
 
 ``Diagram.build()`` flattens nested diagrams into leaf blocks with dotted paths
-(``vehicle1.plant``), checks every connection (shape and unit), reports unconnected inputs
+(``vehicle1.plant``), checks every connection (shape, unit and value kind), reports unconnected inputs
 and unknown ports by name, orders evaluation by direct feedthrough and reports algebraic loops
 with their cycle. Every wiring error surfaces here, before anything runs (as in Drake).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Union
 
 from .block import Block
@@ -76,7 +76,7 @@ class Diagram:
 
     def _output_port(self, name: str) -> Port:
         path, port = self._resolve_out(self.exported_outputs[name], self.where.get("out:" + name, ""))
-        return Port(name, port.shape, port.unit, port.description)
+        return replace(port, name=name)
 
     def _input_port(self, name: str) -> Port:
         ends = self._resolve_in_all(self.exported_inputs[name], self.where.get("in:" + name, ""))
@@ -88,7 +88,7 @@ class Diagram:
                 check_compatible(first, first_path, port, path)
             except PortError as e:
                 raise BuildError(f"diagram {self.name!r}: input {name!r} fans out to ports that disagree: {e}") from None
-        return Port(name, first.shape, first.unit, first.description)
+        return replace(first, name=name)
 
     # -- resolution of endpoints to leaf ports -------------------------------------------
     def _split(self, ref: str, where: str) -> tuple[Element, str, str]:

@@ -74,7 +74,9 @@ class Result:
     def __getitem__(self, path: str) -> np.ndarray:
         s = self.info(path)
         col = self.data[:, s.slice]
-        return col[:, 0] if s.port.shape == () else col
+        if len(s.port.shape) == 1:
+            return col
+        return col[:, 0] if s.port.shape == () else col.reshape(col.shape[0], *s.port.shape)
 
     def __contains__(self, path: str) -> bool:
         return self.aliases.get(path, path) in self._index

@@ -308,6 +308,9 @@ class Simulator:
         # which engine ran goes into the result's metadata only, not into the sinks': an MCAP
         # log is the same whichever engine ran
         run_meta = {**meta, "engine": engine}
+        infos = {s.path: info for s in self.slots if (info := s.block.run_info()) is not None}
+        if infos:
+            run_meta["blocks_info"] = infos  # e.g. an FMU's String outputs (FmuBlock.run_info)
         if reason is not None:
             run_meta["engine_reason"] = reason
         if compiled is not None:
@@ -358,4 +361,4 @@ def _located(e: SimulationError, path: str, t: float) -> SimulationError:
 
 def _view(S: np.ndarray, sl: slice, q: Port) -> np.ndarray:
     v = S[sl]
-    return v.reshape(()) if q.shape == () else v
+    return v.reshape(q.shape) if len(q.shape) != 1 else v  # a scalar 0-d, a matrix (r, c)

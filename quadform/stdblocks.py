@@ -1,12 +1,14 @@
-"""The engine's domain-free standard blocks: constant, gain, signed sum, linear state space
-(registered as built-in block types in ``quadform.blocktypes``)."""
+"""The engine's domain-free standard blocks: constant, gain, signed sum, linear state space and
+the explicit value-kind conversion ``convert`` (registered as built-in block types in
+``quadform.blocktypes``)."""
 from __future__ import annotations
 
 import numpy as np
 
 from quadform import Block, Param
-from quadform.errors import ParamError
+from quadform.errors import ParamError, SimulationError
 from quadform.kernel import Kernel, jitable
+from quadform.ports import KINDS
 
 
 @jitable
@@ -26,29 +28,138 @@ def _as_value(value, shape_name: str, where: str):
 
 
 class Constant(Block):
-    """y = value (scalar or vector), with a declared unit."""
+    """y = value (scalar, vector or matrix), with a declared unit and value kind."""
 
     type_name = "constant"
     summary = "constant source"
     params = (
-        Param("value", "any", 0.0, "a number (scalar port) or a list of numbers (vector port)", unit="{unit}", required=True),
+        Param("value", "any", 0.0, "a number (scalar port), a list of numbers (vector port) or of lists (matrix)", unit="{unit}", required=True),
         Param("unit", "str", "1", "unit of the output"),
+        Param("kind", "str", "real", "value kind of the output (quadform.ports): integer/enumeration need whole numbers, "
+              "boolean true/false or 0/1", choices=KINDS),
+        Param("enum", "str", "", "enumeration type name (kind enumeration), e.g. an FMU's 'Mode'"),
     )
 
     def setup(self, p) -> None:
         v = p.value
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) or (
-            isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
+        try:
+            arr = np.array(v, dtype=object)
+        except ValueError:  # ragged lists
+            arr = np.array([None], dtype=object)
+        vals = list(arr.reshape(-1))
+        boolean = p.kind == "boolean"
+        ok = bool(vals) and arr.ndim <= 2 and all(isinstance(x, (int, float)) and (boolean or not isinstance(x, bool)) for x in vals)
         if not ok:
-            raise ParamError(f"block {self.name!r} (constant): parameter 'value' expects a number or a non-empty list of numbers, got {v!r}")
+            raise ParamError(f"block {self.name!r} (constant): parameter 'value' expects a number or a non-empty list of numbers "
+                             f"(or a list of equal-length lists: a matrix), got {v!r}")
         self._y = np.array(v, dtype=float)
-        self.add_output("y", self._y.shape[0] if self._y.ndim else (), p.unit, "the constant value", depends=())
+        if p.kind in ("integer", "enumeration") and not np.all((self._y == np.round(self._y)) & (np.abs(self._y) <= 2.0**53)):
+            raise ParamError(f"block {self.name!r} (constant): kind {p.kind} needs whole numbers (|v| <= 2^53), got {v!r}")
+        if boolean and not np.all((self._y == 0) | (self._y == 1)):
+            raise ParamError(f"block {self.name!r} (constant): kind boolean needs true/false or 0/1, got {v!r}")
+        self.add_output("y", self._y.shape, p.unit, "the constant value", depends=(),
+                        kind=p.kind, enum=p.enum)
 
     def output(self, t, x, u, p):
-        return (self._y,)
+        return (self._y if self._y.ndim < 2 else self._y.reshape(-1),)  # a matrix flat (row-major), as ports asks
 
     def kernel(self) -> Kernel:
-        return Kernel((np.atleast_1d(self._y).astype(float),), output=constant_output)
+        return Kernel((self._y.astype(float).reshape(-1),), output=constant_output)
+
+
+CONVERT_TO = ("real", "integer", "boolean", "enumeration")
+ROUNDING = ("nearest", "floor", "ceil", "trunc")
+_EXACT = 2.0 ** 53  # the largest range in which float64 holds every integer
+
+
+@jitable
+def convert_value(v, to, rnd):
+    """(status, y): ``v`` converted as ``Convert`` documents; status 1 if it cannot be."""
+    if to == 0:
+        return 0, v
+    if to == 2:
+        if v != v:
+            return 1, 0.0
+        return 0, 1.0 if v != 0.0 else 0.0
+    if not (v - v == 0.0):  # nan or inf
+        return 1, 0.0
+    if rnd == 0:
+        r = np.rint(v)
+    elif rnd == 1:
+        r = np.floor(v)
+    elif rnd == 2:
+        r = np.ceil(v)
+    else:
+        r = np.trunc(v)
+    if r > _EXACT or r < -_EXACT:
+        return 1, 0.0
+    return 0, r + 0.0  # -0.0 -> 0.0
+
+
+@jitable
+def convert_scalar(t, x, u, P, y):
+    """Kernel of a scalar ``Convert``. P = (to, rounding, size): indices into CONVERT_TO, ROUNDING."""
+    st, r = convert_value(u, P[0], P[1])
+    y[0] = r
+    return st
+
+
+@jitable
+def convert_array(t, x, u, P, y):
+    """Kernel of a vector or matrix ``Convert`` (entry by entry; u flat)."""
+    for i in range(P[2]):
+        st, r = convert_value(u[i], P[0], P[1])
+        if st != 0:
+            return st
+        y[i] = r
+    return 0
+
+
+class Convert(Block):
+    """y = u converted to another value kind, with explicit semantics (``quadform.ports``).
+
+    ``to: real`` passes the value on unchanged (an integer, boolean or enumeration signal used as a
+    number); ``to: integer`` / ``enumeration`` rounds by ``rounding`` — ``nearest`` (ties to even,
+    IEEE 754 rint: 2.5 -> 2, 3.5 -> 4), ``floor``, ``ceil`` or ``trunc`` (toward zero) — and fails
+    on a value that is not finite or beyond 2^53 (where float64 no longer holds every integer);
+    ``to: boolean`` gives 1 for any nonzero value, 0 for zero (NaN fails). The input accepts any
+    kind; the unit is unchanged (``unit``). Whether an enumeration value is one of the type's
+    items is checked by the receiving block (an FMU checks its own).
+    """
+
+    type_name = "convert"
+    summary = "explicit conversion between value kinds (real, integer, boolean, enumeration)"
+    params = (
+        Param("to", "str", None, "kind of the output: real, integer, boolean or enumeration", choices=CONVERT_TO, required=True),
+        Param("rounding", "str", "nearest", "to integer/enumeration: nearest (ties to even), floor, ceil or trunc", choices=ROUNDING),
+        Param("size", "any", 0, "0 for scalars, n for vectors, [r, c] for matrices"),
+        Param("unit", "str", "1", "unit of input and output"),
+        Param("enum", "str", "", "enumeration type name of the output (to: enumeration)"),
+    )
+
+    def setup(self, p) -> None:
+        size = p.size
+        ok = (isinstance(size, int) and not isinstance(size, bool) and size >= 0) or (
+            isinstance(size, (list, tuple)) and len(size) in (1, 2) and all(isinstance(n, int) and n > 0 for n in size))
+        if not ok:
+            raise ParamError(f"block {self.name!r} (convert): parameter 'size' expects 0, n or [r, c], got {size!r}")
+        shape = size if isinstance(size, int) else tuple(size)
+        self.add_input("u", shape, p.unit, "the value to convert", kind="any")
+        y = self.add_output("y", shape, p.unit, f"u as {p.to}", depends=("u",), kind=p.to, enum=p.enum)
+        self._P = (CONVERT_TO.index(p.to), ROUNDING.index(p.rounding), y.size)
+
+    def output(self, t, x, u, p):
+        v = np.asarray(u[0], dtype=float).reshape(-1)
+        y = np.empty(v.size)
+        for i in range(v.size):
+            st, y[i] = convert_value(float(v[i]), self._P[0], self._P[1])
+            if st:
+                why = " (not finite or beyond 2^53)" if p.to != "boolean" else ""
+                raise SimulationError(f"block {self.name!r} (convert): cannot convert {float(v[i])!r} to {p.to}{why}", t)
+        return (y[0] if self.outputs[0].shape == () else y,)
+
+    def kernel(self) -> Kernel:
+        return Kernel(self._P, output=convert_scalar if self.outputs[0].shape == () else convert_array)
 
 
 class Gain(Block):

@@ -22,9 +22,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.set_defaults(fmu_run=_build)
     i = sub.add_parser(
         "inspect", help="describe an FMU and suggest a port map",
-        description="Print an FMU's FMI version, interfaces, variables (causality, variability, unit, start) "
-                    "and a suggested fmu block with a port map in YAML.")
-    i.add_argument("file", metavar="FILE.fmu", help="the FMU file")
+        description="Print an FMU's FMI version, interfaces, variables (type, causality, variability, initial, unit, "
+                    "dimensions, start, flags) and a suggested fmu block with a port map in YAML, with constant "
+                    "sources for its inputs, that paste into a scenario.")
+    i.add_argument("file", metavar="FILE.fmu", help="the FMU file (or @<model>_fmi<2|3>.fmu)")
+    i.add_argument("--scenario", action="store_true",
+                   help="print only a complete scenario that runs the FMU (its inputs at their start values)")
     i.set_defaults(fmu_run=_inspect)
 
 
@@ -44,7 +47,7 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _inspect(args: argparse.Namespace) -> int:
-    from ..fmu.inspect import inspect_text
+    from ..fmu.inspect import inspect_text, scenario_yaml
 
-    sys.stdout.write(inspect_text(args.file))
+    sys.stdout.write(scenario_yaml(args.file) if args.scenario else inspect_text(args.file))
     return 0

@@ -60,7 +60,8 @@ from ..errors import ParamError, QuadformError, SimulationError
 from ..kernel import Kernel
 from ..params import Param
 from . import kernel as K
-from .loader import REAL_TYPES, FmuFile, open_fmu, port_name, port_unit, variable_unit
+from . import values as V
+from .loader import FmuFile, open_fmu, port_name, port_unit, variable_unit
 
 log = logging.getLogger("quadform.fmu")
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -113,13 +114,38 @@ def _fmi2_callbacks(key: int) -> Any:
 class _PortSpec:
     name: str
     variables: list[Any]
-    vector: bool
+    shape: tuple[int, ...]  # () scalar, (n,) vector, (r, c) matrix (an FMI 3 array, row-major)
     unit: str
     description: str
+    kind: str = "real"  # value kind (quadform.ports)
+    enum: str = ""
+    event: bool = False  # a tunable parameter or discrete input: Model Exchange sets it in event mode only
 
     @property
     def size(self) -> int:
-        return len(self.variables)
+        return V.size(self.shape)
+
+    @property
+    def vector(self) -> bool:
+        return self.shape != ()
+
+
+@dataclass
+class _Group:
+    """One FMI value type of a set of ports: one setter/getter call per evaluation."""
+
+    name: str  # the FMI function, e.g. fmi3SetInt32
+    code: int  # C value type (quadform.fmu.kernel.T_*)
+    vrs: Any  # ctypes c_uint array
+    nvr: int
+    idx: np.ndarray  # int64: positions of the values in the packed float64 inputs/outputs
+    lim: np.ndarray  # float64 [lo..., hi...] (inputs)
+    buf: np.ndarray  # the C buffer
+    labels: list[str]  # per value: "port[i] (FMU variable)", for messages
+
+    @property
+    def nval(self) -> int:
+        return int(self.idx.size)
 
 
 class FmuBlock(Block):
@@ -176,10 +202,13 @@ class FmuBlock(Block):
         state_vars = {d.variable.derivative.name for d in f.md.derivatives if d.variable.derivative is not None}
         out_deps = {u.variable.name: u.dependencies for u in f.md.outputs}
         for s in self._in_specs:
-            self.add_input(s.name, s.size if s.vector else (), s.unit, s.description)
+            self.add_input(s.name, s.shape, s.unit, s.description, kind=s.kind, enum=s.enum)
         for s in self._out_specs:
-            self.add_output(s.name, s.size if s.vector else (), s.unit, s.description,
-                            depends=self._depends(s, state_vars, out_deps))
+            self.add_output(s.name, s.shape, s.unit, s.description, depends=self._depends(s, state_vars, out_deps),
+                            kind=s.kind, enum=s.enum)
+        #: input ports that Model Exchange may set in event mode only (tunable parameters, discrete
+        #: inputs): ``set_event_inputs`` sets them; Co-Simulation sets them before each doStep
+        self.event_inputs: tuple[str, ...] = tuple(s.name for s in self._in_specs if s.event)
         self._out_needs_u = any(self.feedthrough[s.name] is ALL_INPUTS or self.feedthrough[s.name] for s in self._out_specs)
         self._unzipdir = tempfile.mkdtemp(prefix="quadform-fmu-")
         weakref.finalize(self, shutil.rmtree, self._unzipdir, True)
@@ -189,6 +218,15 @@ class FmuBlock(Block):
         self._buffers()
         self._warn_unsupported()
         self._setup_kind(p)
+
+    def _shape(self, v: Any, where: str) -> tuple[int, ...]:
+        """The array shape of variable ``v`` (structural parameters as ``parameters`` sets them)."""
+        f = self.fmu_file
+        raw = self.p.parameters if isinstance(self.p.parameters, dict) else {}
+        try:
+            return V.shape_of(v, {str(k): val for k, val in raw.items()}, {w.valueReference: w for w in f.md.modelVariables})
+        except (ValueError, TypeError) as e:
+            raise QuadformError(f"{where}: {f.name}: {e}") from None
 
     def _port_specs(self, port_map: Any) -> tuple[list[_PortSpec], list[_PortSpec]]:
         f, where = self.fmu_file, f"block {self.name!r} (fmu): port_map"
@@ -202,31 +240,57 @@ class FmuBlock(Block):
             if entries is None:
                 taken: set[str] = set()
                 entries = {port_name(v.name, taken): v.name for v in f.md.modelVariables
-                           if v.causality == causalities[0] and v.type in REAL_TYPES and not v.dimensions}
+                           if v.causality == causalities[0] and V.port_kind(v) is not None}
             if not isinstance(entries, dict):
                 raise ParamError(f"{where}.{section} must map port names to a variable name or a list of names, got {entries!r}")
             out: list[_PortSpec] = []
             for port, names in entries.items():
+                at = f"{where}.{section}.{port}"
                 vector = isinstance(names, (list, tuple))
                 if not (isinstance(names, str) or (vector and names and all(isinstance(n, str) for n in names))):
-                    raise ParamError(f"{where}.{section}.{port}: expected a variable name or a non-empty list of names, got {names!r}")
-                vs = []
+                    raise ParamError(f"{at}: expected a variable name or a non-empty list of names, got {names!r}")
+                vs, shapes = [], []
                 for n in (names if vector else [names]):
-                    v = f.variable(n, f"{where}.{section}.{port}", causalities)
-                    if v.causality not in causalities:
-                        extra = "; set it under 'parameters'" if v.causality in ("parameter", "input") else ""
-                        raise QuadformError(f"{where}.{section}.{port}: {f.name} variable {n!r} has causality {v.causality!r}, "
+                    v = f.variable(n, at, causalities)
+                    tunable = section == "inputs" and v.causality == "parameter" and v.variability == "tunable"
+                    if v.causality not in causalities and not tunable:
+                        extra = ("; only inputs and tunable parameters can be input ports: set it under 'parameters'"
+                                 if v.causality in ("parameter", "structuralParameter") and section == "inputs" else
+                                 "; set it under 'parameters'" if v.causality in ("parameter", "input") else "")
+                        raise QuadformError(f"{at}: {f.name} variable {n!r} has causality {v.causality!r}"
+                                            f"{f' ({v.variability})' if v.causality == 'parameter' else ''}, "
                                             f"not {' or '.join(causalities)}{extra}")
-                    if v.type not in REAL_TYPES or v.dimensions:
-                        raise QuadformError(f"{where}.{section}.{port}: {f.name} variable {n!r} is {v.type}"
-                                            f"{' (array)' if v.dimensions else ''}; ports carry scalar Real/Float64 variables")
+                    if V.port_kind(v) is None:
+                        hint = (" (set a String parameter under 'parameters'; String outputs are read into the run's "
+                                "metadata, result.meta['blocks_info'][block]['fmu_strings'])" if v.type == "String" else "")
+                        raise QuadformError(f"{at}: {f.name} variable {n!r} is a {v.type}, which cannot be a port; ports carry "
+                                            f"Real/Float, Integer/Int/UInt, Boolean and Enumeration values{hint}")
+                    shape = self._shape(v, at)
+                    if len(shape) > 2:
+                        raise QuadformError(f"{at}: {f.name} variable {n!r} is an array of shape {list(shape)}; ports are "
+                                            f"scalars, vectors or matrices (at most 2 dimensions)")
+                    if shape and vector:
+                        raise QuadformError(f"{at}: {f.name} variable {n!r} is an array of shape {list(shape)}; map it "
+                                            f"alone ({port}: {n}), not in a list")
                     vs.append(v)
+                    shapes.append(shape)
                 units = {port_unit(variable_unit(v)) for v in vs}
                 if len(units) > 1:
                     listing = ", ".join(f"{v.name} [{variable_unit(v) or '1'}]" for v in vs)
-                    raise QuadformError(f"{where}.{section}.{port}: vector port mixes units in {f.name}: {listing}")
+                    raise QuadformError(f"{at}: vector port mixes units in {f.name}: {listing}")
+                kinds = {(V.port_kind(v), V.enum_name(v)) for v in vs}
+                if len(kinds) > 1:
+                    listing = ", ".join(f"{v.name} ({v.type})" for v in vs)
+                    raise QuadformError(f"{at}: vector port mixes value kinds in {f.name}: {listing}; a port carries one kind")
+                events = {self._is_event(v) for v in vs}
+                if len(events) > 1:
+                    listing = ", ".join(f"{v.name} ({v.causality}, {v.variability})" for v in vs)
+                    raise QuadformError(f"{at}: vector port mixes continuous inputs with discrete inputs/tunable parameters "
+                                        f"(set in event mode only) in {f.name}: {listing}")
                 desc = vs[0].description or "" if len(vs) == 1 else "; ".join(v.name for v in vs)
-                out.append(_PortSpec(str(port), vs, vector, units.pop(), desc))
+                kind, enum = kinds.pop()
+                shape = shapes[0] if not vector else (len(vs),)
+                out.append(_PortSpec(str(port), vs, shape, units.pop(), desc, kind, enum, section == "inputs" and events.pop()))
             specs[section] = out
         used: dict[str, str] = {}
         for s in specs["inputs"]:
@@ -236,7 +300,12 @@ class FmuBlock(Block):
                 used[v.name] = s.name
         return specs["inputs"], specs["outputs"]
 
-    def _parameter_values(self, parameters: Any) -> list[tuple[Any, Any]]:
+    @staticmethod
+    def _is_event(v: Any) -> bool:
+        """A tunable parameter or a discrete input: in Model Exchange settable in event mode only."""
+        return v.causality == "parameter" or v.variability == "discrete"
+
+    def _parameter_values(self, parameters: Any) -> list[tuple[Any, list[Any]]]:
         f, where = self.fmu_file, f"block {self.name!r} (fmu): parameters"
         if parameters is None:
             return []
@@ -245,12 +314,16 @@ class FmuBlock(Block):
         driven = {v.name: s.name for s in self._in_specs for v in s.variables}
         out = []
         for name, value in parameters.items():
-            v = f.variable(str(name), where, ("parameter", "input", "structuralParameter"))
-            if v.causality not in ("parameter", "input", "structuralParameter") or v.variability == "constant":
-                raise QuadformError(f"{where}: {f.name} variable {name!r} ({v.causality}, {v.variability}) cannot be set")
+            v = f.variable(str(name), where)
+            why = V.settable_reason(v)
+            if why is not None:
+                raise QuadformError(f"{where}.{name}: {f.name} variable {name!r} ({v.causality}, {v.variability}) cannot be "
+                                    f"set before initialisation: {why}")
             if v.name in driven:
-                raise QuadformError(f"{where}: {f.name} input {name!r} is driven by port {driven[v.name]!r}")
-            out.append((v, _coerce(v, value, f"{where}.{name}")))
+                raise QuadformError(f"{where}.{name}: {f.name} input {name!r} is driven by port {driven[v.name]!r}")
+            if v.type not in V.SETTERS[f.fmi]:
+                raise QuadformError(f"{where}.{name}: {f.name} variable {name!r} is a {v.type}, which quadform cannot set")
+            out.append((v, _coerce(v, value, self._shape(v, f"{where}.{name}"), f"{where}.{name}")))
         return out
 
     def _depends(self, s: _PortSpec, state_vars: set[str], out_deps: dict[str, Any]) -> tuple[str, ...] | None:
@@ -266,34 +339,80 @@ class FmuBlock(Block):
         return tuple(q.name for q in self._in_specs if any(v.name in direct for v in q.variables))
 
     def _buffers(self) -> None:
-        """Value-reference arrays and value buffers, resolved once.
+        """Value groups, value buffers and the kernel's arrays, resolved once.
 
-        ``_sent`` holds t, x, u as the FMU has them (``_valid``: which of them are valid);
-        the compiled kernel (``quadform.fmu.kernel``) works in the same arrays.
+        ``_sent`` holds t, x, u as the FMU has them (``_valid``: which of them are valid); the
+        compiled kernel (``quadform.fmu.kernel``) works in the same arrays. Each FMI value type of
+        the ports is a ``_Group`` (one set/get call per group): ``_gin`` the inputs set with the
+        continuous inputs (Model Exchange: not the event inputs, which are in ``_gev``; CS: all),
+        ``_gout`` the outputs.
         """
-        def vr_array(specs: list[_PortSpec]) -> Any:
-            vrs = [v.valueReference for s in specs for v in s.variables]
-            return (ctypes.c_uint * max(1, len(vrs)))(*vrs), len(vrs)
+        fmi = self.fmu_file.fmi
 
-        def ptr(a: np.ndarray, offset: int = 0) -> Any:
-            return ctypes.cast(a.ctypes.data + 8 * offset, ctypes.POINTER(ctypes.c_double))
+        def groups(specs: list[_PortSpec], op: str, select: Any) -> list[_Group]:
+            rows: dict[str, list[tuple[Any, int, float, float, str]]] = {}  # function -> values
+            codes: dict[str, int] = {}
+            pos = 0
+            for s in specs:
+                base = pos
+                for v in s.variables:
+                    n = s.size if len(s.variables) == 1 else 1  # an array variable: all its values
+                    if select(s):
+                        gname, code = V.group_of(fmi, v)
+                        lo, hi = V.limits(fmi, v)
+                        fn = f"fmi{fmi}{op}{gname}"
+                        codes[fn] = code
+                        for j in range(n):
+                            label = s.name if s.shape == () else f"{s.name}[{pos - base + j}]"
+                            rows.setdefault(fn, []).append((v, pos + j, lo, hi, f"{label} ({v.name})"))
+                    pos += n
+            out = []
+            for fn, rs in rows.items():
+                seen: list[Any] = []  # one value reference per variable (an array's values follow it)
+                for v, *_ in rs:
+                    if not seen or seen[-1] is not v:
+                        seen.append(v)
+                vrs = [v.valueReference for v in seen]
+                out.append(_Group(fn, codes[fn], (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
+                                  np.array([r[1] for r in rs], dtype=np.int64),
+                                  np.array([r[2] for r in rs] + [r[3] for r in rs], dtype=np.float64),
+                                  np.zeros(len(rs), dtype=K.T_DTYPES[codes[fn]]), [r[4] for r in rs]))
+            return out
 
-        self._in_vr, self._n_in = vr_array(self._in_specs)
-        self._out_vr, self._n_out = vr_array(self._out_specs)
-        nx = self._nx = len(self.fmu_file.md.derivatives) if self.kind == "me" else 0
-        self._ints = np.zeros(K.N_INTS, dtype=np.int64)  # the kernel's two arrays (quadform.fmu.kernel)
+        me = self.kind == "me"
+        self._n_in = sum(s.size for s in self._in_specs)
+        self._n_out = sum(s.size for s in self._out_specs)
+        self._gin = groups(self._in_specs, "Set", lambda s: not (me and s.event))
+        self._gev = groups(self._in_specs, "Set", lambda s: me and s.event)
+        self._gout = groups(self._out_specs, "Get", lambda s: True)
+        self._sent_ev = np.full(self._n_in, np.nan)  # the event inputs as last set (ME)
+        self._valid_ev = False
+        nx = self._nx = len(self.fmu_file.md.derivatives) if me else 0
+        kgroups = self._gin + self._gout  # the kernel's group records (ME)
+        self._ints = np.zeros(K.n_ints(len(kgroups)), dtype=np.int64)  # the kernel's two arrays (quadform.fmu.kernel)
         self._handles = self._ints[:K.N_HANDLES]
-        self._valid, self._fail = self._ints[K.I_VALID:K.I_VALID + 3], self._ints[K.I_FAIL:K.I_FAIL + 2]
+        self._valid, self._fail = self._ints[K.I_VALID:K.I_VALID + 3], self._ints[K.I_FAIL:K.I_FAIL + 3]
+        for k, g in enumerate(kgroups):
+            r = K.I_GROUPS + K.G_SIZE * k
+            self._ints[r + K.G_VR] = ctypes.addressof(g.vrs)
+            self._ints[r + K.G_NVR] = g.nvr
+            self._ints[r + K.G_NVAL] = g.nval
+            self._ints[r + K.G_BUF] = g.buf.ctypes.data
+            self._ints[r + K.G_TYPE] = g.code
+            self._ints[r + K.G_IDX] = g.idx.ctypes.data
+            self._ints[r + K.G_LIM] = g.lim.ctypes.data
         self._float_offsets = o_u, o_y, o_dx, n = K.float_layout(nx, self._n_in, self._n_out)
         self._floats = np.zeros(n)
         self._sent, self._ustage, self._ybuf, self._dxbuf = (self._floats[:o_u], self._floats[o_u:o_y],
                                                              self._floats[o_y:o_dx], self._floats[o_dx:])
         self._sent_x, self._sent_u = self._sent[1:1 + nx], self._sent[1 + nx:]
-        self._uptr, self._xptr = ptr(self._sent, 1 + nx), ptr(self._sent, 1)
-        self._yptr, self._dxptr = ptr(self._ybuf), ptr(self._dxbuf)
+        self._xptr = ctypes.cast(self._sent.ctypes.data + 8, ctypes.POINTER(ctypes.c_double))
+        self._dxptr = ctypes.cast(self._dxbuf.ctypes.data, ctypes.POINTER(ctypes.c_double))
         # views into the buffers, one per port (0-d for a scalar port): filled / returned in place
         self._u_views = _views(self._ustage, self._in_specs)
-        self._y_views = tuple(_views(self._ybuf, self._out_specs))
+        self._y_views = tuple(v.reshape(-1) if v.ndim == 2 else v for v in _views(self._ybuf, self._out_specs))
+        self._strings = [v for v in self.fmu_file.md.modelVariables if v.type == "String" and v.causality == "output"]
+        self.fmu_strings: dict[str, dict[str, str]] = {}
 
     def _warn_unsupported(self) -> None:
         md = self.fmu_file.md
@@ -372,11 +491,41 @@ class FmuBlock(Block):
         return fmu
 
     def _apply_parameters(self, fmu: Any) -> None:
-        for v, value in self._param_values:
-            setter = _SETTERS[self.fmu_file.fmi].get(v.type)
-            if setter is None:
-                raise QuadformError(f"{self._where}: cannot set variable {v.name!r} of type {v.type}")
-            getattr(fmu, setter)([v.valueReference], [value])
+        """The ``parameters`` values, one setter call per FMI type (FMI 3 structural parameters
+        first, in configuration mode)."""
+        fmi = self.fmu_file.fmi
+        structural = [(v, vals) for v, vals in self._param_values if v.causality == "structuralParameter"]
+        rest = [(v, vals) for v, vals in self._param_values if v.causality != "structuralParameter"]
+        if fmi == 3 and structural:
+            fmu.enterConfigurationMode()
+            self._set_grouped(fmu, structural)
+            fmu.exitConfigurationMode()
+        else:
+            rest = structural + rest
+        self._set_grouped(fmu, rest)
+
+    def _set_grouped(self, fmu: Any, items: list[tuple[Any, list[Any]]]) -> None:
+        by: dict[str, tuple[list[int], list[Any]]] = {}
+        for v, vals in items:
+            vrs, values = by.setdefault(V.SETTERS[self.fmu_file.fmi][v.type], ([], []))
+            vrs.append(v.valueReference)
+            values.extend(vals)
+        for setter, (vrs, values) in by.items():
+            getattr(fmu, setter)(vrs, values)
+
+    def _read_strings(self, fmu: Any, when: str) -> None:
+        """The FMU's String outputs into ``fmu_strings[name][when]`` (``run_info``)."""
+        for v in self._strings:
+            try:
+                value = fmu.getString([v.valueReference])[0]
+            except Exception as e:
+                value = f"<not readable: {' '.join(str(e).split())}>"
+            self.fmu_strings.setdefault(v.name, {})[when] = value
+
+    def run_info(self) -> dict[str, Any] | None:
+        """What the run's metadata keeps of this block: its String outputs after initialisation
+        and at the end (``result.meta['blocks_info'][path]['fmu_strings']``)."""
+        return {"fmu_strings": self.fmu_strings} if self.fmu_strings else None
 
     def _read_states(self, fmu: Any, t0: float) -> np.ndarray:
         if not self._nx:
@@ -396,6 +545,8 @@ class FmuBlock(Block):
         fmu = self._instantiate(t0)
         self._fmu = fmu
         self._bind(fmu)
+        self.fmu_strings = {}
+        self._read_strings(fmu, "initial")
         if self.kind == "me":
             self._x_start = self._read_states(fmu, t0)
 
@@ -406,14 +557,15 @@ class FmuBlock(Block):
     def _bind(self, fmu: Any) -> None:
         """Calls with every argument but the changing ones bound: one C call per set/get."""
         dll, c, v = fmu.dll, fmu.component, self.fmu_file.fmi
-        if v == 2:
-            self._c_set_u = partial(dll.fmi2SetReal, c, self._in_vr, self._n_in, self._uptr)
-            self._c_get_y = partial(dll.fmi2GetReal, c, self._out_vr, self._n_out, self._yptr)
-        else:
-            self._c_set_u = partial(dll.fmi3SetFloat64, c, self._in_vr, self._n_in, self._uptr, self._n_in)
-            self._c_get_y = partial(dll.fmi3GetFloat64, c, self._out_vr, self._n_out, self._yptr, self._n_out)
-        self._name_set = "fmi2SetReal" if v == 2 else "fmi3SetFloat64"
-        self._name_get = "fmi2GetReal" if v == 2 else "fmi3GetFloat64"
+
+        def call(g: _Group) -> Any:
+            fn = getattr(dll, g.name)
+            ptr = g.buf.ctypes.data_as(fn.argtypes[3])
+            return partial(fn, c, g.vrs, g.nvr, ptr) if v == 2 else partial(fn, c, g.vrs, g.nvr, ptr, g.nval)
+
+        self._c_gin = tuple(call(g) for g in self._gin)
+        self._c_gev = tuple(call(g) for g in self._gev)
+        self._c_gout = tuple(call(g) for g in self._gout)
         if self.kind == "me":
             self._c_set_t = partial(getattr(dll, f"fmi{v}SetTime"), c)
             self._c_set_x = partial(getattr(dll, f"fmi{v}SetContinuousStates"), c, self._xptr, self._nx)
@@ -427,11 +579,9 @@ class FmuBlock(Block):
             h = self._handles
             h[K.H_SET_TIME] = addr(getattr(dll, f"fmi{v}SetTime"))
             h[K.H_SET_X] = addr(getattr(dll, f"fmi{v}SetContinuousStates"))
-            h[K.H_SET_U] = addr(getattr(dll, self._name_set))
-            h[K.H_GET_Y] = addr(getattr(dll, self._name_get))
             h[K.H_GET_DX] = addr(getattr(dll, der))
-            h[K.H_VR_IN] = ctypes.addressof(self._in_vr)
-            h[K.H_VR_OUT] = ctypes.addressof(self._out_vr)
+            for k, g in enumerate(self._gin + self._gout):
+                self._ints[K.I_GROUPS + K.G_SIZE * k + K.G_FN] = addr(getattr(dll, g.name))
             h[K.H_FMI] = v
             h[K.H_COMP] = c or 0  # last: nonzero marks the handles as ready
 
@@ -441,8 +591,9 @@ class FmuBlock(Block):
         self._handles[:] = 0  # before freeing: the compiled kernel can no longer reach the instance
         self._valid[:] = 0
         if fmu is not None:
+            self._read_strings(fmu, "final")
             _free(fmu)
-        self._c_set_u = self._c_get_y = None  # type: ignore[assignment]
+        self._c_gin = self._c_gev = self._c_gout = ()
 
     # -- logging and failures ------------------------------------------------------------------
     def _fmi3_log(self, env: Any, status: int, category: bytes | None, message: bytes | None) -> None:
@@ -467,14 +618,17 @@ class FmuBlock(Block):
     def _check_started(self, t: float) -> None:
         """Raise the failure the compiled kernel recorded, if any; or if not started."""
         if self._fail[1]:
-            call, status = int(self._fail[0]), int(self._fail[1])
+            call, status, group = int(self._fail[0]), int(self._fail[1]), int(self._fail[2])
             self._fail[:] = 0
+            if call in (K.C_SET_U, K.C_GET_Y):
+                raise self._failure((self._gin + self._gout)[group].name, status, t)
             if call != K.C_NOT_STARTED:
                 raise self._failure(K.call_names(self.fmu_file.fmi)[call], status, t)
         if self._fmu is None:
             raise SimulationError(f"FMU {self._where}: evaluated before start()", t)
 
     def _send_inputs(self, u: tuple, t: float) -> None:
+        """The inputs (ME: except the event inputs), one typed set per group, where they changed."""
         if not self._n_in:
             return
         for view, val in zip(self._u_views, u):
@@ -483,10 +637,40 @@ class FmuBlock(Block):
         if not (self._valid[2] and np.array_equal(staged, self._sent_u)):
             self._valid[2] = 0
             self._sent_u[:] = staged
-            status = self._c_set_u()
-            if status > 1:
-                raise self._failure(self._name_set, status, t)
+            self._set_groups(self._gin, self._c_gin, self._sent_u, t)
             self._valid[2] = 1
+
+    def _set_groups(self, groups: list[_Group], calls: tuple, values: np.ndarray, t: float) -> None:
+        for g, c_set in zip(groups, calls):
+            conv, bad = V.to_c(g.code, values[g.idx], g.lim[:g.nval], g.lim[g.nval:])
+            if conv is None:
+                lo, hi = g.lim[bad], g.lim[g.nval + bad]
+                what = "0 or 1" if g.code in (K.T_B32, K.T_B8) else f"a whole number in [{lo:.17g}, {hi:.17g}]"
+                raise SimulationError(f"FMU {self._where}: input {g.labels[bad]} is {float(values[g.idx[bad]])!r}; "
+                                      f"{g.name} needs {what} (use a convert block)", t)
+            g.buf[:] = conv
+            status = c_set()
+            if status > 1:
+                raise self._failure(g.name, status, t)
+
+    def set_event_inputs(self, u: tuple, t: float) -> bool:
+        """Model Exchange, in event mode (or before the first continuous step): set the event
+        inputs (``event_inputs``: tunable parameters, discrete inputs) where they changed; True if
+        any did. ``u``: all the block's inputs, as for ``output``."""
+        if not self._gev:
+            return False
+        for view, val in zip(self._u_views, u):
+            view[...] = val
+        staged = self._ustage[:self._n_in]
+        if self._valid_ev and all(np.array_equal(staged[g.idx], self._sent_ev[g.idx]) for g in self._gev):
+            return False
+        self._check_started(t)
+        self._valid_ev = False
+        for g in self._gev:
+            self._sent_ev[g.idx] = staged[g.idx]
+        self._set_groups(self._gev, self._c_gev, self._sent_ev, t)
+        self._valid_ev = True
+        return True
 
     def _sync(self, t: float, x: np.ndarray, u: tuple | None) -> None:
         self._check_started(t)
@@ -509,10 +693,16 @@ class FmuBlock(Block):
             self._send_inputs(u, t)
 
     def _outputs(self, t: float) -> tuple:
-        if self._n_out:
-            status = self._c_get_y()
+        """The outputs, one typed get per group, converted into the float64 value buffer."""
+        for g, c_get in zip(self._gout, self._c_gout):
+            status = c_get()
             if status > 1:
-                raise self._failure(self._name_get, status, t)
+                raise self._failure(g.name, status, t)
+            conv, bad = V.from_c(g.code, g.buf)
+            if conv is None:
+                raise SimulationError(f"FMU {self._where}: output {g.labels[bad]} is {int(g.buf[bad])}, beyond 2^53: "
+                                      f"not exact as a float64 signal", t)
+            self._ybuf[g.idx] = conv
         return self._y_views  # views of the value buffer: the engine copies them at once
 
     def output(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple:
@@ -534,7 +724,7 @@ class FmuBlock(Block):
         o_u, o_y, o_dx, _ = self._float_offsets
         # addresses: the block keeps the arrays for as long as it lives (the kernel runs inside its run)
         P = K.FmuMeParams(int(self._ints.ctypes.data), int(self._floats.ctypes.data), self._nx, self._n_in, self._n_out,
-                        bool(self._out_needs_u), o_u, o_y, o_dx)
+                          bool(self._out_needs_u), o_u, o_y, o_dx, len(self._gin), len(self._gout))
         return Kernel(P, output=out_fn, derivatives=der_fn)
 
 
@@ -592,35 +782,20 @@ class FmuCoSimBlock(FmuBlock, CoSimBlock):
 
 
 # -- helpers -----------------------------------------------------------------------------------
-_SETTERS = {
-    2: {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger", "Boolean": "setBoolean", "String": "setString"},
-    3: {"Float64": "setFloat64", "Float32": "setFloat32", "Int8": "setInt8", "UInt8": "setUInt8", "Int16": "setInt16",
-        "UInt16": "setUInt16", "Int32": "setInt32", "UInt32": "setUInt32", "Int64": "setInt64", "UInt64": "setUInt64",
-        "Enumeration": "setInt64", "Boolean": "setBoolean", "String": "setString"},
-}
-
-
-def _coerce(v: Any, value: Any, where: str) -> Any:
-    t = v.type
-    ok_num = isinstance(value, (int, float, np.number)) and not isinstance(value, bool)
-    if t in ("Real", "Float64", "Float32") and ok_num:
-        return float(value)
-    if t in ("Integer", "Enumeration") or t.startswith(("Int", "UInt")):
-        if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
-            return int(value)
-    elif t == "Boolean" and isinstance(value, bool):
-        return value
-    elif t == "String" and isinstance(value, str):
-        return value
-    raise ParamError(f"{where}: expects a value of type {t}, got {value!r}")
+def _coerce(v: Any, value: Any, shape: tuple[int, ...], where: str) -> list[Any]:
+    """A ``parameters`` value as the flat list of values the FMU's setter takes (``values.coerce``)."""
+    try:
+        return V.coerce(v, value, shape, where)
+    except ValueError as e:
+        raise ParamError(str(e)) from None
 
 
 def _views(buf: np.ndarray, specs: list[_PortSpec]) -> list[np.ndarray]:
-    """One view of ``buf`` per port, in order: shape (n,) for a vector port, () for a scalar."""
+    """One view of ``buf`` per port, in order, of the port's shape (() for a scalar)."""
     out, n = [], 0
     for s in specs:
         v = buf[n:n + s.size]
-        out.append(v if s.vector else v.reshape(()))
+        out.append(v if len(s.shape) == 1 else v.reshape(s.shape))
         n += s.size
     return out
 

@@ -5,10 +5,21 @@
 runs in the generated RK4 loop like one with native blocks. What one evaluation does is what
 the block's Python methods do through fmpy, call for call:
 
-``output``       fmiXSetTime (if t changed), fmiXSetContinuousStates (if x changed),
-                 fmiXSetReal/SetFloat64 of the inputs (if an output depends on them and they
-                 changed), fmiXGetReal/GetFloat64 of the outputs
-``derivatives``  the same three sets, then fmi2GetDerivatives / fmi3GetContinuousStateDerivatives
+``output``       fmiXSetTime (if t changed), fmiXSetContinuousStates (if x changed), the typed
+                 setters of the inputs (if an output depends on them and they changed), the
+                 typed getters of the outputs
+``derivatives``  the same sets, then fmi2GetDerivatives / fmi3GetContinuousStateDerivatives
+
+Typed values: the engine's signals are float64; each FMI value type of the ports is a *group*
+(one setter or getter call per group and evaluation: fmi2SetReal/SetInteger/SetBoolean,
+fmi3SetFloat64/SetFloat32/SetInt8/.../SetUInt64/SetBoolean, enumerations with the Integer /
+Int64 calls) with a C buffer of its own type. An input is converted into its group's buffer
+(float64 -> float32 rounds to nearest; an integer, boolean or enumeration input must be a whole
+number within the limits of its type -- [lo, hi] per entry, at most 2^53 in magnitude, booleans
+0 or 1 -- or the call is not made and 1 is returned, so that the block's Python method raises
+the error); an output is converted back to float64 (exact; Int64/UInt64 values beyond 2^53
+return 1 likewise, booleans become 0.0/1.0). fmi2Boolean is a C int, fmi3Boolean one byte; the
+FMI 3 calls get ``nValues`` (arrays: the number of scalar values, row-major).
 
 The values last sent to the FMU (``sent``: t, x, u) and which of them are valid live in two
 arrays (layout below) that the block owns and its Python methods use as well; the kernel
@@ -40,22 +51,39 @@ from ..kernel import port_arguments
 # (quadform.ccall.load_* / store_*: numba counts the references of every array it passes,
 # which would cost more than the FMI calls themselves):
 #   ints   int64:   handles (addresses, filled at start, 0: not started), then valid[3]
-#                   (t, x, u sent and valid), then fail[2] (call, status; 0 = no failure)
+#                   (t, x, u sent and valid), then fail[3] (call, status, group; 0 = no failure),
+#                   then one record of G_SIZE per value group: the continuous input groups, then
+#                   the output groups (G_* fields below)
 #   floats float64: sent = t, x, u as the FMU holds them | the inputs of this evaluation,
 #                   packed (ustage) | outputs (ybuf) | derivatives (dxbuf)
-H_COMP, H_SET_TIME, H_SET_X, H_SET_U, H_GET_Y, H_GET_DX, H_VR_IN, H_VR_OUT, H_FMI = range(9)
-N_HANDLES = 9
+H_COMP, H_SET_TIME, H_SET_X, H_GET_DX, H_FMI = range(5)
+N_HANDLES = 5
 I_VALID, I_FAIL = N_HANDLES, N_HANDLES + 3
-N_INTS = N_HANDLES + 5
-# which call failed (index into call_names)
+I_GROUPS = N_HANDLES + 6
+# a group record: the setter/getter's address, the value references (address, count), the number
+# of scalar values, the C buffer's address, its type (T_*), the address of the int64 positions of
+# its values in the packed float64 inputs/outputs, the address of the float64 limits [lo..., hi...]
+G_FN, G_VR, G_NVR, G_NVAL, G_BUF, G_TYPE, G_IDX, G_LIM = range(8)
+G_SIZE = 8
+# C value types of the groups
+T_F64, T_F32, T_I8, T_U8, T_I16, T_U16, T_I32, T_U32, T_I64, T_U64, T_B32, T_B8 = range(12)
+#: numpy dtype of each T_*
+T_DTYPES = ("f8", "f4", "i1", "u1", "i2", "u2", "i4", "u4", "i8", "u8", "i4", "u1")
+EXACT = 2.0 ** 53  # float64 holds every integer of at most this magnitude
+# which call failed (index into call_names; C_SET_U / C_GET_Y: the group is in fail[2])
 C_NOT_STARTED, C_SET_TIME, C_SET_X, C_SET_U, C_GET_Y, C_GET_DX = range(6)
 
 
+def n_ints(n_groups: int) -> int:
+    """Length of ``ints`` for ``n_groups`` value groups."""
+    return I_GROUPS + G_SIZE * n_groups
+
+
 def call_names(fmi: int) -> tuple[str, ...]:
-    """Names of the calls of the fail code for FMI version ``fmi``."""
+    """Names of the calls of the fail code for FMI version ``fmi`` (C_SET_U / C_GET_Y: generic)."""
     if fmi == 2:
-        return ("start", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2SetReal", "fmi2GetReal", "fmi2GetDerivatives")
-    return ("start", "fmi3SetTime", "fmi3SetContinuousStates", "fmi3SetFloat64", "fmi3GetFloat64",
+        return ("start", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2SetX", "fmi2GetX", "fmi2GetDerivatives")
+    return ("start", "fmi3SetTime", "fmi3SetContinuousStates", "fmi3SetX", "fmi3GetX",
             "fmi3GetContinuousStateDerivatives")
 
 
@@ -79,6 +107,8 @@ class FmuMeParams(NamedTuple):
     o_u: int  # offsets in floats (float_layout)
     o_y: int
     o_dx: int
+    n_gin: int  # continuous input groups (their records first), then output groups
+    n_gout: int
 
 
 def geti(P: Any, k: int) -> int:
@@ -103,12 +133,100 @@ def _fail(P: Any, call: int, status: int) -> int:
     return 1
 
 
-def _values(P: Any, fn: int, vr: int, n: int, ptr: int) -> int:
-    """fmi2SetReal/GetReal(c, vr, n, values) or fmi3SetFloat64/GetFloat64(c, vr, n, values, n)."""
+def _store_value(buf: int, code: int, j: int, v: float) -> None:
+    """Entry j of a C buffer of type ``code`` = v (already checked to fit)."""
+    if code == T_F64:
+        store_f64(buf + 8 * j, v)
+    elif code == T_F32:
+        store_f32(buf + 4 * j, v)
+    elif code == T_I8 or code == T_U8 or code == T_B8:
+        store_i8(buf + j, np.int64(v))
+    elif code == T_I16 or code == T_U16:
+        store_i16(buf + 2 * j, np.int64(v))
+    elif code == T_I32 or code == T_U32 or code == T_B32:
+        store_i32(buf + 4 * j, np.int64(v))
+    else:
+        store_i64(buf + 8 * j, np.int64(v))
+
+
+def _load_value(buf: int, code: int, j: int) -> tuple[int, float]:
+    """(0, entry j of a C buffer of type ``code`` as float64), or (1, 0.0) if not exact."""
+    if code == T_F64:
+        return 0, load_f64(buf + 8 * j)
+    if code == T_F32:
+        return 0, np.float64(load_f32(buf + 4 * j))
+    if code == T_I8:
+        return 0, np.float64(load_i8(buf + j))
+    if code == T_U8:
+        return 0, np.float64(load_u8(buf + j))
+    if code == T_B8:
+        return 0, 1.0 if load_u8(buf + j) != 0 else 0.0
+    if code == T_I16:
+        return 0, np.float64(load_i16(buf + 2 * j))
+    if code == T_U16:
+        return 0, np.float64(load_u16(buf + 2 * j))
+    if code == T_I32:
+        return 0, np.float64(load_i32(buf + 4 * j))
+    if code == T_U32:
+        return 0, np.float64(load_u32(buf + 4 * j))
+    if code == T_B32:
+        return 0, 1.0 if load_i32(buf + 4 * j) != 0 else 0.0
+    if code == T_I64:
+        iv = load_i64(buf + 8 * j)
+        if iv > 9007199254740992 or iv < -9007199254740992:
+            return 1, 0.0
+        return 0, np.float64(iv)
+    uv = load_u64(buf + 8 * j)
+    if uv > np.uint64(9007199254740992):
+        return 1, 0.0
+    return 0, np.float64(uv)
+
+
+def _call_group(P: Any, g: int) -> int:
+    """fmi2Set/GetX(c, vr, nvr, buf) or fmi3Set/GetX(c, vr, nvr, buf, nValues) of group record g."""
     comp = geti(P, H_COMP)
     if geti(P, H_FMI) == 2:
-        return ccall(fn, (comp, vr, np.int64(n), ptr))
-    return ccall(fn, (comp, vr, np.int64(n), ptr, np.int64(n)))
+        return ccall(geti(P, g + G_FN), (comp, geti(P, g + G_VR), geti(P, g + G_NVR), geti(P, g + G_BUF)))
+    return ccall(geti(P, g + G_FN), (comp, geti(P, g + G_VR), geti(P, g + G_NVR), geti(P, g + G_BUF),
+                                     geti(P, g + G_NVAL)))
+
+
+def _set_inputs(P: Any, o: int) -> int:
+    """Every continuous input group from the float64 inputs at floats[o:]: 0, -1 (a value that
+    does not fit its type; nothing more is set) or 1 (a failed call, recorded in fail)."""
+    for k in range(P.n_gin):
+        g = I_GROUPS + G_SIZE * k
+        n, code, buf = geti(P, g + G_NVAL), geti(P, g + G_TYPE), geti(P, g + G_BUF)
+        idx, lim = geti(P, g + G_IDX), geti(P, g + G_LIM)
+        for j in range(n):
+            v = getf(P, o + load_i64(idx + 8 * j))
+            if code >= T_I8:
+                if not (v >= load_f64(lim + 8 * j) and v <= load_f64(lim + 8 * (n + j)) and v == np.floor(v)):
+                    return -1
+            _store_value(buf, code, j, v)
+        st = _call_group(P, g)
+        if st > 1:
+            seti(P, I_FAIL + 2, k)
+            return _fail(P, C_SET_U, st)
+    return 0
+
+
+def _get_outputs(P: Any) -> int:
+    """Every output group into ybuf: 0, -1 (a value not exact in float64) or 1 (a failed call)."""
+    oy = P.o_y
+    for k in range(P.n_gout):
+        g = I_GROUPS + G_SIZE * (P.n_gin + k)
+        st = _call_group(P, g)
+        if st > 1:
+            seti(P, I_FAIL + 2, P.n_gin + k)
+            return _fail(P, C_GET_Y, st)
+        n, code, buf, idx = geti(P, g + G_NVAL), geti(P, g + G_TYPE), geti(P, g + G_BUF), geti(P, g + G_IDX)
+        for j in range(n):
+            bad, v = _load_value(buf, code, j)
+            if bad != 0:
+                return -1
+            setf(P, oy + load_i64(idx + 8 * j), v)
+    return 0
 
 
 def _sync(t: float, x: Any, P: Any, with_u: bool) -> int:
@@ -148,9 +266,9 @@ def _sync(t: float, x: Any, P: Any, with_u: bool) -> int:
             seti(P, I_VALID + 2, 0)
             for i in range(n_in):
                 setf(P, o + i, getf(P, ou + i))
-            st = _values(P, geti(P, H_SET_U), geti(P, H_VR_IN), n_in, P.floats + 8 * o)
-            if st > 1:
-                return _fail(P, C_SET_U, st)
+            st = _set_inputs(P, o)
+            if st != 0:
+                return 1
             seti(P, I_VALID + 2, 1)
     return 0
 
@@ -160,11 +278,8 @@ def fmu_me_output(t: float, x: Any, P: Any) -> int:
     st = _sync(t, x, P, P.out_needs_u)
     if st != 0:
         return st
-    n = P.n_out
-    if n > 0:
-        s = _values(P, geti(P, H_GET_Y), geti(P, H_VR_OUT), n, P.floats + 8 * P.o_y)
-        if s > 1:
-            return _fail(P, C_GET_Y, s)
+    if _get_outputs(P) != 0:
+        return 1
     return 0
 
 
@@ -184,7 +299,8 @@ def fmu_me_derivatives(t: float, x: Any, P: Any, dx: Any) -> int:
     return 0
 
 
-_CORE = (geti, seti, getf, setf, _fail, _values, _sync, fmu_me_output, fmu_me_derivatives)
+_CORE = (geti, seti, getf, setf, _fail, _store_value, _load_value, _call_group, _set_inputs, _get_outputs, _sync,
+         fmu_me_output, fmu_me_derivatives)
 _registered = False
 _lock = threading.Lock()
 _layouts: dict[tuple, tuple[Callable, Callable]] = {}
@@ -197,8 +313,9 @@ def _register() -> None:
 
         from .. import ccall as C
 
-        globals().update(ccall=C.ccall, load_f64=C.load_f64, store_f64=C.store_f64, load_i64=C.load_i64,
-                         store_i64=C.store_i64)
+        globals().update({n: getattr(C, n) for n in (
+            "ccall", "load_f64", "store_f64", "load_i64", "store_i64", "load_f32", "store_f32", "load_i8", "load_u8",
+            "load_i16", "load_u16", "load_i32", "load_u32", "load_u64", "store_i8", "store_i16", "store_i32")})
         for fn in _CORE:
             register_jitable(fn)
         _registered = True

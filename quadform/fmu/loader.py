@@ -168,18 +168,22 @@ def start_value(v: Any) -> Any:
 
 
 def suggest_port_map(f: FmuFile) -> dict[str, dict[str, Any]]:
-    """One port per variable, except that runs ``a_1, a_2, ...`` / ``a[1], a[2], ...`` of the same
-    causality and unit become one vector port ``a``."""
+    """One port per variable that can be a port (every type but String; an FMI 3 array is one
+    vector or matrix port), except that runs ``a_1, a_2, ...`` / ``a[1], a[2], ...`` of scalars
+    of the same causality, type, variability and unit become one vector port ``a``."""
+    from .values import port_kind
+
     out: dict[str, dict[str, Any]] = {}
     for section, caus in (("inputs", "input"), ("outputs", "output")):
-        vs = [v for v in f.md.modelVariables if v.causality == caus and v.type in REAL_TYPES]
+        vs = [v for v in f.md.modelVariables if v.causality == caus and port_kind(v) is not None]
         groups: list[tuple[str, list[Any]]] = []
         for v in vs:
             m = re.fullmatch(r"(.+?)(?:_(\d+)|\[(\d+)\])", v.name)
-            base, idx = (m.group(1), int(m.group(2) or m.group(3))) if m else (None, 0)
+            base, idx = (m.group(1), int(m.group(2) or m.group(3))) if m and not v.dimensions else (None, 0)
             last = groups[-1] if groups else None
-            if (base is not None and last is not None and last[0] == base and
-                    len(last[1]) == idx - 1 and variable_unit(last[1][0]) == variable_unit(v)):
+            if (base is not None and last is not None and last[0] == base and len(last[1]) == idx - 1 and
+                    (variable_unit(last[1][0]), last[1][0].type, last[1][0].variability, getattr(last[1][0].declaredType, "name", None))
+                    == (variable_unit(v), v.type, v.variability, getattr(v.declaredType, "name", None))):
                 last[1].append(v)
             else:
                 groups.append((base if base is not None and idx == 1 else f"\0{v.name}", [v]))

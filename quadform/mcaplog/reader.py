@@ -242,7 +242,8 @@ def _assemble(path: str, st: _State, truncated: bool) -> tuple[Result, str]:
     cols: list[np.ndarray] = []
     off = 0
     for rec in records:
-        port = Port(rec["path"].rsplit(".", 1)[1], tuple(rec["shape"]), rec["unit"], rec.get("description", ""))
+        port = Port(rec["path"].rsplit(".", 1)[1], tuple(rec["shape"]), rec["unit"], rec.get("description", ""),
+                    rec.get("kind", "real"), rec.get("enum", ""))
         got = columns.get(rec["path"])
         if got is None and m:
             raise McapLogError(f"{path}: no data for signal {rec['path']}")

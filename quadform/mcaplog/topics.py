@@ -75,7 +75,12 @@ def select(signals: Sequence[SignalInfo], ports: Sequence[str] | None) -> list[S
 
 
 def signal_record(s: SignalInfo) -> dict[str, Any]:
-    return {"path": s.path, "shape": list(s.port.shape), "unit": s.port.unit, "description": s.port.description}
+    rec = {"path": s.path, "shape": list(s.port.shape), "unit": s.port.unit, "description": s.port.description}
+    if s.port.kind != "real":
+        rec["kind"] = s.port.kind
+        if s.port.enum:
+            rec["enum"] = s.port.enum
+    return rec
 
 
 def _next_tick(t: float, rate: float) -> float:

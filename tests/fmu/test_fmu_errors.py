@@ -105,7 +105,7 @@ def test_port_map_wrong_causality_and_shape(fmus):
     path = str(fmus["quadrotor_fmi2"])
     one_line_error(QuadformError, r"variable 'F' has causality 'input', not output or local",
                    path=path, port_map={"outputs": {"p": ["x", "F"]}})
-    one_line_error(QuadformError, r"variable 'm' has causality 'parameter', not input; set it under 'parameters'",
+    one_line_error(QuadformError, r"variable 'm' has causality 'parameter' \(fixed\), not input; only inputs and tunable parameters can be input ports: set it under 'parameters'",
                    path=path, port_map={"inputs": {"mass": "m"}})
     one_line_error(ParamError, r"port_map must be a mapping with keys 'inputs' and/or 'outputs'",
                    path=path, port_map={"input": {"F": "F"}})
@@ -120,11 +120,11 @@ def test_bad_parameters(fmus):
     msg = one_line_error(QuadformError, r"has no variable 'mass'", path=path, parameters={"mass": 3.0})
     assert "quadrotor_fmi2.fmu" in msg
     one_line_error(QuadformError, r"has no variable 'F_mx'; close matches: F_max", path=path, parameters={"F_mx": 3.0})
-    one_line_error(ParamError, r"parameters\.m: expects a value of type Real, got 'heavy'", path=path,
+    one_line_error(ParamError, r"parameters\.m: expects a number \(type Real\), got 'heavy'", path=path,
                    parameters={"m": "heavy"})
     one_line_error(QuadformError, r"input 'F' is driven by port 'F'", path=path,
                    port_map=QUADROTOR_PORT_MAP, parameters={"F": 40.0})
-    one_line_error(QuadformError, r"'x' \(output, continuous\) cannot be set", path=path, parameters={"x": 1.0})
+    one_line_error(QuadformError, r"'x' \(output, continuous\) cannot be set before initialisation: its initial is 'calculated'", path=path, parameters={"x": 1.0})
 
 
 def test_kind_must_be_offered(fmus, tmp_path):
