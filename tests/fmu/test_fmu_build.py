@@ -17,10 +17,10 @@ from fmpy.validation import validate_fmu
 
 from quadform.errors import QuadformError
 from quadform.fmu import build as fmubuild
-from quadform.fmu.build import MODELS, build_fmu, build_fmus
+from quadform.fmu.build import MODELS, build_fmu, build_fmus, fmi_versions
 from quadform_blocks.plant import coriolis
 
-ALL = [f"{m}_fmi{v}" for m in MODELS for v in (2, 3)]
+ALL = [f"{m}_fmi{v}" for m in MODELS for v in fmi_versions(m)]
 
 
 @pytest.fixture(scope="session")

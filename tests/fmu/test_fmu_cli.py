@@ -12,7 +12,7 @@ import yaml
 from quadform.cli import fmu as fmu_verb
 from quadform.cli import main as quadform_main
 from quadform.fmu.block import FmuBlock
-from quadform.fmu.build import build_fmus
+from quadform.fmu.build import MODELS, build_fmus, fmi_versions
 from quadform.fmu.inspect import inspect_text
 
 
@@ -35,7 +35,8 @@ def test_the_verb_module_follows_the_verb_protocol(tmp_path):
     fmu_verb.add_arguments(parser)
     args = parser.parse_args(["build", "--fmi", "3", "--out", str(tmp_path), "-q"])
     assert fmu_verb.run(args) == 0
-    assert sorted(p.name for p in tmp_path.glob("*.fmu")) == ["pointmass_fmi3.fmu", "quadrotor_fmi3.fmu"]
+    assert sorted(p.name for p in tmp_path.glob("*.fmu")) == sorted(f"{m}_fmi3.fmu" for m in MODELS if 3 in fmi_versions(m))
+    assert {"pointmass_fmi3.fmu", "quadrotor_fmi3.fmu", "arrays_fmi3.fmu"} <= {p.name for p in tmp_path.glob("*.fmu")}
     args = parser.parse_args(["inspect", str(tmp_path / "quadrotor_fmi3.fmu")])
     assert fmu_verb.run(args) == 0
 
