@@ -46,6 +46,8 @@ def test_the_wheel_carries_scenarios_fmu_sources_and_the_layout(wheel):
     assert "quadform_blocks/scenarios/paper_iv_a.yaml" in names
     assert "quadform_blocks/scenarios/followers.yaml" in names
     assert "quadform/fmu/sources/quadrotor/model.c" in names and "quadform/fmu/sources/common/fmi3.c" in names
+    assert {"quadform/fmu/sources/testmodels/common/tm_core.c", "quadform/fmu/sources/testmodels/bouncingball/model.c",
+            "quadform/fmu/sources/testmodels/arrays/fmi3/modelDescription.xml"} <= set(names)  # hand-written descriptions too
     assert any(n.endswith("foxglove_layout.json") for n in names)
     assert not any(n.startswith("tests/") for n in names)  # no test helpers in the package
 
