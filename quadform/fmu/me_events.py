@@ -46,7 +46,11 @@ class FmuMeEvents:
             ev = md.eventIndicators[i] if i < len(getattr(md, "eventIndicators", []) or []) else None
             names.append(ev.variable.name if ev is not None and getattr(ev, "variable", None) is not None else f"z[{i}]")
         self.declare_indicators(names)  # type: ignore[attr-defined]
-        self.needs_step_completed = bool(getattr(md.modelExchange, "needsCompletedIntegratorStep", False))
+        self._fmu_needs_completed = bool(getattr(md.modelExchange, "needsCompletedIntegratorStep", False))
+        gev = getattr(self, "_gev", ())
+        self._ev_pos = np.array(sorted(int(i) for g in gev for i in g.idx), dtype=np.int64)
+        # called at every grid point: for completedIntegratorStep, and to watch the event inputs
+        self.needs_step_completed = self._fmu_needs_completed or bool(self._ev_pos.size)
         self.has_time_events = True
         self._nz = nz
         self._zbuf = np.zeros(max(nz, 1))
@@ -65,10 +69,13 @@ class FmuMeEvents:
         self._c_get_z = partial(get_z, c, zptr, self._nz)
         e = self._evi
         e[K.E_GET_Z] = ctypes.cast(get_z, ctypes.c_void_p).value or 0
-        e[K.E_NEEDS] = int(self.needs_step_completed)
+        e[K.E_NEEDS] = int(self._fmu_needs_completed)
         e[K.E_FIRST] = 1
         e[K.E_ENTER] = e[K.E_TERM] = 0
-        if self.needs_step_completed:
+        e[K.E_NEV] = self._ev_pos.size
+        e[K.E_EVPOS] = self._ev_pos.ctypes.data
+        e[K.E_SENTEV] = self._sent_ev.ctypes.data if self._ev_pos.size else 0
+        if self._fmu_needs_completed:
             done = getattr(dll, f"fmi{v}CompletedIntegratorStep")
             flag = ctypes.c_int if v == 2 else ctypes.c_bool
             base = e.ctypes.data
@@ -91,6 +98,12 @@ class FmuMeEvents:
 
     def step_completed(self, t: float, x: np.ndarray, u: tuple, p: Any) -> bool:
         e = self._evi
+        if self._ev_pos.size:  # an event input changed: event mode sets it (as fmu_me_step_completed)
+            for view, val in zip(self._u_views, u):  # type: ignore[attr-defined]
+                view[...] = val
+            staged = self._ustage  # type: ignore[attr-defined]
+            if (staged[self._ev_pos] != self._sent_ev[self._ev_pos]).any():  # type: ignore[attr-defined]
+                return True
         if not e[K.E_NEEDS]:
             return False
         if e[K.E_FIRST]:
@@ -116,7 +129,7 @@ class FmuMeEvents:
         fmu = self._fmu  # type: ignore[attr-defined]
         try:
             fmu.enterEventMode()
-            self._set_event_inputs(u)
+            self._set_event_inputs(u, t)
             changed = self._event_iteration(fmu, t)
             fmu.enterContinuousTimeMode()
         except FMICallException as err:
@@ -126,11 +139,10 @@ class FmuMeEvents:
             return self._read_states(fmu, t)  # type: ignore[attr-defined]
         return None
 
-    def _set_event_inputs(self, u: tuple) -> None:
+    def _set_event_inputs(self, u: tuple, t: float) -> None:
         """Inputs that may only be set in event mode (discrete inputs, tunable parameters)."""
-        setter = getattr(self, "set_event_inputs", None)
-        if setter is not None:
-            setter(u)
+        if self._ev_pos.size:
+            self.set_event_inputs(u, t)  # type: ignore[attr-defined]
 
     def _event_iteration(self, fmu: Any, t: float) -> bool:
         """newDiscreteStates / updateDiscreteStates to convergence; whether the states changed.
