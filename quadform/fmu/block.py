@@ -525,6 +525,8 @@ class FmuBlock(FmuMeEvents, Block):
         self._last_error = None
         self._valid[:] = 0
         self._fail[:] = 0
+        self._sent_ev[:] = np.nan  # a fresh instance: the event inputs are set again at t0
+        self._valid_ev = False
         fmu = self._instantiate(t0)
         self._fmu = fmu
         self._bind(fmu)

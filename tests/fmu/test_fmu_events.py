@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadform import Diagram, Simulator, SolverOptions
+from quadform import Block, Diagram, Param, Simulator, SolverOptions
 from quadform.fmu.block import FmuBlock
 from quadform.fmu.build import build_fmus
+from quadform.kernel import Kernel, jitable
 
 G, E, H0, V_MIN = 9.81, 0.7, 1.0, 0.1
 
@@ -146,3 +147,53 @@ def test_events_are_logged_to_mcap_and_read_back(fmus, tmp_path):
     back = load_mcap(out)
     assert [(e.t, e.block, e.kinds, e.indicators) for e in back.events] == \
         [(e.t, e.block, e.kinds, e.indicators) for e in res.events]
+
+
+@jitable
+def step_at_output(t, x, P, y):
+    y[0] = P[2] if t >= P[0] else P[1]
+    return 0
+
+
+class StepAt(Block):
+    """y = before for t < t_step, after from t_step on (a signal that jumps between grid points)."""
+
+    type_name = "test_step_at"
+    params = (Param("t_step", "float", 0.5, ""), Param("before", "float", 0.0, ""), Param("after", "float", 1.0, ""))
+
+    def setup(self, p):
+        self.add_output("y", (), "1", depends=())
+
+    def output(self, t, x, u, p):
+        return (p.after if t >= p.t_step else p.before,)
+
+    def kernel(self):
+        return Kernel((self.p.t_step, self.p.before, self.p.after), output=step_at_output)
+
+
+def discrete_input_run(path: Path, engine: str):
+    d = Diagram("discrete")
+    d.add(StepAt("step", t_step=0.5004, before=-1.5, after=2.5))
+    d.add(StepAt("cont", t_step=0.0, before=0.0, after=1.0))
+    d.add(FmuBlock("dev", path=str(path), kind="me",
+                   port_map={"inputs": {"u": "real_in", "ud": "real_discrete_in"}, "outputs": {"y": "real_out", "x": "x"}}))
+    d.connect("cont.y", "dev.u")
+    d.connect("step.y", "dev.ud")
+    return Simulator(d.build(), SolverOptions(t_stop=1.0, dt=1e-3, engine=engine)).run()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_discrete_inputs_are_set_in_event_mode(fmi):
+    """real_discrete_in (variability discrete) may only be set in initialization or event mode
+    (fmi2SetReal refuses it in continuous-time mode): the host watches it at every grid point and
+    sets it in event mode -- at t0 (its first value) and at the first grid point after it jumps."""
+    path = build_fmus(models=["typesdemo"], fmi=str(fmi))[0]
+    a, b = discrete_input_run(path, "python"), discrete_input_run(path, "compiled")
+    assert b.meta["engine"] == "compiled"
+    np.testing.assert_array_equal(a.data, b.data)
+    t, y = a.t, a["dev.y"]
+    assert [e.t for e in a.events] == pytest.approx([0.0, 0.501])
+    assert all(e.kinds == ("step",) for e in a.events)
+    np.testing.assert_array_equal(y[t < 0.5005], 1.0 - 1.5)  # real_in + real_discrete_in
+    np.testing.assert_array_equal(y[t > 0.5005], 1.0 + 2.5)
+    np.testing.assert_allclose(a["dev.x"], t, atol=1e-12)  # der(x) = real_in = 1
