@@ -107,7 +107,7 @@ def test_descriptions_state_types_causality_and_starts(fmus, fmi):
         assert "f32_in" not in types
 
     sp = read_model_description(str(fmus[f"stopper_fmi{fmi}"]))
-    assert sp.modelExchange is None and sp.coSimulation is not None
+    assert sp.modelExchange is not None and sp.coSimulation is not None
     tu = read_model_description(str(fmus[f"tunable_fmi{fmi}"]))
     assert (v(tu, "k").variability, v(tu, "b").variability, v(tu, "offset").variability) == ("tunable", "fixed", "fixed")
 
@@ -223,6 +223,15 @@ def test_stopper_ends_the_simulation_at_t_stop(fmus, fmi):
     assert r["time"][-1] == pytest.approx(1.5, abs=1e-12) and r["x"][-1] == pytest.approx(1.5, abs=1e-12)
     np.testing.assert_allclose(r["x"], r["time"], atol=1e-12)  # x' = 1 up to the stop
     assert np.all(r["time"] <= 1.5 + 1e-12)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_stopper_me_terminates_at_the_time_event(fmus, fmi):
+    # ME: t_stop is a time event (nextEventTime); its event update sets terminateSimulation, on
+    # which fmpy leaves the loop at t = 1.5 (after recording the event row)
+    r = sim(fmus, "stopper", fmi, "ModelExchange", stop_time=3.0, output_interval=0.2)
+    assert r["time"][-1] == pytest.approx(1.5, abs=1e-12)
+    np.testing.assert_allclose(r["x"], r["time"], atol=1e-9)  # CVode on x' = 1 (exact up to rounding)
 
 
 def test_stopper_fmi3_without_early_return_stops_at_the_step_end(fmus):

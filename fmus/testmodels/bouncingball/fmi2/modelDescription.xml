@@ -35,7 +35,7 @@
   <DefaultExperiment startTime="0" stopTime="3" stepSize="0.01"/>
   <ModelVariables>
     <!-- 1 --><ScalarVariable name="time" valueReference="0" causality="independent" variability="continuous"><Real unit="s"/></ScalarVariable>
-    <!-- 2 --><ScalarVariable name="h" valueReference="1" description="height of the ball" causality="output" variability="continuous" initial="exact"><Real unit="m" start="1"/></ScalarVariable>
+    <!-- 2 --><ScalarVariable name="h" valueReference="1" description="height of the ball" causality="output" variability="continuous" initial="exact"><Real unit="m" start="1" reinit="true"/></ScalarVariable>
     <!-- 3 --><ScalarVariable name="der(h)" valueReference="2" causality="local" variability="continuous" initial="calculated"><Real unit="m/s" derivative="2"/></ScalarVariable>
     <!-- 4 --><ScalarVariable name="v" valueReference="3" description="velocity of the ball" causality="output" variability="continuous" initial="exact"><Real unit="m/s" start="0" reinit="true"/></ScalarVariable>
     <!-- 5 --><ScalarVariable name="der(v)" valueReference="4" causality="local" variability="continuous" initial="calculated"><Real unit="m/s2" derivative="4"/></ScalarVariable>

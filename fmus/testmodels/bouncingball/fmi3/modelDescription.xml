@@ -22,7 +22,7 @@
   <DefaultExperiment startTime="0" stopTime="3" stepSize="0.01"/>
   <ModelVariables>
     <Float64 name="time" valueReference="0" causality="independent" variability="continuous" unit="s"/>
-    <Float64 name="h" valueReference="1" description="height of the ball" causality="output" variability="continuous" initial="exact" unit="m" start="1"/>
+    <Float64 name="h" valueReference="1" description="height of the ball" causality="output" variability="continuous" initial="exact" unit="m" start="1" reinit="true"/>
     <Float64 name="der(h)" valueReference="2" causality="local" variability="continuous" initial="calculated" unit="m/s" derivative="1"/>
     <Float64 name="v" valueReference="3" description="velocity of the ball" causality="output" variability="continuous" initial="exact" unit="m/s" start="0" reinit="true"/>
     <Float64 name="der(v)" valueReference="4" causality="local" variability="continuous" initial="calculated" unit="m/s2" derivative="3"/>

@@ -3,10 +3,17 @@
   fmiVersion="2.0"
   modelName="stopper"
   guid="{5b0f3c1e-7a21-4d0e-9b61-0bba11000003}"
-  description="x grows at rate 1 until t_stop, where the FMU stops the simulation (fmi2Discard, fmi2Terminated)"
+  description="x grows at rate 1 until t_stop, where the FMU stops the simulation (CS: fmi2Discard, fmi2Terminated; ME: a time event with terminateSimulation)"
   generationTool="quadform test models (hand-written)"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="stopper" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="model.c"/>
+      <File name="tm_core.c"/>
+      <File name="tm_fmi2.c"/>
+    </SourceFiles>
+  </ModelExchange>
   <CoSimulation modelIdentifier="stopper" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
     <SourceFiles>
       <File name="model.c"/>
@@ -15,6 +22,7 @@
     </SourceFiles>
   </CoSimulation>
   <UnitDefinitions>
+    <Unit name="1"><BaseUnit/></Unit>
     <Unit name="s"><BaseUnit s="1"/></Unit>
   </UnitDefinitions>
   <LogCategories>
@@ -26,10 +34,17 @@
     <!-- 1 --><ScalarVariable name="time" valueReference="0" causality="independent" variability="continuous"><Real unit="s"/></ScalarVariable>
     <!-- 2 --><ScalarVariable name="x" valueReference="1" description="x' = 1" causality="output" variability="continuous" initial="exact"><Real unit="s" start="0"/></ScalarVariable>
     <!-- 3 --><ScalarVariable name="t_stop" valueReference="2" description="where the FMU stops the simulation" causality="parameter" variability="fixed" initial="exact"><Real unit="s" start="1.5"/></ScalarVariable>
+    <!-- 4 --><ScalarVariable name="der(x)" valueReference="3" causality="local" variability="continuous" initial="calculated"><Real unit="1" derivative="2"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="2" dependencies=""/>
+      <Unknown index="2" dependencies="2"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="4" dependencies=""/>
+    </Derivatives>
+    <InitialUnknowns>
+      <Unknown index="4" dependencies=""/>
+    </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
