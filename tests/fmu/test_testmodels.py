@@ -112,6 +112,44 @@ def test_descriptions_state_types_causality_and_starts(fmus, fmi):
     assert (v(tu, "k").variability, v(tu, "b").variability, v(tu, "offset").variability) == ("tunable", "fixed", "fixed")
 
 
+def _parse_start(var) -> list:
+    words = var.start.split() if var.type != "String" else [var.start]
+    if var.type in ("Real", "Float64", "Float32"):
+        return [float(w) for w in words]
+    if var.type == "Boolean":
+        return [w == "true" for w in words]
+    return words if var.type == "String" else [int(w) for w in words]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_declared_variable_is_readable_with_its_type_size_and_start(fmus, name, tmp_path):
+    """The hand-written description and the C variable table agree: each variable reads through
+    the getter of its declared type with its declared number of elements (the FMU rejects a wrong
+    type, an unknown value reference or a wrong count), and every start value is what the FMU has."""
+    fmi = int(name[-1])
+    d, md = _unzipped(fmus[name], tmp_path)
+    s = (FMU2Slave if fmi == 2 else FMU3Slave)(guid=md.guid, unzipDirectory=d, modelIdentifier=name.rsplit("_", 1)[0],
+                                               instanceName="c")
+    s.instantiate()
+    if fmi == 2:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    else:
+        s.enterInitializationMode(startTime=0.0)
+    for var in md.modelVariables:
+        kind = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer" if fmi == 2 else "Int64"}.get(var.type, var.type)
+        n = int(np.prod(var.shape)) if var.shape else 1
+        get = getattr(s, f"get{kind}")
+        got = get([var.valueReference]) if fmi == 2 else get([var.valueReference], nValues=n)
+        assert len(got) == n, var.name
+        got = [g.decode() if isinstance(g, bytes) else g for g in got]
+        if var.start is not None:
+            assert got == _parse_start(var), var.name
+    s.exitInitializationMode()
+    s.terminate()
+    s.freeInstance()
+
+
 def test_arrays_description_has_dimensions(fmus):
     md = read_model_description(str(fmus["arrays_fmi3"]))
     shapes = {x.name: x.shape for x in md.modelVariables}
