@@ -150,6 +150,45 @@ def test_every_declared_variable_is_readable_with_its_type_size_and_start(fmus, 
     s.freeInstance()
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_what_may_be_set_when_follows_the_description(fmus, name, tmp_path):
+    """In initialization mode every input, parameter and initial="exact" variable is settable and
+    nothing calculated is; in CS step mode only inputs and tunable parameters are (the standards'
+    rules for fmi*Set*; the C table's TM_SET_* flags must agree with causality/variability/initial)."""
+    fmi = int(name[-1])
+    d, md = _unzipped(fmus[name], tmp_path)
+    s = (FMU2Slave if fmi == 2 else FMU3Slave)(guid=md.guid, unzipDirectory=d, modelIdentifier=name.rsplit("_", 1)[0],
+                                               instanceName="c")
+    s.instantiate()
+    if fmi == 2:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    else:
+        s.enterInitializationMode(startTime=0.0)
+    variables = [x for x in md.modelVariables if x.causality != "independent"]
+
+    def settable(var) -> bool:
+        kind = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer" if fmi == 2 else "Int64"}.get(var.type, var.type)
+        n = int(np.prod(var.shape)) if var.shape else 1
+        values = getattr(s, f"get{kind}")([var.valueReference]) if fmi == 2 else getattr(s, f"get{kind}")([var.valueReference], nValues=n)
+        values = [x.decode() if isinstance(x, bytes) else x for x in values]
+        try:
+            getattr(s, f"set{kind}")([var.valueReference], values)
+        except FMICallException:
+            return False
+        return True
+
+    for var in variables:
+        expect = var.causality in ("input", "parameter") or var.initial == "exact"
+        assert settable(var) == expect, (var.name, "initialization mode")
+    s.exitInitializationMode()
+    for var in variables:
+        expect = var.causality == "input" or var.variability == "tunable"
+        assert settable(var) == expect, (var.name, "step mode")
+    s.terminate()
+    s.freeInstance()
+
+
 def test_arrays_description_has_dimensions(fmus):
     md = read_model_description(str(fmus["arrays_fmi3"]))
     shapes = {x.name: x.shape for x in md.modelVariables}
