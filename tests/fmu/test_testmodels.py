@@ -49,6 +49,18 @@ def test_every_model_builds_for_the_versions_it_ships(fmus):
     assert built_fmu("bouncingball_fmi2.fmu") == fmus["bouncingball_fmi2"]  # the "@bouncingball_fmi2.fmu" of scenarios
 
 
+def test_a_description_whose_token_differs_from_model_h_is_one_clear_error(tmp_path, monkeypatch):
+    from quadform.fmu import build as fmubuild
+
+    shutil.copytree(FMUS_DIR, tmp_path / "fmus", ignore=shutil.ignore_patterns("__pycache__"))
+    xml = tmp_path / "fmus" / "testmodels" / "tunable" / "fmi3" / "modelDescription.xml"
+    xml.write_text(xml.read_text().replace("0bba11000006", "0bba11000099"))
+    monkeypatch.setattr(fmubuild, "FMUS_DIR", tmp_path / "fmus")
+    with pytest.raises(QuadformError, match=r"tunable/fmi3/modelDescription\.xml: instantiationToken .* differs from TM_TOKEN") as e:
+        build_fmu("tunable", 3, tmp_path / "out")
+    assert "\n" not in str(e.value)
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_fmpy_validates(fmus, name, tmp_path):
     assert validate_fmu(str(fmus[name])) == []
