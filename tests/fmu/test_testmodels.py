@@ -257,6 +257,48 @@ def test_bouncingball_me_bounce_times_and_apex_heights(fmus, fmi):
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
+def test_bouncingball_me_event_mode_changes_the_states(fmus, fmi, tmp_path):
+    """Below the ground and falling, the event update bounces (v := -e v, h := 0) and reports
+    valuesOfContinuousStatesChanged; below v_min the ball rests with zero derivatives."""
+    from ctypes import POINTER, c_double
+
+    d, md = _unzipped(fmus[f"bouncingball_fmi{fmi}"], tmp_path)
+    m = (FMU2Model if fmi == 2 else FMU3Model)(guid=md.guid, unzipDirectory=d, modelIdentifier="bouncingball",
+                                               instanceName="m")
+    m.instantiate()
+    if fmi == 2:
+        m.setupExperiment(startTime=0.0)
+        m.enterInitializationMode()
+    else:
+        m.enterInitializationMode(startTime=0.0)
+    m.exitInitializationMode()
+    update = m.newDiscreteStates if fmi == 2 else m.updateDiscreteStates
+    assert not update()[3]  # nothing to do at h = 1
+    m.enterContinuousTimeMode()
+    x, dx, z = np.zeros(2), np.zeros(2), np.zeros(1)
+    ptr = lambda a: a.ctypes.data_as(POINTER(c_double))  # noqa: E731
+    derivatives = m.getDerivatives if fmi == 2 else m.getContinuousStateDerivatives
+
+    def event(h: float, v: float) -> bool:
+        x[:] = h, v
+        m.setContinuousStates(ptr(x), 2)
+        m.getEventIndicators(ptr(z), 1)
+        assert z[0] == h  # z = h
+        m.enterEventMode()
+        changed = bool(update()[3])  # valuesOfContinuousStatesChanged
+        m.enterContinuousTimeMode()
+        m.getContinuousStates(ptr(x), 2)
+        derivatives(ptr(dx), 2)
+        return changed
+
+    assert event(-1e-9, -4.0) and x.tolist() == [0.0, pytest.approx(2.8, abs=1e-15)] and dx.tolist() == [x[1], -G]
+    assert not event(0.5, 1.0) and x.tolist() == [0.5, 1.0]  # in the air: no change
+    assert event(-1e-9, -0.1) and x.tolist() == [0.0, 0.0] and dx.tolist() == [0.0, 0.0]  # 0.07 < v_min: rests
+    m.terminate()
+    m.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
 def test_bouncingball_cs_is_the_closed_form(fmus, fmi):
     r = sim(fmus, "bouncingball", fmi, "CoSimulation", stop_time=3.0, output_interval=0.01)
     # doStep solves the parabolas in closed form: only rounding separates it from ball(t)
