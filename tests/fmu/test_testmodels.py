@@ -49,6 +49,18 @@ def test_every_model_builds_for_the_versions_it_ships(fmus):
     assert built_fmu("bouncingball_fmi2.fmu") == fmus["bouncingball_fmi2"]  # the "@bouncingball_fmi2.fmu" of scenarios
 
 
+def test_a_description_whose_token_differs_from_model_h_is_one_clear_error(tmp_path, monkeypatch):
+    from quadform.fmu import build as fmubuild
+
+    shutil.copytree(FMUS_DIR, tmp_path / "fmus", ignore=shutil.ignore_patterns("__pycache__"))
+    xml = tmp_path / "fmus" / "testmodels" / "tunable" / "fmi3" / "modelDescription.xml"
+    xml.write_text(xml.read_text().replace("0bba11000006", "0bba11000099"))
+    monkeypatch.setattr(fmubuild, "FMUS_DIR", tmp_path / "fmus")
+    with pytest.raises(QuadformError, match=r"tunable/fmi3/modelDescription\.xml: instantiationToken .* differs from TM_TOKEN") as e:
+        build_fmu("tunable", 3, tmp_path / "out")
+    assert "\n" not in str(e.value)
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_fmpy_validates(fmus, name, tmp_path):
     assert validate_fmu(str(fmus[name])) == []
@@ -107,9 +119,86 @@ def test_descriptions_state_types_causality_and_starts(fmus, fmi):
         assert "f32_in" not in types
 
     sp = read_model_description(str(fmus[f"stopper_fmi{fmi}"]))
-    assert sp.modelExchange is None and sp.coSimulation is not None
+    assert sp.modelExchange is not None and sp.coSimulation is not None
     tu = read_model_description(str(fmus[f"tunable_fmi{fmi}"]))
     assert (v(tu, "k").variability, v(tu, "b").variability, v(tu, "offset").variability) == ("tunable", "fixed", "fixed")
+
+
+def _parse_start(var) -> list:
+    words = var.start.split() if var.type != "String" else [var.start]
+    if var.type in ("Real", "Float64", "Float32"):
+        return [float(w) for w in words]
+    if var.type == "Boolean":
+        return [w == "true" for w in words]
+    return words if var.type == "String" else [int(w) for w in words]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_declared_variable_is_readable_with_its_type_size_and_start(fmus, name, tmp_path):
+    """The hand-written description and the C variable table agree: each variable reads through
+    the getter of its declared type with its declared number of elements (the FMU rejects a wrong
+    type, an unknown value reference or a wrong count), and every start value is what the FMU has."""
+    fmi = int(name[-1])
+    d, md = _unzipped(fmus[name], tmp_path)
+    s = (FMU2Slave if fmi == 2 else FMU3Slave)(guid=md.guid, unzipDirectory=d, modelIdentifier=name.rsplit("_", 1)[0],
+                                               instanceName="c")
+    s.instantiate()
+    if fmi == 2:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    else:
+        s.enterInitializationMode(startTime=0.0)
+    for var in md.modelVariables:
+        kind = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer" if fmi == 2 else "Int64"}.get(var.type, var.type)
+        n = int(np.prod(var.shape)) if var.shape else 1
+        get = getattr(s, f"get{kind}")
+        got = get([var.valueReference]) if fmi == 2 else get([var.valueReference], nValues=n)
+        assert len(got) == n, var.name
+        got = [g.decode() if isinstance(g, bytes) else g for g in got]
+        if var.start is not None:
+            assert got == _parse_start(var), var.name
+    s.exitInitializationMode()
+    s.terminate()
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_what_may_be_set_when_follows_the_description(fmus, name, tmp_path):
+    """In initialization mode every input, parameter and initial="exact" variable is settable and
+    nothing calculated is; in CS step mode only inputs and tunable parameters are (the standards'
+    rules for fmi*Set*; the C table's TM_SET_* flags must agree with causality/variability/initial)."""
+    fmi = int(name[-1])
+    d, md = _unzipped(fmus[name], tmp_path)
+    s = (FMU2Slave if fmi == 2 else FMU3Slave)(guid=md.guid, unzipDirectory=d, modelIdentifier=name.rsplit("_", 1)[0],
+                                               instanceName="c")
+    s.instantiate()
+    if fmi == 2:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    else:
+        s.enterInitializationMode(startTime=0.0)
+    variables = [x for x in md.modelVariables if x.causality != "independent"]
+
+    def settable(var) -> bool:
+        kind = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer" if fmi == 2 else "Int64"}.get(var.type, var.type)
+        n = int(np.prod(var.shape)) if var.shape else 1
+        values = getattr(s, f"get{kind}")([var.valueReference]) if fmi == 2 else getattr(s, f"get{kind}")([var.valueReference], nValues=n)
+        values = [x.decode() if isinstance(x, bytes) else x for x in values]
+        try:
+            getattr(s, f"set{kind}")([var.valueReference], values)
+        except FMICallException:
+            return False
+        return True
+
+    for var in variables:
+        expect = var.causality in ("input", "parameter") or var.initial == "exact"
+        assert settable(var) == expect, (var.name, "initialization mode")
+    s.exitInitializationMode()
+    for var in variables:
+        expect = var.causality == "input" or var.variability == "tunable"
+        assert settable(var) == expect, (var.name, "step mode")
+    s.terminate()
+    s.freeInstance()
 
 
 def test_arrays_description_has_dimensions(fmus):
@@ -168,6 +257,48 @@ def test_bouncingball_me_bounce_times_and_apex_heights(fmus, fmi):
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
+def test_bouncingball_me_event_mode_changes_the_states(fmus, fmi, tmp_path):
+    """Below the ground and falling, the event update bounces (v := -e v, h := 0) and reports
+    valuesOfContinuousStatesChanged; below v_min the ball rests with zero derivatives."""
+    from ctypes import POINTER, c_double
+
+    d, md = _unzipped(fmus[f"bouncingball_fmi{fmi}"], tmp_path)
+    m = (FMU2Model if fmi == 2 else FMU3Model)(guid=md.guid, unzipDirectory=d, modelIdentifier="bouncingball",
+                                               instanceName="m")
+    m.instantiate()
+    if fmi == 2:
+        m.setupExperiment(startTime=0.0)
+        m.enterInitializationMode()
+    else:
+        m.enterInitializationMode(startTime=0.0)
+    m.exitInitializationMode()
+    update = m.newDiscreteStates if fmi == 2 else m.updateDiscreteStates
+    assert not update()[3]  # nothing to do at h = 1
+    m.enterContinuousTimeMode()
+    x, dx, z = np.zeros(2), np.zeros(2), np.zeros(1)
+    ptr = lambda a: a.ctypes.data_as(POINTER(c_double))  # noqa: E731
+    derivatives = m.getDerivatives if fmi == 2 else m.getContinuousStateDerivatives
+
+    def event(h: float, v: float) -> bool:
+        x[:] = h, v
+        m.setContinuousStates(ptr(x), 2)
+        m.getEventIndicators(ptr(z), 1)
+        assert z[0] == h  # z = h
+        m.enterEventMode()
+        changed = bool(update()[3])  # valuesOfContinuousStatesChanged
+        m.enterContinuousTimeMode()
+        m.getContinuousStates(ptr(x), 2)
+        derivatives(ptr(dx), 2)
+        return changed
+
+    assert event(-1e-9, -4.0) and x.tolist() == [0.0, pytest.approx(2.8, abs=1e-15)] and dx.tolist() == [x[1], -G]
+    assert not event(0.5, 1.0) and x.tolist() == [0.5, 1.0]  # in the air: no change
+    assert event(-1e-9, -0.1) and x.tolist() == [0.0, 0.0] and dx.tolist() == [0.0, 0.0]  # 0.07 < v_min: rests
+    m.terminate()
+    m.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
 def test_bouncingball_cs_is_the_closed_form(fmus, fmi):
     r = sim(fmus, "bouncingball", fmi, "CoSimulation", stop_time=3.0, output_interval=0.01)
     # doStep solves the parabolas in closed form: only rounding separates it from ball(t)
@@ -223,6 +354,15 @@ def test_stopper_ends_the_simulation_at_t_stop(fmus, fmi):
     assert r["time"][-1] == pytest.approx(1.5, abs=1e-12) and r["x"][-1] == pytest.approx(1.5, abs=1e-12)
     np.testing.assert_allclose(r["x"], r["time"], atol=1e-12)  # x' = 1 up to the stop
     assert np.all(r["time"] <= 1.5 + 1e-12)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_stopper_me_terminates_at_the_time_event(fmus, fmi):
+    # ME: t_stop is a time event (nextEventTime); its event update sets terminateSimulation, on
+    # which fmpy leaves the loop at t = 1.5 (after recording the event row)
+    r = sim(fmus, "stopper", fmi, "ModelExchange", stop_time=3.0, output_interval=0.2)
+    assert r["time"][-1] == pytest.approx(1.5, abs=1e-12)
+    np.testing.assert_allclose(r["x"], r["time"], atol=1e-9)  # CVode on x' = 1 (exact up to rounding)
 
 
 def test_stopper_fmi3_without_early_return_stops_at_the_step_end(fmus):
