@@ -291,7 +291,8 @@ def test_bouncingball_me_event_mode_changes_the_states(fmus, fmi, tmp_path):
         derivatives(ptr(dx), 2)
         return changed
 
-    assert event(-1e-9, -4.0) and x.tolist() == [0.0, pytest.approx(2.8, abs=1e-15)] and dx.tolist() == [x[1], -G]
+    # the bounce restarts the ball at h = DBL_MIN (z > 0 again: leaving the floor is no second crossing)
+    assert event(-1e-9, -4.0) and x.tolist() == [sys.float_info.min, pytest.approx(2.8, abs=1e-15)] and dx.tolist() == [x[1], -G]
     assert not event(0.5, 1.0) and x.tolist() == [0.5, 1.0]  # in the air: no change
     assert event(-1e-9, -0.1) and x.tolist() == [0.0, 0.0] and dx.tolist() == [0.0, 0.0]  # 0.07 < v_min: rests
     m.terminate()

@@ -54,6 +54,7 @@ static void bounce(TmInstance *c) {
     m->h = DBL_MIN;
     m->v = -m->e * m->v;
     if (fabs(m->v) < m->v_min) {
+        m->h = 0.0;
         m->v = 0.0;
         m->resting = true;
     }
