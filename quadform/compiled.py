@@ -7,7 +7,11 @@ When every block of a diagram provides a ``Kernel`` (``Block.kernel()``, see
 
 1. **Plan.** Every block gets fixed slices of the engine's buffers: its inputs are views of the
    signal buffer ``S`` (a float for a scalar port), its outputs views of ``S``, its state a view
-   of ``Xe`` (continuous) or ``XD`` (discrete / sampled), its derivative a view of ``D``.
+   of ``Xe`` (continuous) or ``XD`` (discrete / sampled), its derivative a view of ``D``. Slot
+   kinds: ``continuous``, ``discrete``, ``sampled`` and ``cosim`` (a ``CoSimBlock`` with a kernel:
+   ``output`` at its hits, ``do_step(t, period * h, u...)`` at its hits right after the stage-0
+   derivatives, in evaluation order among the discrete updates -- as
+   ``Simulator.advance_held``).
 2. **Generate.** Python source for one function ``chunk(k0, k1, ...)`` that runs steps k0..k1-1
    exactly as the Python integrator ``quadform.integrators.FixedStep`` does -- the stages of the
    run's Butcher tableau (``Tableau``: RK4), emitted from its coefficients and its combination
@@ -34,6 +38,12 @@ When every block of a diagram provides a ``Kernel`` (``Block.kernel()``, see
    (as in Python); the engine then replays the previous step in Python from a backup, so that a
    block that *raises* in Python (``math domain error``, division by zero) where numba only gives
    inf/NaN produces the Python path's error; otherwise the non-finite check names the state.
+6. **Termination.** An ``update`` / ``do_step`` kernel returning ``quadform.kernel.TERMINATE``
+   (the block recorded a request to end the run) lets the loop finish that step and return;
+   the engine calls the block's Python method, which raises the recorded
+   ``quadform.errors.Terminated`` without stepping again, and then ends the run where the
+   Python path does (``quadform.integrators``: at t_k, or after running on to the last grid
+   point <= the requested time).
 
 Arithmetic: kernels are the functions the blocks' Python methods call, compiled without
 ``fastmath`` (no FMA contraction, IEEE semantics), and the loop reproduces the Python engine's
@@ -48,8 +58,8 @@ The driver knows the simulator only through its public stepping API (``initializ
 ``quadform.integrators``) and its buffer layout (``Target`` below); this module does not import
 ``quadform.simulator``.
 
-Known limits: co-simulation blocks (FMUs) and blocks without kernels make the whole run use the
-Python path (recorded as ``meta["engine"] = "python"`` with ``meta["engine_reason"]``);
+Known limits: blocks without kernels (a co-simulation block without one included) make the
+whole run use the Python path (recorded as ``meta["engine"] = "python"`` with ``meta["engine_reason"]``);
 ``solve_ivp`` and runs with a boundary hook (``Integrator.on_boundary``) run in Python. If Python
 raises in stage 0 of a step without any non-finite value reaching the state or a signal, the
 compiled path can log that step's row where Python does not.
@@ -71,16 +81,16 @@ import numpy as np
 
 from .block import Block, CoSimBlock
 from .diagram import BuiltDiagram
-from .errors import SimulationError
-from .integrators import FixedStep, Integrator, Sink, System, Tableau
-from .kernel import JITABLE, Kernel, check_kernel
+from .errors import SimulationError, Terminated
+from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
+from .kernel import JITABLE, TERMINATE, Kernel, check_kernel
 from .result import SignalInfo
 from .sampled import SampledBlock
 
 #: simulation time run per call of the compiled function (sinks get rows between calls)
 CHUNK_SECONDS = 0.5
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 5
+GENERATOR_VERSION = 6
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -141,7 +151,7 @@ class _Slot:
     path: str
     block: Block
     kernel: Kernel
-    kind: str  # continuous | discrete | sampled
+    kind: str  # continuous | discrete | sampled | cosim
     ins: list[str] = field(default_factory=list)  # argument expressions
     outs: list[str] = field(default_factory=list)  # names of output views
     x: str = ""  # name of the state view
@@ -158,15 +168,17 @@ def kernel_of(block: Block, path: str | None = None) -> tuple[Kernel | None, str
     A sampled block's kernel is its inner block's (``SampledBlock.kernel``); the loop generates
     its update.
     """
-    if isinstance(block, CoSimBlock):
-        return None, "", "is a co-simulation block"
     try:
         k = block.kernel()
     except Exception as e:
         return None, "", f"kernel() failed: {type(e).__name__}: {e}"
     if k is None:
-        return None, "", "has no kernel"
+        return None, "", "is a co-simulation block without a kernel" if isinstance(block, CoSimBlock) else "has no kernel"
     check_kernel(block, k, path)
+    if isinstance(block, CoSimBlock):
+        if k.output is None or k.do_step is None:
+            return None, "", "has an incomplete kernel (co-simulation block without output or do_step)"
+        return k, "cosim", None
     if isinstance(block, SampledBlock):
         if k.output is None or (block.n_states and k.derivatives is None and not k.fused):
             return None, "", "has an incomplete kernel (sampled block without derivatives)"
@@ -229,9 +241,9 @@ class Plan:
                 if k.fused and order[src.rsplit(".", 1)[0]] >= i:
                     slot.fused_in_eval = False  # an input changes after this block's call
             slot.outs = [view("S", sl) for sl in s.out]
-            if kind == "continuous":
+            if kind in ("continuous", "cosim"):  # cosim: no state (an empty view)
                 slot.x = view("Xe", s.xs)
-                if s.block.n_states:
+                if kind == "continuous" and s.block.n_states:
                     slot.d = view("D", s.xs)
             else:
                 slot.x = view("XD", s.xs)
@@ -245,7 +257,7 @@ class Plan:
         L: list[str] = []
         kern_names: dict[tuple[int, str], str] = {}
         for s in self.slots:
-            for what in ("output", "derivatives", "update"):
+            for what in ("output", "derivatives", "update", "do_step"):
                 if getattr(s.kernel, what) is not None:
                     kern_names[(s.index, what)] = f"K{s.index}_{what[:3]}"
         self.kernel_globals = {name: getattr(self.slots[i].kernel, what) for (i, what), name in kern_names.items()}
@@ -289,7 +301,7 @@ class Plan:
         L += ["    nx = X.shape[0]", "    nxd = XD.shape[0]", "    ns = S.shape[0]"]
         L += [f"    {name} = {a!r} * h" for name, a in self._coefficients()]
         L += [f"    hw = h / {float(tab.denominator)!r}",
-              "    nrow = 0", "    st_ = 0",
+              "    nrow = 0", "    st_ = 0", "    term_ = -1  # the first block whose update / do_step asked to end the run",
               "    for k in range(k0, k1):",
               "        t = t0 + k * h",
               f"        for st in range({tab.stages}):  # the stages of tableau {tab.name} (quadform.integrators)"]
@@ -362,12 +374,22 @@ class Plan:
                 L.append(f"{I}st_ = {call(s, 'derivatives', s.x, [s.d])}  # {s.path}")
                 L += fail(I, s, 1)
         L += [f"{I}for i in range(nx):", f"{I}    K[st, i] = D[i]"]
-        held = [s for s in self.slots if s.kind in ("discrete", "sampled") and s.n_states]
+        held = [s for s in self.slots if (s.kind in ("discrete", "sampled") and s.n_states) or s.kind == "cosim"]
         if held:
-            L.append(f"{I}if st == 0:  # -- discrete updates at the hits")
+            L.append(f"{I}if st == 0:  # -- discrete updates and co-simulation steps at the hits")
             for s in held:
                 J = I + "        "
                 L.append(f"{I}    if k % {s.period} == 0:  # {s.path}")
+                if s.kind == "cosim":
+                    args = ["ts", f"{s.period} * h", *s.ins, P(s)]
+                    L += [f"{J}st_ = {kern_names[(s.index, 'do_step')]}({', '.join(args)})",
+                          f"{J}if st_ == {TERMINATE}:  # asks to end the run: finish the step, then return",
+                          f"{J}    if term_ < 0:",
+                          f"{J}        term_ = {s.index}",
+                          f"{J}elif st_ != 0:",
+                          f"{J}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = 2",
+                          f"{J}    return"]
+                    continue
                 if s.kind == "discrete":
                     L.append(f"{J}st_ = {call(s, 'update', s.x, [f'xn{s.index}'])}")
                     L += fail(J, s, 2)
@@ -376,6 +398,9 @@ class Plan:
                 L += [f"{J}for i in range({s.n_states}):", f"{J}    {s.x}[i] = xn{s.index}[i]"]
         L += ["        for i in range(nx):",
               f"            X[i] += hw * {tab.combination_source(lambda j: f'K[{j}, i]')}",
+              "        if term_ >= 0:",
+              f"            info[0] = {TERMINATE}; info[1] = k; info[3] = term_; info[4] = nrow",
+              "            return",
               "    info[0] = 0; info[1] = k1; info[4] = nrow",
               ""]
         return "\n".join(L) + "\n"
@@ -538,10 +563,10 @@ class CompiledRun:
         self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing
         self.load_time = _time.perf_counter() - t0
 
-    def _call(self, k0: int, k1: int) -> None:
+    def _call(self, k0: int, k1: int, n: int | None = None) -> None:
         sim, opt = self.sim, self.sim.opt
-        self.fn(k0, k1, opt.n_steps, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X, sim.Xe, sim.XD,
-                sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info, self.P)
+        self.fn(k0, k1, opt.n_steps if n is None else n, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X,
+                sim.Xe, sim.XD, sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info, self.P)
 
     def run(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
         sim, opt = self.sim, self.sim.opt
@@ -549,28 +574,53 @@ class CompiledRun:
         X, LOG, LOGT, info = self.X, self.LOG, self.LOGT, self.info
         X[:] = sim.X0
         sim.initialize(X)  # Block.initialize in Python (once), exactly as the Python path
-        k = 0
-        while k <= n:
-            k1 = min(n + 1, k + self.steps)
+        k, n_end = 0, n  # n_end: the last grid point (lowered by a termination request)
+        while k <= n_end:
+            k1 = min(n_end + 1, k + self.steps)
             info[:] = 0
             try:
-                self._call(k, k1)
+                self._call(k, k1, n_end)
             except KeyboardInterrupt:
                 self._deliver(sinks, LOG, LOGT, int(info[4]))
                 sim.time = opt.t_start + k * h
                 raise
             nrow = int(info[4])
+            if info[0] == TERMINATE:  # step info[1] is done; a block asked to end the run
+                self._deliver(sinks, LOG, LOGT, nrow)
+                k, n_end = self._terminated(int(info[1]), int(info[3]), n_end)
+                continue
             if info[0] != 0:
                 err, drop = self._failure(info, X, LOGT, nrow)
                 self._deliver(sinks, LOG, LOGT, nrow - drop)
                 raise err
             self._deliver(sinks, LOG, LOGT, nrow)
             k = k1
-            t_done = opt.t_start + min(k1 - 1, n) * h  # the step that started at t_done is done (as in Python)
+            t_done = opt.t_start + min(k1 - 1, n_end) * h  # the step that started at t_done is done (as in Python)
             sim.time = t_done
             if progress is not None:
                 progress(t_done)
         sim.X_final = X
+        if sim.terminating is not None:
+            raise sim.terminating
+
+    def _terminated(self, k: int, index: int, n_end: int) -> tuple[int, int]:
+        """Block ``index`` asked to end the run in step k (done): the next step and the last grid
+        point, or raise the request if the run ends at t_k (``quadform.integrators``)."""
+        sim, opt = self.sim, self.sim.opt
+        t = opt.t_start + k * opt.dt
+        sim.time = t
+        req = sim.replay(index, "update", t)  # the block raises what its kernel recorded
+        if not isinstance(req, Terminated):
+            slot = sim.slots[index]
+            raise req or SimulationError(f"block {slot.path!r} ({type(slot.block).__name__}): its compiled kernel asked to "
+                                         "end the run, but its Python method does not", t, block=slot.path)
+        sim.terminating = earliest(sim.terminating, req)
+        j = grid_index(sim.terminating.t, opt.t_start, opt.dt)  # type: ignore[union-attr]
+        if j <= k:  # before the end of step k: the run ends at t_k (logged)
+            self.X[:] = self.Xb  # the state at the start of step k
+            sim.X_final = self.X
+            raise sim.terminating  # type: ignore[misc]
+        return k + 1, min(n_end, j)
 
     @staticmethod
     def _deliver(sinks: Sequence[Sink], LOG: np.ndarray, LOGT: np.ndarray, nrow: int) -> None:
@@ -586,7 +636,7 @@ class CompiledRun:
         status, k, st, index, what = (int(v) for v in (info[0], info[1], info[2], info[3], info[5]))
         t = opt.t_start + k * h
         sim.time = t
-        if status > 0:
+        if status != -1:  # a kernel's status (-1: a non-finite value)
             ts = self.plan.tableau.stage_time(t, h, st)
             slot = sim.slots[index]
             err = sim.replay(index, ("output", "derivatives", "update")[what], ts)

@@ -39,3 +39,22 @@ class SimulationError(QuadformError):
     def __init__(self, message: str, t: float | None = None, block: str | None = None):
         self.t, self.reason, self.block = t, message, block
         super().__init__(message if t is None else f"t={t:.6g} s: {message}")
+
+
+class Terminated(QuadformError):
+    """A block asks the run to end at time ``t`` (not a failure: the run's outcome is ``terminated``).
+
+    Raised by a block's Python method (an FMU asking to terminate, a native block's stop
+    condition) or recorded by a kernel (``quadform.kernel.TERMINATE``). From ``update`` /
+    ``do_step`` the block has done its part of the step: the engine finishes the step and ends
+    the run at the last grid point t_j <= ``t``, logged. From ``output`` / ``derivatives`` the
+    values of the step are missing: the run ends at the last grid point already logged. The
+    result's meta has ``outcome: terminated``, ``terminated_by`` (block path), ``t_end``; the
+    CLI exits 0.
+    """
+
+    exit_code = 0
+
+    def __init__(self, reason: str, t: float, block: str | None = None):
+        self.t, self.reason, self.block = float(t), reason, block
+        super().__init__(f"t={self.t:.6g} s: {reason}")

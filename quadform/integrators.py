@@ -27,6 +27,15 @@ denominator d (RK4: 1, 2, 2, 1 over 6) and ``combination`` is the expression, in
 evaluation order is used: the step is ``X + (h / d) * combination``. For RK4,
 ``(k0 + 2*(k1 + k2)) + k3``.
 
+Termination (``quadform.errors.Terminated``): a block may ask the run to end at a time t_T. A
+request recorded during step k (``System.terminating``, set when a held block's ``update`` /
+``do_step`` raises it) is acted on at the end of step k: if t_T is before the end of the step the
+run ends at t_k (the state of t_k is restored), else the run goes on to the last grid point
+t_j <= t_T (``grid_index``), evaluates and logs it, and raises the request; the engine
+(``Simulator.run``) then ends with outcome ``terminated``. A ``Terminated`` raised from
+``output`` / ``derivatives`` (or from a boundary hook) propagates at once. The compiled path
+follows the same rule (``quadform.compiled``).
+
 Room for events (next issue): every integrator calls ``on_boundary(k, t, X)`` (if set) with the
 state after initialisation and at the end of every step (``FixedStep``) or segment
 (``SolveIvp``); event functions will be evaluated and located there. A run with a boundary hook
@@ -42,7 +51,7 @@ from typing import Any, Callable, Protocol, Sequence, Union
 
 import numpy as np
 
-from .errors import ParamError, SimulationError
+from .errors import ParamError, SimulationError, Terminated
 
 #: solver methods (``solver.method``)
 METHODS: tuple[str, ...] = ("rk4", "solve_ivp")
@@ -67,6 +76,19 @@ def whole_multiple(span: float, step: float, tol: float = WHOLE_TOL) -> int | No
     if k < 1 or abs(ratio - k) > tol * k:
         return None
     return int(k)
+
+
+def grid_index(t: float, t_start: float, step: float) -> int:
+    """The last grid index j >= 0 with t_start + j step <= t (to ``WHOLE_TOL`` relative to j)."""
+    r = (t - t_start) / step
+    return max(0, math.floor(r + WHOLE_TOL * max(1.0, abs(r))))
+
+
+def earliest(a: Terminated | None, b: Terminated | None) -> Terminated | None:
+    """The earlier of two termination requests (the first one on a tie); None if neither."""
+    if a is None or (b is not None and b.t < a.t):
+        return b
+    return a
 
 
 @dataclass
@@ -305,6 +327,8 @@ class System(Protocol):
     Xe: np.ndarray
     X_final: np.ndarray
     time: float
+    #: the earliest termination request of a held block's update / do_step (module docstring)
+    terminating: Terminated | None
 
     @property
     def has_held(self) -> bool: ...
@@ -356,6 +380,7 @@ class FixedStep(Integrator):
         super().__init__()
         self.tableau = tableau
         self._K = np.zeros((tableau.stages, 0))
+        self._X_request: np.ndarray | None = None
 
     def _stages(self, nx: int) -> np.ndarray:
         if self._K.shape[1] != nx:
@@ -370,17 +395,33 @@ class FixedStep(Integrator):
         system.initialize(X)
         self._boundary(0, opt.t_start, X)
         hook = self.on_boundary
-        for k in range(n):
+        k, n_end = 0, n
+        while k < n_end:
+            seen = system.terminating
             self.step(system, k, X, sinks)
             if hook is not None:
-                hook(k + 1, opt.t_start + (k + 1) * h, X)
+                try:
+                    hook(k + 1, opt.t_start + (k + 1) * h, X)
+                except Terminated as e:
+                    system.terminating = earliest(system.terminating, e)
+            if system.terminating is not seen:  # a termination request during step k
+                j = grid_index(system.terminating.t, opt.t_start, h)  # type: ignore[union-attr]
+                if j <= k:  # before the end of this step: the run ends at t_k, logged
+                    if self._X_request is not None:
+                        X[:] = self._X_request
+                    system.X_final = X
+                    raise system.terminating  # type: ignore[misc]
+                n_end = min(n_end, j)
             if progress is not None and k % tick == 0:
                 progress(system.time)
-        t = opt.t_start + n * h
-        _grid_point(system, n, t, X, sinks)
+            k += 1
+        t = opt.t_start + n_end * h
+        _grid_point(system, n_end, t, X, sinks)
         system.X_final = X
         if progress is not None:
             progress(t)
+        if system.terminating is not None:
+            raise system.terminating
 
     def step(self, system: System, k: int, X: np.ndarray, sinks: Sequence[Sink]) -> None:
         """Step k: X (the state at its start) becomes the state at its end."""
@@ -391,7 +432,9 @@ class FixedStep(Integrator):
         t = opt.t_start + k * h
         _grid_point(system, k, t, X, sinks)
         system.derivatives(t, K[0])
+        seen = system.terminating
         system.advance_held(t, k)
+        self._X_request = X.copy() if system.terminating is not seen else None  # X of t_k, if the run ends there
         for s in range(1, tab.stages):
             ts = tab.stage_time(t, h, s)
             tab.stage_state_into(K, X, h, s, out=Xe)
@@ -431,15 +474,24 @@ class SolveIvp(Integrator):
             system.derivatives(t, kbuf)
             return kbuf.copy()
 
-        k = 0
-        while k < n:
-            k1 = min(n, k + seg)
+        k, n_end = 0, n
+        while k < n_end:
+            k1 = min(n_end, k + seg)
             t0, t1 = opt.t_start + k * h, opt.t_start + k1 * h
             system.time = t0
             system.evaluate(t0, X, hit_step=k)
             if opt.check_finite:
                 system.check(t0, X)
+            seen = system.terminating
             system.advance_held(t0, k)
+            if system.terminating is not seen:  # see the module docstring (held blocks: segments of one step)
+                j = grid_index(system.terminating.t, opt.t_start, h)  # type: ignore[union-attr]
+                if j <= k:
+                    if k % opt.log_every == 0:
+                        system.record(sinks, t0)
+                    system.X_final = X
+                    raise system.terminating  # type: ignore[misc]
+                n_end = min(n_end, j)
             log_steps = [j for j in range(k, k1) if j % opt.log_every == 0]
             if X.size:
                 sol = solve_ivp(f, (t0, t1), X, method=self.ivp_method, rtol=self.rtol, atol=self.atol,
@@ -461,11 +513,13 @@ class SolveIvp(Integrator):
             if progress is not None:
                 progress(t1)
             k = k1
-        t = opt.t_start + n * h
-        system.evaluate(t, X, hit_step=n)
-        if n % opt.log_every == 0:
+        t = opt.t_start + n_end * h
+        system.evaluate(t, X, hit_step=n_end)
+        if n_end % opt.log_every == 0:
             system.record(sinks, t)
         system.X_final = X
+        if system.terminating is not None:
+            raise system.terminating
 
 
 def _grid_point(system: System, k: int, t: float, X: np.ndarray, sinks: Sequence[Sink]) -> None:

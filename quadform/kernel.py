@@ -11,12 +11,18 @@ Calling convention (u_i are the block's inputs in declaration order, y_j its out
     output(t, x, u_1, ..., u_n, P, y_1, ..., y_m, dx) -> int      # fused=True: also dx/dt
     derivatives(t, x, u_1, ..., u_n, P, dx) -> int
     update(t, x, u_1, ..., u_n, P, x_next) -> int
+    do_step(t, h, u_1, ..., u_n, P) -> int                        # co-simulation blocks
+
+A co-simulation block (``quadform.block.CoSimBlock``: no state in the engine's vectors) gives
+``output`` (``x`` is an empty array) and ``do_step``, its ``CoSimBlock.do_step``: advance itself
+from t to t + h with the inputs held; the compiled path calls it at the block's hits where the
+Python path calls ``do_step`` (after the stage-0 derivatives, in evaluation order).
 
 The parameter names are part of the contract: u_i and y_j are spelled as the ports are named
 (``add_input`` / ``add_output``), in declaration order, so that a kernel cannot silently take
 its inputs in another order than the block declares them (``check_kernel``, run by the engine
 when it lays out a diagram and by the compiled path when it obtains a kernel). A port whose name
-is a reserved argument (``t``, ``x``, ``P``, ``dx``, ``x_next``), a Python keyword or the name of an
+is a reserved argument (``t``, ``x``, ``h``, ``P``, ``dx``, ``x_next``), a Python keyword or the name of an
 earlier argument is spelled with a trailing ``_`` (``x`` -> ``x_``): see ``kernel_arguments``.
 
 * a scalar input port arrives as a float, a vector port as a 1-d array (a view: read only);
@@ -26,7 +32,11 @@ earlier argument is spelled with a trailing ``_`` (``x`` -> ``x_``): see ``kerne
   arrays (string choices converted to ints by the block);
 * the return value is 0, or a nonzero status when the block cannot produce a value (a sensor
   out of range, a controller outside its domain). The engine then calls the block's Python
-  method with the same inputs to raise the block's own ``SimulationError``.
+  method with the same inputs to raise the block's own ``SimulationError``;
+* ``update`` / ``do_step`` may return ``TERMINATE``: the block did its step and asks the run to
+  end (``quadform.errors.Terminated``). It must have recorded the request so that its Python
+  method (``update`` / ``do_step``), called by the engine afterwards, raises that ``Terminated``
+  without stepping again; the loop finishes the step (as the Python path does).
 
 Helper functions a kernel calls must be marked ``@jitable`` (a no-op in Python: the function
 is returned unchanged; the compiled path registers them with ``numba.extending.register_jitable``
@@ -64,12 +74,18 @@ class Kernel:
     update: Callable | None = None
     #: ``output`` also writes dx/dt (computed once per stage, e.g. the proposed controller)
     fused: bool = False
+    #: a co-simulation block's step (see the module docstring)
+    do_step: Callable | None = None
+
+
+#: status of an ``update`` / ``do_step`` kernel: the block asks the run to end (module docstring)
+TERMINATE = -2
 
 
 # -- the contract: argument names -----------------------------------------------------------
 #: argument names of the calling convention that ports cannot take unchanged
-RESERVED = ("t", "x", "P", "dx", "x_next")
-_KINDS = ("output", "derivatives", "update")
+RESERVED = ("t", "x", "h", "P", "dx", "x_next")
+_KINDS = ("output", "derivatives", "update", "do_step")
 
 
 def port_arguments(inputs: Iterable[str], outputs: Iterable[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -87,7 +103,7 @@ def port_arguments(inputs: Iterable[str], outputs: Iterable[str]) -> tuple[tuple
 
 
 def kernel_arguments(inputs: Sequence[str], outputs: Sequence[str], what: str, fused: bool = False) -> tuple[str, ...]:
-    """The parameter list a kernel function ``what`` (output / derivatives / update) must have."""
+    """The parameter list a kernel function ``what`` (output / derivatives / update / do_step) must have."""
     ins, outs = port_arguments(inputs, outputs)
     if what == "output":
         return ("t", "x", *ins, "P", *outs, *(("dx",) if fused else ()))
@@ -95,6 +111,8 @@ def kernel_arguments(inputs: Sequence[str], outputs: Sequence[str], what: str, f
         return ("t", "x", *ins, "P", "dx")
     if what == "update":
         return ("t", "x", *ins, "P", "x_next")
+    if what == "do_step":
+        return ("t", "h", *ins, "P")
     raise ValueError(f"kernel function kind must be one of {', '.join(_KINDS)}, got {what!r}")
 
 
@@ -118,7 +136,7 @@ _verified: set[tuple[Callable, tuple[str, ...]]] = set()
 def check_kernel(block: Any, k: Kernel, path: str | None = None) -> None:
     """Raise BuildError if a function of ``k`` does not take the arguments ``block``'s ports give.
 
-    Compares the parameter names of ``k.output`` / ``k.derivatives`` / ``k.update`` (by
+    Compares the parameter names of ``k.output`` / ``k.derivatives`` / ``k.update`` / ``k.do_step`` (by
     ``inspect.signature``) with ``kernel_arguments`` of the block's ports; ``path`` names the block
     in the message (default: its name). Verified (function, arguments) pairs are remembered.
     """

@@ -20,6 +20,14 @@ or ``SolveIvp``, the ``Simulator.integrator`` of a run) or to the compiled drive
 ``record(sinks, t)``              the signal buffer to the sinks
 ``replay(index, what, t)``        one block's method as the hot loop calls it: its error, or None
 ``time``                          the start of the step in progress (reported on SIGINT)
+``terminating``                   the earliest termination request of a held block (or None)
+
+A run ends early, cleanly, when a block raises ``quadform.errors.Terminated`` (an FMU asking to
+terminate; see ``quadform.integrators`` for where the run then ends): ``run`` returns the Result
+with ``meta["outcome"] = "terminated"``, ``meta["terminated_by"]`` (block path),
+``meta["t_end"]`` (the last logged time) and ``meta["terminate_reason"]`` / ``["terminate_time"]``;
+the sinks are closed normally, the summary (which gets the same keys) computed on the rows
+logged. A run that reaches t_stop has ``meta["outcome"] = "completed"``.
 
 The modules import one way only: ``integrators`` <- ``compiled`` <- ``simulator`` (this module
 chooses the engine; the compiled driver knows the simulator only through that API).
@@ -35,8 +43,8 @@ import numpy as np
 from .block import Block, CoSimBlock
 from .compiled import CompiledRun, why_not
 from .diagram import BuiltDiagram
-from .errors import ParamError, QuadformError, SimulationError
-from .integrators import Integrator, Sink, SolverOptions, integrator_for, whole_multiple
+from .errors import ParamError, QuadformError, SimulationError, Terminated
+from .integrators import Integrator, Sink, SolverOptions, earliest, integrator_for, whole_multiple
 from .kernel import check_kernel
 from .ports import Port
 from .result import Result, SignalInfo
@@ -70,6 +78,8 @@ class Simulator:
         self.integrator: Integrator = integrator_for(options)
         #: the start of the step in progress
         self.time = options.t_start
+        #: the earliest termination request of a held block's update / do_step in this run
+        self.terminating: Terminated | None = None
         self._layout()
         self._check_kernels()
 
@@ -129,8 +139,6 @@ class Simulator:
         whose ``kernel()`` raises is left to the engine choice, which reports why it cannot compile.
         """
         for s in self.slots:
-            if isinstance(s.block, CoSimBlock):
-                continue
             try:
                 k = s.block.kernel()
             except Exception:  # noqa: BLE001 - reported by compiled.why_not
@@ -194,15 +202,19 @@ class Simulator:
                     s.block.do_step(t, s.period * self.opt.dt, s.u)  # type: ignore[attr-defined]
                 else:
                     s.x_view[:] = s.block.update(t, s.x_view, s.u, s.block.p)
+            except Terminated as e:  # the block did its step and asks the run to end (module docstring)
+                self.terminating = earliest(self.terminating, _located_end(e, s.path))
             except Exception as e:
                 raise _block_failure(s, "update", t, e)
 
-    def replay(self, index: int, what: str, t: float) -> SimulationError | None:
+    def replay(self, index: int, what: str, t: float) -> SimulationError | Terminated | None:
         """Call ``what`` (output / derivatives / update) of block ``slots[index]`` as the hot loop
-        does, on the current buffers; the SimulationError it raises, or None.
+        does, on the current buffers; the SimulationError (or Terminated) it raises, or None.
 
-        Used by the compiled path to get a block's own error message for a failed kernel
-        (same inputs: the compiled code works in this simulator's buffers).
+        Used by the compiled path to get a block's own error message for a failed kernel, or its
+        termination request (same inputs: the compiled code works in this simulator's buffers).
+        A co-simulation block's update is its ``do_step``; its kernel recorded what the FMU
+        returned, so the block raises that without stepping again.
         """
         s = self.slots[index]
         try:
@@ -210,8 +222,12 @@ class Simulator:
                 s.block.output(t, s.x_view, s.u, s.block.p)
             elif what == "derivatives":
                 s.block.derivatives(t, s.x_view, s.u, s.block.p)
+            elif s.kind == "cosim":
+                s.block.do_step(t, s.period * self.opt.dt, s.u)  # type: ignore[attr-defined]
             else:
                 s.block.update(t, s.x_view, s.u, s.block.p)
+        except Terminated as e:
+            return _located_end(e, s.path)
         except Exception as e:
             return _block_failure(s, what, t, e)
         return None
@@ -267,8 +283,10 @@ class Simulator:
         opened: list[Sink] = []
         started: list[Block] = []
         self.time = opt.t_start
+        self.terminating = None
         wall0 = _time.perf_counter()
         error: SimulationError | None = None
+        ended: Terminated | None = None
         engine, reason = self.engine()
         compiled = None
         if engine == "compiled":
@@ -290,6 +308,8 @@ class Simulator:
                 compiled.run(sinks, progress)
             else:
                 self.integrator.run(self, sinks, progress)
+        except Terminated as e:  # a clean end requested by a block (module docstring)
+            ended = e
         except SimulationError as e:
             error = e
         except KeyboardInterrupt:
@@ -314,12 +334,17 @@ class Simulator:
             run_meta["engine_cache"] = str(compiled.path)
         result = recorder.result(self.diagram.aliases, run_meta, wall)
         result.error = error
+        end = _outcome(error, ended, result)
+        result.meta.update(end)
         summary: dict[str, Any] | None = None
         if summarize is not None and result.t.size:
             try:
                 summary = summarize(result)
             except Exception as e:  # a summary must never lose the log
                 summary = {"summary_error": f"{type(e).__name__}: {e}"}
+        if ended is not None:  # the sinks (an MCAP's summary) learn how the run ended
+            summary = {**(summary or {}), **end}
+        if summary is not None:
             result.summary = summary
         for s in opened[1:]:
             s.close(summary, None if error is None else str(error))
@@ -329,8 +354,11 @@ class Simulator:
         return result
 
 
-def _block_failure(s: Slot, what: str, t: float, e: Exception) -> SimulationError:
-    """The SimulationError for block ``s`` failing in ``what`` (output/derivatives/update)."""
+def _block_failure(s: Slot, what: str, t: float, e: Exception) -> SimulationError | Terminated:
+    """The SimulationError for block ``s`` failing in ``what`` (output/derivatives/update); a
+    termination request (``Terminated``) is passed on, naming the block."""
+    if isinstance(e, Terminated):
+        return _located_end(e, s.path)
     if isinstance(e, SimulationError):
         return _located(e, s.path, t)
     how = f"{type(s.block).__name__}.{what}" if what != "update" else type(s.block).__name__
@@ -338,6 +366,22 @@ def _block_failure(s: Slot, what: str, t: float, e: Exception) -> SimulationErro
     out = SimulationError(f"block {s.path!r} ({how}) failed{tail}: {type(e).__name__}: {e}", t)
     out.__cause__ = e
     return out
+
+
+def _outcome(error: QuadformError | None, ended: Terminated | None, result: Result) -> dict[str, Any]:
+    """The ``outcome`` keys of a run's meta (module docstring)."""
+    t_end = float(result.t[-1]) if result.t.size else None
+    if ended is not None:
+        return {"outcome": "terminated", "terminated_by": ended.block, "t_end": t_end,
+                "terminate_time": ended.t, "terminate_reason": ended.reason}
+    return {"outcome": "completed" if error is None else "failed", "t_end": t_end}
+
+
+def _located_end(e: Terminated, path: str) -> Terminated:
+    """A block's termination request, naming the block by its full path."""
+    if e.block is not None:
+        return e
+    return Terminated(e.reason, e.t, block=path)
 
 
 def _located(e: SimulationError, path: str, t: float) -> SimulationError:

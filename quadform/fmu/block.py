@@ -35,7 +35,19 @@ held. Value references are resolved once; each evaluation makes one set and one 
 Compiled path: a Model Exchange block has a kernel (``quadform.fmu.kernel``) that makes the same
 FMI calls from the generated numba loop, by the C functions' addresses (no Python, no fmpy in
 the loop); both paths share the buffers of what was last sent (t, x, u), so they skip the same
-calls and give the same bits. Co-Simulation blocks run in the Python path.
+calls and give the same bits. A Co-Simulation block's kernel calls fmiXDoStep by address at the
+block's hits (where the Python path calls ``do_step``) and reads its outputs there.
+
+Co-Simulation and termination: a doStep that asks to end the run -- FMI 2: fmi2Discard with
+fmi2GetBooleanStatus(fmi2Terminated) = true, stopped at fmi2GetRealStatus(fmi2LastSuccessfulTime);
+FMI 3: terminateSimulation = true, stopped at lastSuccessfulTime if earlyReturn, else at t + h --
+raises ``quadform.errors.Terminated`` at that time (the run ends cleanly there, outcome
+``terminated``; the FMU is not stepped again). The host instantiates FMI 3 FMUs with
+earlyReturnAllowed = false and eventModeUsed = false (fmpy's defaults), so an early return
+without terminateSimulation breaks that contract and is an error (as in ``fmpy.simulate_fmu``);
+fmi2Discard without fmi2Terminated is an error too (the engine does not roll back or repeat
+steps). Like ``fmpy.simulate_fmu`` the host then stops at the FMU's last successful time, but
+on the engine's grid: the log ends at the last grid point <= that time.
 
 The FMU's log messages go to the ``logging`` logger ``quadform.fmu``. An FMU call that returns
 Error/Fatal (or Discard/Pending where that is not allowed) raises ``SimulationError`` naming the
@@ -56,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from ..block import ALL_INPUTS, Block, CoSimBlock
-from ..errors import ParamError, QuadformError, SimulationError
+from ..errors import ParamError, QuadformError, SimulationError, Terminated
 from ..kernel import Kernel
 from ..params import Param
 from . import kernel as K
@@ -546,22 +558,51 @@ class FmuCoSimBlock(FmuBlock, CoSimBlock):
 
     def _setup_kind(self, p: Any) -> None:
         self.sample_time = p.step  # None: the engine step
+        self._cs = np.zeros(K.N_CS, dtype=np.int64)  # the kernel's third array (quadform.fmu.kernel)
+        self._cs_f = self._cs.view(np.float64)
+        self._ended: Terminated | None = None
 
     def start(self, t0: float) -> None:
+        self._cs[:] = 0
+        self._ended = None
         super().start(t0)
         fmu = self._fmu
-        v = self.fmu_file.fmi
+        dll, c, v = fmu.dll, fmu.component, self.fmu_file.fmi
         if v == 2:
-            self._c_step = partial(fmu.dll.fmi2DoStep, fmu.component)
+            self._c_step = partial(dll.fmi2DoStep, c)
+            self._c_bstatus = partial(dll.fmi2GetBooleanStatus, c)
+            self._c_rstatus = partial(dll.fmi2GetRealStatus, c)
+            self._cs[K.CS_GET_BSTATUS] = _addr(dll.fmi2GetBooleanStatus)
+            self._cs[K.CS_GET_RSTATUS] = _addr(dll.fmi2GetRealStatus)
         else:
             self._event, self._terminate, self._early = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()
             self._last_time = ctypes.c_double()
-            self._c_step3 = partial(fmu.dll.fmi3DoStep, fmu.component)
+            self._c_step3 = partial(dll.fmi3DoStep, c)
             self._refs = [ctypes.byref(self._event), ctypes.byref(self._terminate), ctypes.byref(self._early),
                           ctypes.byref(self._last_time)]
+        self._cs[K.CS_DO_STEP] = _addr(getattr(dll, f"fmi{v}DoStep"))
+        # the compiled kernel's handles (quadform.fmu.kernel: H_*); _bind fills them for ME only
+        h = self._handles
+        h[K.H_SET_U] = _addr(getattr(dll, self._name_set))
+        h[K.H_GET_Y] = _addr(getattr(dll, self._name_get))
+        h[K.H_VR_IN] = ctypes.addressof(self._in_vr)
+        h[K.H_VR_OUT] = ctypes.addressof(self._out_vr)
+        h[K.H_FMI] = v
+        h[K.H_COMP] = c or 0  # last: nonzero marks the handles as ready
 
-    def kernel(self) -> None:
-        return None  # co-simulation blocks run in the Python path
+    def stop(self) -> None:
+        super().stop()
+        self._cs[:] = 0
+
+    def kernel(self) -> Kernel | None:
+        """The compiled-path kernel: output and doStep by address (``quadform.fmu.kernel``)."""
+        ins = tuple(s.size if s.vector else 0 for s in self._in_specs)
+        outs = tuple(s.size if s.vector else 0 for s in self._out_specs)
+        out_fn, step_fn = K.layout_kernel(ins, outs, [q.name for q in self.inputs], [q.name for q in self.outputs], cs=True)
+        o_u, o_y, _, _ = self._float_offsets
+        P = K.FmuCsParams(int(self._ints.ctypes.data), int(self._floats.ctypes.data), int(self._cs.ctypes.data), 0,
+                          self._n_in, self._n_out, bool(self._out_needs_u), o_u, o_y)
+        return Kernel(P, output=out_fn, do_step=step_fn)
 
     def output(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple:
         self._check_started(t)
@@ -570,28 +611,68 @@ class FmuCoSimBlock(FmuBlock, CoSimBlock):
         return self._outputs(t)
 
     def do_step(self, t: float, h: float, u: tuple) -> None:
-        """doStep from t to t + h with the inputs u held over the step."""
+        """doStep from t to t + h with the inputs u held over the step (module docstring: termination)."""
+        cs = self._cs
+        if cs[K.CS_REC]:  # the compiled kernel made this doStep: what it returned
+            cs[K.CS_REC] = 0
+            self._step_outcome(t, h, int(cs[K.CS_STATUS]), bool(cs[K.CS_TERMINATE]), bool(cs[K.CS_EARLY]),
+                               float(self._cs_f[K.CS_LAST]))
+            return
         if self._fmu is None:
             raise SimulationError(f"FMU {self._where}: stepped before start()", t)
+        self._check_started(t)  # a failure the compiled kernel recorded (setting the inputs)
+        if self._ended is not None:
+            raise self._ended
         self._send_inputs(u, t)
         if self.fmu_file.fmi == 2:
             status = self._c_step(t, h, 1)
-            if status != 0 and status != 1:
-                raise self._failure("fmi2DoStep", status, t)
+            terminate, last = False, t
+            if status == 2:  # fmi2Discard: does the FMU ask to terminate, and where did it stop?
+                flag, at = ctypes.c_int(0), ctypes.c_double(t)
+                if self._c_bstatus(K.FMI2_TERMINATED, ctypes.byref(flag)) <= 1 and flag.value:
+                    terminate = True
+                    if self._c_rstatus(K.FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(at)) <= 1:
+                        last = at.value
+            self._step_outcome(t, h, status, terminate, False, last)
         else:
             status = self._c_step3(t, h, True, *self._refs)
-            if status > 1:
-                raise self._failure("fmi3DoStep", status, t)
-            if self._terminate.value:
-                raise SimulationError(f"FMU {self._where}: fmi3DoStep asked to terminate the simulation", t)
-            if self._early.value:
-                raise SimulationError(f"FMU {self._where}: fmi3DoStep returned early at t={self._last_time.value}", t)
+            self._step_outcome(t, h, status, self._terminate.value, self._early.value, self._last_time.value)
+
+    def _step_outcome(self, t: float, h: float, status: int, terminate: bool, early: bool, last: float) -> None:
+        """Raise what a doStep from t over h returned, if it was not a plain success (both paths)."""
+        v = self.fmu_file.fmi
+        if v == 2:
+            if status in (0, 1):
+                return
+            if status == 2 and terminate:
+                self._end(f"fmi2DoStep asked to terminate the simulation (fmi2Discard, fmi2Terminated; "
+                          f"last successful time {last!r} s)", last)
+            raise self._failure("fmi2DoStep", status, t)
+        if status > 1:
+            raise self._failure("fmi3DoStep", status, t)
+        if terminate:
+            self._end("fmi3DoStep asked to terminate the simulation (terminateSimulation"
+                      + (f", earlyReturn at lastSuccessfulTime {last!r} s)" if early else ")"), last if early else t + h)
+        if early:
+            raise SimulationError(f"FMU {self._where}: fmi3DoStep returned early at t={last!r} s without asking to terminate "
+                                  "(the host instantiates with earlyReturnAllowed = false and does not repeat steps)", t)
+
+    def _end(self, why: str, t_end: float) -> None:
+        """The FMU asks to terminate at ``t_end``: never step it again; raise ``Terminated``."""
+        self._ended = Terminated(f"FMU {self._where}: {why}", t_end)
+        self._cs[K.CS_DONE] = 1
+        raise self._ended
 
     def derivatives(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
         raise NotImplementedError("a Co-Simulation FMU has no engine state")
 
 
 # -- helpers -----------------------------------------------------------------------------------
+def _addr(fn: Any) -> int:
+    """The address of a ctypes function (for ``quadform.ccall``)."""
+    return ctypes.cast(fn, ctypes.c_void_p).value or 0
+
+
 _SETTERS = {
     2: {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger", "Boolean": "setBoolean", "String": "setString"},
     3: {"Float64": "setFloat64", "Float32": "setFloat32", "Int8": "setInt8", "UInt8": "setUInt8", "Int16": "setInt16",

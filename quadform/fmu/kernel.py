@@ -10,6 +10,20 @@ the block's Python methods do through fmpy, call for call:
                  changed), fmiXGetReal/GetFloat64 of the outputs
 ``derivatives``  the same three sets, then fmi2GetDerivatives / fmi3GetContinuousStateDerivatives
 
+A Co-Simulation FMU (``FmuCoSimBlock``) has a kernel too, with ``output`` and ``do_step``
+(``quadform.kernel``: the compiled loop calls ``do_step`` at the block's hits):
+
+``output``       fmiXSetReal/SetFloat64 of the inputs (if an output depends on them and they
+                 changed), fmiXGetReal/GetFloat64 of the outputs
+``do_step``      the same set (always), then fmi2DoStep(c, t, h, true) -- on fmi2Discard
+                 fmi2GetBooleanStatus(fmi2Terminated) and fmi2GetRealStatus(fmi2LastSuccessfulTime)
+                 -- or fmi3DoStep(c, t, h, true, &event, &terminate, &early, &lastSuccessfulTime)
+
+A doStep that fails or asks to terminate is *recorded* (status, terminate, early, last time in
+the block's third array ``cs``) and the kernel returns 1 or ``quadform.kernel.TERMINATE``; the
+block's ``do_step``, which the engine calls next, turns the record into the Python path's
+``SimulationError`` / ``Terminated`` without stepping again (``FmuCoSimBlock._step_outcome``).
+
 The values last sent to the FMU (``sent``: t, x, u) and which of them are valid live in two
 arrays (layout below) that the block owns and its Python methods use as well; the kernel
 reaches them by address, without array objects (numba's reference counting of arrays cost
@@ -34,7 +48,7 @@ from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
-from ..kernel import port_arguments
+from ..kernel import TERMINATE, port_arguments
 
 # The block's state for the kernel lives in two arrays, which the kernel reaches by address
 # (quadform.ccall.load_* / store_*: numba counts the references of every array it passes,
@@ -49,6 +63,14 @@ I_VALID, I_FAIL = N_HANDLES, N_HANDLES + 3
 N_INTS = N_HANDLES + 5
 # which call failed (index into call_names)
 C_NOT_STARTED, C_SET_TIME, C_SET_X, C_SET_U, C_GET_Y, C_GET_DX = range(6)
+# Co-Simulation: a third int64 array ``cs`` (float slots read through a float64 view):
+#   addresses of fmiXDoStep, fmi2GetBooleanStatus, fmi2GetRealStatus | rec (1: a doStep outcome
+#   recorded by the kernel, not yet raised by the block) | status | event, terminate, early (FMI 3
+#   out-arguments; FMI 2: terminate = fmi2Terminated) | last successful time (float) | done (1: the
+#   FMU asked to terminate: never stepped again)
+CS_DO_STEP, CS_GET_BSTATUS, CS_GET_RSTATUS, CS_REC, CS_STATUS, CS_EVENT, CS_TERMINATE, CS_EARLY, CS_LAST, CS_DONE = range(10)
+N_CS = 10
+FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3  # fmi2StatusKind
 
 
 def call_names(fmi: int) -> tuple[str, ...]:
@@ -65,6 +87,20 @@ def float_layout(nx: int, n_in: int, n_out: int) -> tuple[int, int, int, int]:
     o_y = o_u + max(1, n_in)
     o_dx = o_y + max(1, n_out)
     return o_u, o_y, o_dx, o_dx + max(1, nx)
+
+
+class FmuCsParams(NamedTuple):
+    """Kernel parameters of a CS FMU block: the addresses of its three arrays (owned by the block)."""
+
+    ints: int  # address of int64[N_INTS] (handles, valid, fail: as for Model Exchange)
+    floats: int  # address of float64[float_layout(0, n_in, n_out)[3]]
+    cs: int  # address of int64[N_CS]
+    nx: int  # 0
+    n_in: int
+    n_out: int
+    out_needs_u: bool
+    o_u: int
+    o_y: int
 
 
 class FmuMeParams(NamedTuple):
@@ -137,9 +173,16 @@ def _sync(t: float, x: Any, P: Any, with_u: bool) -> int:
             if st > 1:
                 return _fail(P, C_SET_X, st)
             seti(P, I_VALID + 1, 1)
+    if with_u:
+        return _send_u(P)
+    return 0
+
+
+def _send_u(P: Any) -> int:
+    """Send the staged inputs where they differ from what the FMU holds."""
     n_in = P.n_in
-    if with_u and n_in > 0:
-        o, ou = 1 + nx, P.o_u
+    if n_in > 0:
+        o, ou = 1 + P.nx, P.o_u
         same = geti(P, I_VALID + 2) != 0
         for i in range(n_in):
             if getf(P, o + i) != getf(P, ou + i):
@@ -155,17 +198,22 @@ def _sync(t: float, x: Any, P: Any, with_u: bool) -> int:
     return 0
 
 
-def fmu_me_output(t: float, x: Any, P: Any) -> int:
-    """Outputs into ybuf (the inputs already staged)."""
-    st = _sync(t, x, P, P.out_needs_u)
-    if st != 0:
-        return st
+def _get_y(P: Any) -> int:
+    """The outputs into ybuf."""
     n = P.n_out
     if n > 0:
         s = _values(P, geti(P, H_GET_Y), geti(P, H_VR_OUT), n, P.floats + 8 * P.o_y)
         if s > 1:
             return _fail(P, C_GET_Y, s)
     return 0
+
+
+def fmu_me_output(t: float, x: Any, P: Any) -> int:
+    """Outputs into ybuf (the inputs already staged)."""
+    st = _sync(t, x, P, P.out_needs_u)
+    if st != 0:
+        return st
+    return _get_y(P)
 
 
 def fmu_me_derivatives(t: float, x: Any, P: Any, dx: Any) -> int:
@@ -184,7 +232,73 @@ def fmu_me_derivatives(t: float, x: Any, P: Any, dx: Any) -> int:
     return 0
 
 
-_CORE = (geti, seti, getf, setf, _fail, _values, _sync, fmu_me_output, fmu_me_derivatives)
+def cs_get(P: Any, k: int) -> int:
+    return load_i64(P.cs + 8 * k)
+
+
+def cs_set(P: Any, k: int, v: int) -> None:
+    store_i64(P.cs + 8 * k, v)
+
+
+def _cs_record(P: Any, status: int, result: int) -> int:
+    """Record a doStep outcome for the block's ``do_step`` (module docstring); returns ``result``."""
+    cs_set(P, CS_STATUS, status)
+    cs_set(P, CS_REC, 1)
+    return result
+
+
+def fmu_cs_output(t: float, P: Any) -> int:
+    """Outputs of a CS FMU into ybuf (the inputs already staged)."""
+    if geti(P, H_COMP) == 0:
+        return _fail(P, C_NOT_STARTED, 5)
+    if P.out_needs_u:
+        st = _send_u(P)
+        if st != 0:
+            return st
+    return _get_y(P)
+
+
+def fmu_cs_do_step(t: float, h: float, P: Any) -> int:
+    """doStep from t over h (the inputs already staged): 0, 1 (failure) or TERMINATE, recorded."""
+    comp = geti(P, H_COMP)
+    if comp == 0:
+        return _fail(P, C_NOT_STARTED, 5)
+    if cs_get(P, CS_DONE) != 0:  # the FMU asked to terminate: the block raises that again
+        return TERMINATE
+    st = _send_u(P)
+    if st != 0:
+        return st
+    for k in range(CS_EVENT, CS_LAST + 1):
+        cs_set(P, k, 0)
+    if geti(P, H_FMI) == 2:
+        st = ccall(cs_get(P, CS_DO_STEP), (comp, t, h, np.int32(1)))
+        if st == 0 or st == 1:
+            return 0
+        if st == 2:  # fmi2Discard: does the FMU ask to terminate, and where did it stop?
+            b = ccall(cs_get(P, CS_GET_BSTATUS), (comp, np.int32(FMI2_TERMINATED), P.cs + 8 * CS_TERMINATE))
+            if b <= 1 and cs_get(P, CS_TERMINATE) & 0xFFFFFFFF != 0:
+                cs_set(P, CS_TERMINATE, 1)
+                r = ccall(cs_get(P, CS_GET_RSTATUS), (comp, np.int32(FMI2_LAST_SUCCESSFUL_TIME), P.cs + 8 * CS_LAST))
+                if r > 1:  # unknown: the step's start (as FmuCoSimBlock.do_step)
+                    store_f64(P.cs + 8 * CS_LAST, t)
+                cs_set(P, CS_DONE, 1)
+                return _cs_record(P, st, TERMINATE)
+            cs_set(P, CS_TERMINATE, 0)
+        return _cs_record(P, st, 1)
+    st = ccall(cs_get(P, CS_DO_STEP), (comp, t, h, np.int32(1), P.cs + 8 * CS_EVENT, P.cs + 8 * CS_TERMINATE,
+                                      P.cs + 8 * CS_EARLY, P.cs + 8 * CS_LAST))
+    if st > 1:
+        return _cs_record(P, st, 1)
+    if cs_get(P, CS_TERMINATE) & 0xFF != 0:
+        cs_set(P, CS_DONE, 1)
+        return _cs_record(P, st, TERMINATE)
+    if cs_get(P, CS_EARLY) & 0xFF != 0:
+        return _cs_record(P, st, 1)
+    return 0
+
+
+_CORE = (geti, seti, getf, setf, _fail, _values, _sync, _send_u, _get_y, fmu_me_output, fmu_me_derivatives,
+         cs_get, cs_set, _cs_record, fmu_cs_output, fmu_cs_do_step)
 _registered = False
 _lock = threading.Lock()
 _layouts: dict[tuple, tuple[Callable, Callable]] = {}
@@ -213,19 +327,20 @@ def _fresh(name: str, taken: set[str]) -> str:
 
 
 def layout_source(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str] = (),
-                  out_names: Sequence[str] = ()) -> tuple[str, str, str]:
+                  out_names: Sequence[str] = (), cs: bool = False) -> tuple[str, str, str]:
     """(source, output name, derivatives name) of the wrappers for a port layout.
 
     ``ins`` / ``outs``: the size of each input / output port, 0 for a scalar port;
     ``in_names`` / ``out_names``: the port names (default ``u0, u1, ...`` / ``y0, y1, ...``). The
     wrappers take the arguments the kernel contract asks for (``quadform.kernel.kernel_arguments``:
     the port names, ``x`` -> ``x_``); their helpers and locals get names no argument takes.
+    ``cs``: the wrappers of a Co-Simulation FMU, (output, do_step) in place of (output, derivatives).
     """
-    return _layout(ins, outs, in_names, out_names)[:3]
+    return _layout(ins, outs, in_names, out_names, cs)[:3]
 
 
 def _layout(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str],
-            out_names: Sequence[str]) -> tuple[str, str, str, dict[str, str]]:
+            out_names: Sequence[str], cs: bool = False) -> tuple[str, str, str, dict[str, str]]:
     """``layout_source`` and the names it gave the helpers it calls (their globals)."""
     in_names = tuple(in_names) or tuple(f"u{j}" for j in range(len(ins)))
     out_names = tuple(out_names) or tuple(f"y{j}" for j in range(len(outs)))
@@ -233,10 +348,11 @@ def _layout(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str]
         raise ValueError(f"layout_source: {len(in_names)} input names for {len(ins)} inputs, "
                          f"{len(out_names)} output names for {len(outs)} outputs")
     u, y = port_arguments(in_names, out_names)
-    taken = {"t", "x", "P", "dx", *u, *y}
-    g = {n: _fresh(n, taken) for n in ("fmu_me_output", "fmu_me_derivatives", "getf", "setf", "o", "oy", "i", "st")}
-    tag = hashlib.sha1(repr((ins, outs, u, y)).encode()).hexdigest()[:12]
-    name_out, name_der = f"fmu_me_output_{tag}", f"fmu_me_derivatives_{tag}"
+    taken = {"t", "x", "h", "P", "dx", *u, *y}
+    fo, fd = ("fmu_cs_output", "fmu_cs_do_step") if cs else ("fmu_me_output", "fmu_me_derivatives")
+    g = {n: _fresh(n, taken) for n in (fo, fd, "getf", "setf", "o", "oy", "i", "st")}
+    tag = hashlib.sha1(repr((ins, outs, u, y, cs)).encode()).hexdigest()[:12]
+    name_out, name_der = f"{fo}_{tag}", f"{fd}_{tag}"
     o_, i_, setf_ = g["o"], g["i"], g["setf"]
 
     def pack() -> list[str]:
@@ -253,7 +369,7 @@ def _layout(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str]
     L = [f"def {name_out}(t, x, {', '.join((*u, 'P', *y))}):",
          f"    # FMU kernel, inputs {ins}, outputs {outs} (0: scalar port), generated by quadform.fmu.kernel",
          *pack(),
-         f"    {g['st']} = {g['fmu_me_output']}(t, x, P)",
+         f"    {g['st']} = {g[fo]}(t, P)" if cs else f"    {g['st']} = {g[fo]}(t, x, P)",
          f"    if {g['st']} != 0:",
          f"        return {g['st']}",
          f"    {g['oy']} = P.o_y"]
@@ -262,18 +378,25 @@ def _layout(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str]
         m = max(n, 1)
         L += [f"    for {i_} in range({m}):", f"        {name}[{i_}] = {g['getf']}(P, {g['oy']} + {o} + {i_})"]
         o += m
-    L += ["    return 0", "", "",
-          f"def {name_der}(t, x, {', '.join((*u, 'P', 'dx'))}):",
-          *pack(),
-          f"    return {g['fmu_me_derivatives']}(t, x, P, dx)", ""]
-    helpers = {k: g[k] for k in ("fmu_me_output", "fmu_me_derivatives", "getf", "setf")}
+    if cs:
+        L += ["    return 0", "", "",
+              f"def {name_der}(t, h, {', '.join((*u, 'P'))}):",
+              *pack(),
+              f"    return {g[fd]}(t, h, P)", ""]
+    else:
+        L += ["    return 0", "", "",
+              f"def {name_der}(t, x, {', '.join((*u, 'P', 'dx'))}):",
+              *pack(),
+              f"    return {g[fd]}(t, x, P, dx)", ""]
+    helpers = {k: g[k] for k in (fo, fd, "getf", "setf")}
     return "\n".join(L), name_out, name_der, helpers
 
 
 def layout_kernel(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequence[str] = (),
-                  out_names: Sequence[str] = ()) -> tuple[Callable, Callable]:
-    """The (output, derivatives) kernel functions for a port layout (generated once per process)."""
-    key = (ins, outs, tuple(in_names), tuple(out_names))
+                  out_names: Sequence[str] = (), cs: bool = False) -> tuple[Callable, Callable]:
+    """The (output, derivatives) kernel functions for a port layout (generated once per process);
+    ``cs``: (output, do_step) of a Co-Simulation FMU."""
+    key = (ins, outs, tuple(in_names), tuple(out_names), cs)
     with _lock:
         fns = _layouts.get(key)
         if fns is not None:
@@ -281,8 +404,10 @@ def layout_kernel(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequenc
         _register()
         from numba.extending import register_jitable
 
-        src, name_out, name_der, helpers = _layout(ins, outs, in_names, out_names)
-        fns_by_name = {"fmu_me_output": fmu_me_output, "fmu_me_derivatives": fmu_me_derivatives, "getf": getf, "setf": setf}
+        src, name_out, name_der, helpers = _layout(ins, outs, in_names, out_names, cs)
+        fns_by_name = {"fmu_me_output": fmu_me_output, "fmu_me_derivatives": fmu_me_derivatives, "getf": getf, "setf": setf,
+                       "fmu_cs_output": fmu_cs_output, "fmu_cs_do_step": fmu_cs_do_step}
+        fns_by_name = {k: v for k, v in fns_by_name.items() if k in helpers}
         ns: dict[str, Any] = {helpers[k]: fn for k, fn in fns_by_name.items()}
         ns["__name__"] = __name__
         exec(compile(src, f"<quadform.fmu.kernel {name_out}>", "exec"), ns)
