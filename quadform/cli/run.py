@@ -1,4 +1,8 @@
-"""``quadform run SCENARIO``: run a scenario, print a short summary, optionally log and serve it."""
+"""``quadform run SCENARIO``: run a scenario, print a short summary, optionally log and serve it.
+
+Exit 0 also when a block ended the run early and cleanly (outcome ``terminated``, e.g. an FMU
+asking to terminate): a line ``terminated at t = ... s by block ...: reason`` is printed (on
+stderr with ``--quiet``) and the summary JSON has ``outcome``."""
 from __future__ import annotations
 
 import argparse
@@ -57,11 +61,16 @@ def run(args: argparse.Namespace) -> int:
     summary["engine"] = res.meta.get("engine")
     if res.meta.get("engine_reason"):
         summary["engine_reason"] = res.meta["engine_reason"]
+    summary.setdefault("outcome", res.meta.get("outcome"))
     if args.summary:
         _write_json(args.summary, summary)
     if not args.quiet:
         print(format_summary(res.summary, res.wall_time) + f"\n  engine: {res.meta.get('engine')}"
               + (f" ({res.meta['engine_reason']})" if res.meta.get("engine_reason") else ""))
+    if res.meta.get("outcome") == "terminated":  # a block ended the run early, cleanly: exit 0
+        print(f"terminated at t = {res.meta['t_end']} s by block {res.meta['terminated_by']!r}: "
+              f"{res.meta['terminate_reason']}", file=sys.stderr if args.quiet else sys.stdout)
+    if not args.quiet:
         if args.out:
             print(f"log: {args.out}")
     return 0

@@ -40,7 +40,7 @@ block's hits (where the Python path calls ``do_step``) and reads its outputs the
 
 Co-Simulation and termination: a doStep that asks to end the run -- FMI 2: fmi2Discard with
 fmi2GetBooleanStatus(fmi2Terminated) = true, stopped at fmi2GetRealStatus(fmi2LastSuccessfulTime);
-FMI 3: terminateSimulation = true, stopped at lastSuccessfulTime if earlyReturn, else at t + h --
+FMI 3: terminateSimulation = true, stopped at lastSuccessfulTime (kept within [t, t + h]) --
 raises ``quadform.errors.Terminated`` at that time (the run ends cleanly there, outcome
 ``terminated``; the FMU is not stepped again). The host instantiates FMI 3 FMUs with
 earlyReturnAllowed = false and eventModeUsed = false (fmpy's defaults), so an early return
@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import math
 import shutil
 import tempfile
 import weakref
@@ -650,9 +651,10 @@ class FmuCoSimBlock(FmuBlock, CoSimBlock):
             raise self._failure("fmi2DoStep", status, t)
         if status > 1:
             raise self._failure("fmi3DoStep", status, t)
-        if terminate:
-            self._end("fmi3DoStep asked to terminate the simulation (terminateSimulation"
-                      + (f", earlyReturn at lastSuccessfulTime {last!r} s)" if early else ")"), last if early else t + h)
+        if terminate:  # stopped at lastSuccessfulTime (kept within the step)
+            at = min(max(last, t), t + h) if math.isfinite(last) else t + h
+            self._end(f"fmi3DoStep asked to terminate the simulation (terminateSimulation{', earlyReturn' if early else ''}; "
+                      f"last successful time {at!r} s)", at)
         if early:
             raise SimulationError(f"FMU {self._where}: fmi3DoStep returned early at t={last!r} s without asking to terminate "
                                   "(the host instantiates with earlyReturnAllowed = false and does not repeat steps)", t)

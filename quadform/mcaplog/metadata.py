@@ -128,7 +128,11 @@ def open_attachments(meta: dict[str, Any], name: str | None, keep_paths: bool = 
     return out
 
 
-def outcome(error: str | None, rows: int, t_first: float | None, t_last: float | None) -> dict[str, str]:
-    status = "ok" if error is None else ("interrupted" if "SIGINT" in error or "interrupted" in error else "error")
+def outcome(error: str | None, rows: int, t_first: float | None, t_last: float | None,
+            ended: str | None = None) -> dict[str, str]:
+    """The outcome record: status ok | terminated (a block ended the run cleanly: ``ended``) |
+    interrupted | error."""
+    status = ("terminated" if ended == "terminated" else "ok") if error is None else (
+        "interrupted" if "SIGINT" in error or "interrupted" in error else "error")
     return {"status": status, "error": error or "", "rows": str(rows),
             "t_first": "" if t_first is None else repr(t_first), "t_last": "" if t_last is None else repr(t_last)}

@@ -222,7 +222,7 @@ def _assemble(path: str, st: _State, truncated: bool) -> tuple[Result, str]:
     counts = [len(t) for _, t, _ in decoded]
     m = min(counts, default=0)
     status = (st.metadata.get(md.OUTCOME) or {}).get("status")
-    if len(set(counts)) > 1 and not truncated and status == "ok":
+    if len(set(counts)) > 1 and not truncated and status in ("ok", "terminated"):
         raise McapLogError(f"{path}: block channels have different numbers of rows: {counts}")
     t = decoded[0][1][:m] if decoded else np.zeros(0)
     for sigs, tc, _ in decoded[1:]:

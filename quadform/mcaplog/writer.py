@@ -118,7 +118,7 @@ class McapSink:
         try:
             pub.close()
             t_end = pub.ns(pub.t_last) if pub.t_last is not None else 0
-            w.write_metadata(md.OUTCOME, md.outcome(error, pub.rows, pub.t_first, pub.t_last))
+            w.write_metadata(md.OUTCOME, md.outcome(error, pub.rows, pub.t_first, pub.t_last, (summary or {}).get("outcome")))
             if summary is not None:
                 w.write_metadata(md.SUMMARY, md.flatten(md.sanitize(summary)) or {"value": "{}"})
                 w.attach(log_time=t_end, create_time=t_end, name=md.SUMMARY_JSON, media_type="application/json",

@@ -48,7 +48,7 @@ VALID_INPUTS = {
     "proposed": {"l": 6.0, "alpha": math.pi / 3, "beta": math.pi / 3},
 }
 #: the registered types without a kernel (they run in Python); a new kernel must update this
-NO_KERNEL = {"gain", "sum", "state_space", "leader_expr", "fmu/cs"}
+NO_KERNEL = {"gain", "sum", "state_space", "leader_expr"}
 SENTINEL = 1.2345e300  # never a plausible output value
 UNIT_SYMBOLS = {"m", "s", "kg", "N", "rad", "deg", "Hz", "A", "V", "K", "W", "J", "Pa", "g"}
 
@@ -101,6 +101,9 @@ def test_kernel_arguments_are_the_declared_ports(case, request):
         want = ("t", "x", *u, "P", *(y if what == "output" else ()), *tail)
         assert got == want, f"{case} {what}: {got}"
         assert got == kernel_arguments(ins, outs, what, k.fused)
+    if k.do_step is not None:  # a co-simulation block's step: (t, h, inputs, P)
+        got = tuple(inspect.signature(k.do_step).parameters)
+        assert got == ("t", "h", *u, "P") == kernel_arguments(ins, outs, "do_step"), f"{case} do_step: {got}"
     check_kernel(b, k, case)  # the engine's own check agrees
     assert kernel_of(b)[2] is None  # and the block compiles
 

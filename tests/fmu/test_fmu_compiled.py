@@ -16,7 +16,6 @@ from quadform.errors import SimulationError
 from quadform.fmu.block import FmuBlock
 from quadform.fmu.build import build_fmus
 from quadform.stdblocks import Constant
-from tests.support.fmu import closed_loop
 from tests.support.paths import ROOT
 
 SCEN, SCEN_FMU = ROOT / "scenarios/paper_iv_a.yaml", ROOT / "scenarios/paper_iv_a_fmu.yaml"
@@ -104,6 +103,11 @@ def test_failing_fmi_call_in_the_compiled_path_gives_the_python_error(fmus, fmi)
     same_bits(c.result, p.result)  # the run up to the failure is kept, the same rows
 
 
-def test_co_simulation_fmu_runs_in_the_python_path(fmus):
-    r = run(closed_loop("fmu", fmus["quadrotor_fmi2"], kind="cs"), "auto", t_stop=0.1)
-    assert r.meta["engine"] == "python" and "co-simulation" in r.meta["engine_reason"]
+def test_co_simulation_fmu_runs_in_the_compiled_path(fmus):
+    """A CS FMU has a kernel (doStep by address; tests/fmu/test_fmu_cosim.py compares the bits)."""
+    d = Diagram("cs")
+    d.add(Constant("thrust", value=20.0, unit="N"))
+    d.add(FmuBlock("pm", path=str(fmus["pointmass_fmi2"]), kind="cs", port_map=PM_PORTS))
+    d.connect("thrust.y", "pm.thrust")
+    r = run(d, "auto", t_stop=0.1)
+    assert r.meta["engine"] == "compiled" and "engine_reason" not in r.meta
