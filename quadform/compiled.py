@@ -390,11 +390,16 @@ class Plan:
                           f"{J}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = 2",
                           f"{J}    return"]
                     continue
-                if s.kind == "discrete":
-                    L.append(f"{J}st_ = {call(s, 'update', s.x, [f'xn{s.index}'])}")
-                    L += fail(J, s, 2)
-                else:
-                    L += self._sampled_update(s, J, call, fail)
+                if s.kind == "discrete":  # TERMINATE: the state stays (as when update raises in Python)
+                    L += [f"{J}st_ = {call(s, 'update', s.x, [f'xn{s.index}'])}",
+                          f"{J}if st_ == {TERMINATE}:",
+                          f"{J}    if term_ < 0:",
+                          f"{J}        term_ = {s.index}",
+                          f"{J}else:"]
+                    L += fail(J + "    ", s, 2)
+                    L += [f"{J}    for i in range({s.n_states}):", f"{J}        {s.x}[i] = xn{s.index}[i]"]
+                    continue
+                L += self._sampled_update(s, J, call, fail)
                 L += [f"{J}for i in range({s.n_states}):", f"{J}    {s.x}[i] = xn{s.index}[i]"]
         L += ["        for i in range(nx):",
               f"            X[i] += hw * {tab.combination_source(lambda j: f'K[{j}, i]')}",

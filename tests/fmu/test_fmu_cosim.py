@@ -119,14 +119,16 @@ def test_stopper_ends_the_run_cleanly_at_t_stop_on_both_engines_like_fmpy(fmus, 
         assert r.error is None and r.t[-1] == 1.5 and r.t.size == 1501
         assert r.summary["outcome"] == "terminated"
     # fmpy: the same FMU stepped on the same 1 ms grid; it stops at lastSuccessfulTime and records
-    # that point twice (the regular sample and the forced one). x' = 1 is integrated by the FMU
-    # with the same doStep calls, so the values are the same bits.
+    # that point twice (the regular sample and the forced one). x' = 1 is integrated exactly by the
+    # FMU (x += step); fmpy's steps are differences of grid times, ours the constant 1 ms, so the
+    # sums differ by rounding only: <= n eps t = 1500 * 2.2e-16 * 1.5 s ~ 5e-13; 1e-12 allowed.
     ref = fmpy.simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=3.0, output_interval=1e-3,
                             early_return_allowed=True)
     t_ref, keep = np.unique(ref["time"], return_index=True)
     r = runs["compiled"]
     assert t_ref[-1] == 1.5 and np.allclose(r.t, t_ref, rtol=0, atol=1e-12)
-    assert np.array_equal(r["stop.x"], ref["x"][keep])
+    assert np.allclose(r["stop.x"], ref["x"][keep], rtol=0, atol=1e-12)
+    assert np.allclose(r["stop.x"], r.t, rtol=0, atol=1e-12)  # x(t) = t
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
