@@ -59,8 +59,11 @@ def stop_output(t, x, u, P, hits):
 
 @jitable
 def stop_update(t, x, u, P, x_next):
-    if u >= P[0]:
-        return TERMINATE  # nothing to record: the Python update recomputes the request from t and u
+    rec = P[1]
+    if u >= P[0]:  # record the request (the contract: the Python update raises it, not stepping again)
+        rec[0] = 1.0
+        rec[1] = t
+        return TERMINATE
     x_next[0] = x[0] + 1.0
     return 0
 
@@ -75,18 +78,22 @@ class StopAt(Block):
         self.add_input("u", (), "1")
         self.add_output("hits", (), "1", depends=())
         self.declare_state([0.0], ["hits"], sample_time=DT)
+        self._rec = np.zeros(2)  # (1: a request recorded, its time): written by the kernel
 
     def output(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple:
         return (float(x[0]),)
 
     def update(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
         xn = np.empty(1)
-        if stop_update(t, x, float(u[0]), (p.level,), xn) == TERMINATE:
-            raise Terminated(f"input reached {p.level}", t + p.ahead)
+        if not self._rec[0]:  # the compiled loop has not stepped this hit already
+            stop_update(t, x, float(u[0]), (p.level, self._rec), xn)
+        if self._rec[0]:
+            self._rec[0] = 0.0
+            raise Terminated(f"input reached {p.level}", self._rec[1] + p.ahead)
         return xn
 
     def kernel(self) -> Kernel:
-        return Kernel((self.p.level,), output=stop_output, update=stop_update)
+        return Kernel((self.p.level, self._rec), output=stop_output, update=stop_update)
 
 
 class StopInOutput(Block):
