@@ -24,8 +24,8 @@ TINY = sys.float_info.min  # the ball restarts just above the floor (as the Mode
 
 
 @jitable
-def ball_output(t, x, P, h, v):
-    h[0] = x[0]
+def ball_output(t, x, P, h_, v):  # h is a reserved argument name (quadform.kernel): the port h is h_
+    h_[0] = x[0]
     v[0] = x[1]
     return 0
 
