@@ -116,6 +116,7 @@ class EventEngine:
         self.time_slots = [s for s in self.slots if s.block.has_time_events]
         self.events: list[Event] = []
         self.sinks: Sequence[Any] = ()
+        self.all_sinks: Sequence[Any] = ()
 
     # -- evaluation helpers ---------------------------------------------------------------
     def indicators(self, t: float, out: np.ndarray) -> np.ndarray:
@@ -152,6 +153,7 @@ class EventEngine:
 
     def start(self, sinks: Sequence[Any]) -> None:
         self.events = []
+        self.all_sinks = list(sinks)
         self.sinks = [s for s in sinks if hasattr(s, "event")]
 
     # -- the grid point -------------------------------------------------------------------
@@ -189,7 +191,14 @@ class EventEngine:
             if self._step_completed(s, t):
                 causes[s.index] = causes.get(s.index, Cause()).merged(Cause(step=True))
         if causes:
-            X[:] = self._handle(t, X, causes)
+            try:
+                X[:] = self._handle(t, X, causes)
+            except Terminated:
+                # a block ends the run at this grid point (FMI: terminateSimulation in event mode):
+                # its row, as evaluated before the event, is the last of the log
+                if k % opt.log_every == 0:
+                    sim.record(self.all_sinks, t)
+                raise
             happened = True
         if happened:
             sim.evaluate(t, X, hit_step=k)

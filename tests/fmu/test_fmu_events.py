@@ -197,3 +197,21 @@ def test_discrete_inputs_are_set_in_event_mode(fmi):
     np.testing.assert_array_equal(y[t < 0.5005], 1.0 - 1.5)  # real_in + real_discrete_in
     np.testing.assert_array_equal(y[t > 0.5005], 1.0 + 2.5)
     np.testing.assert_allclose(a["dev.x"], t, atol=1e-12)  # der(x) = real_in = 1
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_terminate_simulation_in_event_mode_ends_the_run_cleanly(fmi):
+    """stopper (ME): t_stop = 1.5 s is a time event whose event update sets terminateSimulation;
+    the run ends there with outcome terminated (not an error), the row of t = 1.5 logged."""
+    path = build_fmus(models=["stopper"], fmi=str(fmi))[0]
+    runs = {}
+    for engine in ("python", "compiled"):
+        d = Diagram("stop")
+        d.add(FmuBlock("stop", path=str(path), kind="me"))
+        runs[engine] = r = Simulator(d.build(), SolverOptions(t_stop=3.0, dt=1e-3, engine=engine)).run()
+        assert r.meta["engine"] == engine and r.error is None
+        assert r.meta["outcome"] == "terminated" and r.meta["terminated_by"] == "stop"
+        assert r.t[-1] == 1.5 and r.t.size == 1501
+        assert [(e.t, e.kinds) for e in r.events] == [(1.5, ("time",))]
+        np.testing.assert_allclose(r["stop.x"], r.t, rtol=0, atol=1e-12)  # x' = 1
+    np.testing.assert_array_equal(runs["python"].data, runs["compiled"].data)
