@@ -387,7 +387,7 @@ class FmuBlock(Block):
         self._gout = groups(self._out_specs, "Get", lambda s: True)
         self._sent_ev = np.full(self._n_in, np.nan)  # the event inputs as last set (ME)
         self._valid_ev = False
-        nx = self._nx = len(self.fmu_file.md.derivatives) if me else 0
+        nx = self._nx = sum(V.size(self._shape(d.variable, self._where)) for d in self.fmu_file.md.derivatives) if me else 0
         kgroups = self._gin + self._gout  # the kernel's group records (ME)
         self._ints = np.zeros(K.n_ints(len(kgroups)), dtype=np.int64)  # the kernel's two arrays (quadform.fmu.kernel)
         self._handles = self._ints[:K.N_HANDLES]
@@ -428,8 +428,10 @@ class FmuBlock(Block):
     def _setup_kind(self, p: Any) -> None:
         """ME: the FMU's continuous states become the block's state, initial values from the FMU."""
         md = self.fmu_file.md
-        self._state_names = [d.variable.derivative.name if d.variable.derivative is not None else d.variable.name
-                             for d in md.derivatives]
+        names = [d.variable.derivative.name if d.variable.derivative is not None else d.variable.name for d in md.derivatives]
+        sizes = [V.size(self._shape(d.variable, self._where)) for d in md.derivatives]  # an FMI 3 array state: n states
+        self._state_names = [n if k == 1 and not d.variable.dimensions else f"{n}[{i}]"
+                             for n, k, d in zip(names, sizes, md.derivatives) for i in range(k)]
         fmu = self._instantiate(0.0)
         try:
             x0 = self._read_states(fmu, 0.0)
@@ -518,6 +520,7 @@ class FmuBlock(Block):
         for v in self._strings:
             try:
                 value = fmu.getString([v.valueReference])[0]
+                value = value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
             except Exception as e:
                 value = f"<not readable: {' '.join(str(e).split())}>"
             self.fmu_strings.setdefault(v.name, {})[when] = value
@@ -653,17 +656,23 @@ class FmuBlock(Block):
             if status > 1:
                 raise self._failure(g.name, status, t)
 
-    def set_event_inputs(self, u: tuple, t: float) -> bool:
-        """Model Exchange, in event mode (or before the first continuous step): set the event
-        inputs (``event_inputs``: tunable parameters, discrete inputs) where they changed; True if
-        any did. ``u``: all the block's inputs, as for ``output``."""
+    def event_inputs_changed(self, u: tuple) -> bool:
+        """Whether ``set_event_inputs(u)`` would set anything (an input event for the engine)."""
         if not self._gev:
             return False
         for view, val in zip(self._u_views, u):
             view[...] = val
         staged = self._ustage[:self._n_in]
-        if self._valid_ev and all(np.array_equal(staged[g.idx], self._sent_ev[g.idx]) for g in self._gev):
+        return not (self._valid_ev and all(np.array_equal(staged[g.idx], self._sent_ev[g.idx]) for g in self._gev))
+
+    def set_event_inputs(self, u: tuple, t: float | None = None) -> bool:
+        """Model Exchange, in event mode (or before the first continuous step): set the event
+        inputs (``event_inputs``: tunable parameters, discrete inputs) where they changed; True if
+        any did. ``u``: all the block's inputs, as for ``output``."""
+        if not self.event_inputs_changed(u):
             return False
+        staged = self._ustage[:self._n_in]
+        t = float(self._sent[0]) if t is None else t
         self._check_started(t)
         self._valid_ev = False
         for g in self._gev:
