@@ -4,6 +4,7 @@ tunable), against fmpy.simulate_fmu and closed forms; the compiled and Python en
 same bits."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +14,10 @@ from scipy.linalg import expm
 
 import quadform
 from quadform import Block, Diagram, Simulator, SolverOptions
+from quadform.errors import ParamError, QuadformError, ScenarioError, SimulationError
 from quadform.fmu.block import FmuBlock
 from quadform.fmu.build import build_fmus
+from tests.fmu.test_fmu_errors import rewrite
 
 A = dict(real_in=2.0, real_discrete_in=0.25, int_in=3, bool_in=False, enum_in=2, f32_in=1.5, u8_in=255, i64_in=-2**50)
 KINDS = dict(int_in="integer", bool_in="boolean", enum_in="enumeration", u8_in="integer", i64_in="integer")
@@ -182,3 +185,110 @@ def test_tunable_parameter_as_input_port_in_cosimulation(fmus, fmi):
     # through parameters. The FMU's RK4 at 1 ms: error ~ T h^4 k^5 / 120 ~ 1e-12 -> atol 1e-9
     want = tunable_closed_form(res.t, 2.0, np.array([1.0, 3.0]), 0.5, 1.0)
     np.testing.assert_allclose(res["sys.x"], want, rtol=0, atol=1e-9)
+
+
+# -- errors: one located line each -----------------------------------------------------------------
+def one_line(exc_type, match: str, fn, *a, **kw) -> str:
+    with pytest.raises(exc_type) as info:
+        fn(*a, **kw)
+    msg = str(info.value)
+    assert "\n" not in msg, msg
+    assert re.search(match, msg), msg
+    return msg
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_type_errors_at_setup(fmus, fmi):
+    path = str(fmus[f"typesdemo_fmi{fmi}"])
+    msg = one_line(QuadformError, r"port_map\.outputs\.l: typesdemo_fmi\d\.fmu variable 'label_out' is a String, which "
+                   r"cannot be a port.*fmu_strings", FmuBlock, "td", path=path, port_map={"outputs": {"l": "label_out"}})
+    assert "block 'td'" in msg
+    one_line(ParamError, r"parameters\.enum_in: 7 is not the value of an item of enumeration Mode \(Off=1, Slow=2, Fast=3\)",
+             FmuBlock, "td", path=path, port_map={"inputs": {}}, parameters={"enum_in": 7})
+    one_line(ParamError, r"parameters\.enum_in: 'Medium' is not an item of enumeration Mode", FmuBlock, "td", path=path,
+             port_map={"inputs": {}}, parameters={"enum_in": "Medium"})
+    one_line(ParamError, r"parameters\.int_in: expects an integer \(type Int(eger|32)\), got 1\.5", FmuBlock, "td", path=path,
+             port_map={"inputs": {}}, parameters={"int_in": 1.5})
+    one_line(ParamError, r"parameters\.bool_in: expects true or false \(type Boolean\), got 1", FmuBlock, "td", path=path,
+             port_map={"inputs": {}}, parameters={"bool_in": 1})
+    one_line(ParamError, r"parameters\.label: expects a string \(type String\), got 3", FmuBlock, "td", path=path,
+             parameters={"label": 3})
+    one_line(QuadformError, r"parameters\.time: .* cannot be set before initialisation: it is the independent variable",
+             FmuBlock, "td", path=path, parameters={"time": 1.0})
+    one_line(QuadformError, r"'real_out' \(output, continuous\) cannot be set before initialisation: its initial is 'calculated'",
+             FmuBlock, "td", path=path, parameters={"real_out": 1.0})
+    one_line(QuadformError, r"vector port mixes value kinds in typesdemo_fmi\d\.fmu: int_in \(Int(eger|32)\), bool_in \(Boolean\)",
+             FmuBlock, "td", path=path, port_map={"inputs": {"v": ["int_in", "bool_in"]}})
+    b = FmuBlock("td", path=path, port_map={"inputs": {"e": "enum_in"}, "outputs": {}}, parameters={"label": "x", "int_in": 4})
+    assert (b.inputs[0].kind, b.inputs[0].enum) == ("enumeration", "Mode")
+    assert FmuBlock("td", path=path, port_map={"inputs": {}}, parameters={"enum_in": "Fast"})._param_values[-1][1] == [3]
+
+
+def test_constant_and_calculated_parameter_cannot_be_set(fmus, tmp_path):
+    def edit(name, data):
+        if name == "modelDescription.xml":
+            data = data.replace(b'name="b" valueReference="4" description="constant source" causality="parameter" '
+                                b'variability="fixed" initial="exact"',
+                                b'name="b" valueReference="4" description="constant source" causality="local" '
+                                b'variability="constant" initial="exact"')
+            data = data.replace(b'causality="parameter" variability="fixed" initial="exact"><Real start="0"/>',
+                                b'causality="calculatedParameter" variability="fixed" initial="calculated"><Real/>')
+        return name, data
+
+    path = str(rewrite(fmus["tunable_fmi2"], tmp_path / "t.fmu", edit))
+    one_line(QuadformError, r"parameters\.b: t\.fmu variable 'b' \(local, constant\) cannot be set before initialisation: "
+             r"it is a constant", FmuBlock, "b", path=path, parameters={"b": 1.0})
+    one_line(QuadformError, r"parameters\.offset: .* cannot be set before initialisation: it is a calculatedParameter",
+             FmuBlock, "b", path=path, parameters={"offset": 1.0})
+
+
+def test_array_shape_errors(fmus):
+    path = str(fmus["arrays_fmi3"])
+    one_line(ParamError, r"block 'sys' \(fmu\): parameters\.A: expects an array of shape \[3, 3\] \(nested lists\), got shape \[2, 2\]",
+             FmuBlock, "sys", path=path, parameters={"A": [[1.0, 0.0], [0.0, 1.0]]})
+    one_line(ParamError, r"parameters\.x: expects an array of shape \[3\] \(nested lists\), got a scalar", FmuBlock, "sys",
+             path=path, parameters={"x": 1.0})
+    one_line(QuadformError, r"port_map\.inputs\.v: arrays_fmi3\.fmu variable 'u' is an array of shape \[2\]; map it alone",
+             FmuBlock, "sys", path=path, port_map={"inputs": {"v": ["u"]}})
+    sc = {"name": "a", "time": {"stop": 0.01, "step": 0.01},
+          "blocks": {"c": {"type": "constant", "params": {"value": [1.0, 2.0, 3.0]}}, "sys": {"type": "fmu", "params": {"path": path}}},
+          "connections": ["c.y -> sys.u"]}
+    one_line(ScenarioError, r"shape mismatch: c\.y is vector\[3\] in 1 but sys\.u expects vector\[2\] in 1", quadform.load_scenario, sc)
+
+
+def test_boolean_wired_to_real_port_is_a_build_error(fmus):
+    path = str(fmus["typesdemo_fmi2"])
+    sc = typesdemo_scenario(path, 2, "cs")
+    sc["blocks"]["t2"] = {"type": "fmu", "params": {"path": path, "kind": "cs", "port_map": {"inputs": {"real_in": "real_in"}}}}
+    sc["connections"].append("td.bool_out -> t2.real_in")
+    one_line(ScenarioError, r"kind mismatch: td\.bool_out is boolean but t2\.real_in expects real; convert explicitly with a "
+             r"block \{type: convert, params: \{to: real\}\}", quadform.load_scenario, sc)
+    sc["blocks"]["conv"] = {"type": "convert", "params": {"to": "real"}}
+    sc["connections"][-1] = "td.bool_out -> conv.u"
+    sc["connections"].append("conv.y -> t2.real_in")
+    res = quadform.run(sc)
+    assert np.all(res["t2.real_out"][1:] == 1.0)  # not False = 1, through the convert block, one step later (CS)
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_values_that_do_not_fit_fail_at_run_time(fmus, engine):
+    path = str(fmus["typesdemo_fmi3"])
+    # an Int64 output beyond 2^53 is not exact in float64: i64_out = i64_in - 1 with i64_in = 2^60
+    # set as a parameter (parameters take the whole Int64 range)
+    sc = {"name": "big", "time": {"stop": 0.1, "step": 0.01}, "solver": {"engine": engine},
+          "blocks": {"td": {"type": "fmu", "params": {"path": path, "port_map": {"inputs": {}, "outputs": {"i": "i64_out"}},
+                                                      "parameters": {"i64_in": 2**60}}}}}
+    one_line(SimulationError, r"output i \(i64_out\) is 1152921504606846975, beyond 2\^53: not exact as a float64 signal",
+             quadform.run, sc)
+    # a UInt8 input of 300 does not fit: the FMU is not called, the error names the port
+    sc = {"name": "u8", "time": {"stop": 0.1, "step": 0.01}, "solver": {"engine": engine},
+          "blocks": {"c": {"type": "constant", "params": {"value": 300.0}},
+                     "td": {"type": "fmu", "params": {"path": path, "port_map": {"inputs": {"f": "f32_in"}, "outputs": {"y": "f32_out"}}}},
+                     "c8": {"type": "constant", "params": {"value": 300, "kind": "integer"}},
+                     "t8": {"type": "fmu", "params": {"path": path, "kind": "cs",
+                                                      "port_map": {"inputs": {"u8": "u8_in"}, "outputs": {"y": "u8_out"}}}}},
+          "connections": ["c.y -> td.f", "c8.y -> t8.u8"]}
+    if engine == "compiled":
+        sc["solver"]["engine"] = "auto"  # a CS block runs in the Python path
+    one_line(SimulationError, r"input u8 \(u8_in\) is 300\.0; fmi3SetUInt8 needs a whole number in \[0, 255\] \(use a convert block\)",
+             quadform.run, sc)
