@@ -27,7 +27,11 @@ def fmus() -> dict[str, Path]:
 
 
 def suggested_block(text: str) -> dict:
-    return yaml.safe_load(text.split("suggested block", 1)[1].split("\n", 1)[1])
+    """The suggested block as it pastes under ``blocks:`` ({name: {type, params}}), its params."""
+    pasted = yaml.safe_load(text.split("suggested block", 1)[1].split("\n", 1)[1].split("\n\n", 1)[0])
+    (name, block), = pasted.items()
+    assert block["type"] == "fmu" and set(block) == {"type", "params"}
+    return block["params"]
 
 
 def test_the_verb_module_follows_the_verb_protocol(tmp_path):
@@ -55,9 +59,9 @@ def test_inspect_quadrotor(fmus, capsys):
     out = capsys.readouterr().out
     assert "FMI 2.0; Model Exchange, Co-Simulation" in out and "continuous states: 12" in out
     line = next(ln for ln in out.splitlines() if ln.split()[:1] == ["tau_1"])
-    assert line.split()[1:5] == ["input", "continuous", "Real", "N.m"]
+    assert line.split()[1:7] == ["input", "continuous", "exact", "Real", "N.m", "-"]
     line = next(ln for ln in out.splitlines() if ln.split()[:1] == ["m"])
-    assert line.split()[1:6] == ["parameter", "fixed", "Real", "kg", "4.34"]
+    assert line.split()[1:8] == ["parameter", "fixed", "exact", "Real", "kg", "-", "4.34"]
     block = suggested_block(out)
     assert block["port_map"]["inputs"]["tau"] == ["tau_1", "tau_2", "tau_3"]
     assert block["port_map"]["inputs"]["F"] == "F" and block["port_map"]["outputs"]["z"] == "z"
@@ -65,7 +69,7 @@ def test_inspect_quadrotor(fmus, capsys):
 
 def test_suggested_port_map_builds_a_block(fmus):
     block = suggested_block(inspect_text(fmus["pointmass_fmi3"]))
-    assert block["type"] == "fmu" and block["kind"] == "me"
+    assert block["kind"] == "me"
     assert block["port_map"]["outputs"]["body_r_0"] == ["body.r_0[1]", "body.r_0[2]", "body.r_0[3]"]
     b = FmuBlock("b", path=str(fmus["pointmass_fmi3"]), port_map=block["port_map"])
     assert [(q.name, q.shape, q.unit) for q in b.outputs] == [
