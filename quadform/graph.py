@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .ports import Port
 from .scenario import Scenario
 
 
@@ -49,6 +50,11 @@ def _columns(sc: Scenario) -> dict[str, int]:
     return depth
 
 
+def _kind(q: Port) -> str:
+    """`` (integer)``, `` (enumeration Mode)``: a port's value kind unless real (quadform.ports)."""
+    return "" if q.kind in ("real", "any") else f" ({q.kind_text()})"
+
+
 def draw(sc: Scenario, out: Path) -> None:
     import matplotlib
 
@@ -88,11 +94,11 @@ def draw(sc: Scenario, out: Path) -> None:
         ax.text(x + box_w / 2, ytop - 0.25, f"{path}\n[{label}]", ha="center", va="top", fontsize=7, weight="bold")
         for i, q in enumerate(b.inputs):
             yy = ytop - 0.75 - i * port_h
-            ax.text(x + 0.05, yy, q.name, ha="left", va="center", fontsize=6)
+            ax.text(x + 0.05, yy, q.name + _kind(q), ha="left", va="center", fontsize=6)
             port_xy[f"in:{path}.{q.name}"] = (x, yy)
         for i, q in enumerate(b.outputs):
             yy = ytop - 0.75 - i * port_h
-            ax.text(x + box_w - 0.05, yy, f"{q.name} [{q.unit}]", ha="right", va="center", fontsize=6)
+            ax.text(x + box_w - 0.05, yy, f"{q.name}{_kind(q)} [{q.unit}]", ha="right", va="center", fontsize=6)
             port_xy[f"out:{path}.{q.name}"] = (x + box_w, yy)
     for dst, src in built.drivers.items():
         (x0, y0), (x1, y1) = port_xy[f"out:{src}"], port_xy[f"in:{dst}"]

@@ -11,16 +11,45 @@ Parameters
                       inputs:                         # block input port -> FMU input(s)
                         u: F                          #   one name  -> scalar port
                         tau: [tau_1, tau_2, tau_3]    #   a list    -> vector port
+                        A: A                          #   an FMI 3 array -> vector/matrix port
                       outputs:                        # block output port -> FMU output(s)
                         p: [x, y, z]                  #   (outputs or locals)
 
-                A section that is left out gives one scalar port per FMU variable of that
-                causality (names made identifiers: ``body.r_0[1]`` -> ``body_r_0_1``). Ports carry
-                Real/Float64 variables; a vector port needs all its variables in one unit. FMU
-                inputs that no port drives keep their start value (which ``parameters`` may set).
-``parameters``  ``{FMU variable: value}`` set before initialisation (parameters or unmapped inputs).
+                A section that is left out gives one port per FMU variable of that causality
+                (names made identifiers: ``body.r_0[1]`` -> ``body_r_0_1``). A vector port needs all
+                its variables in one unit and of one value kind. FMU inputs that no port drives keep
+                their start value (which ``parameters`` may set). A *tunable* parameter may be an
+                input port too.
+``parameters``  ``{FMU variable: value}`` set before initialisation: everything the standard lets a
+                host set then -- parameters (FMI 3 structural parameters in configuration mode),
+                unmapped inputs, and variables with ``initial`` exact or approx, e.g. a state's
+                start value. Not: constants, calculatedParameters, the independent variable,
+                variables with initial calculated. Values are checked against the variable's type
+                (an Enumeration takes an item name or value among its items; a Boolean true/false)
+                and shape (an FMI 3 array takes nested lists of its dimensions, row-major); one
+                setter call per FMI type.
 ``step``        CS only: communication step [s] (default: the engine step).
 ``debug_logging`` turn on the FMU's own debug logging.
+
+Types (``quadform.fmu.values``): every FMI value type but String (and FMI 3 Binary/Clock) can be
+a port, converted at the boundary into the float64 signal buffer; the port's value kind
+(``quadform.ports``) says what the numbers mean: Real/Float64/Float32 ``real``, Integer and
+Int8...UInt64 ``integer``, Boolean ``boolean`` (0/1), Enumeration ``enumeration`` (the port's
+``enum`` is the type's name). The diagram checks kinds when wiring (a ``convert`` block converts
+explicitly). Exactness: an integer input must be a whole number within its type's range, and
+within +-2^53 for Int64/UInt64 (float64 holds every integer up to 2^53); an Int64/UInt64 output
+beyond 2^53 is an error, not a rounded value; float64 -> Float32 rounds to nearest. FMI 3 arrays
+are vector (1-D) or matrix (2-D) ports of their ``<Dimension>`` (a start, or a structural
+parameter's value). Strings: String parameters are set through ``parameters``; String outputs
+are read after initialisation and at the end of the run into the run's metadata:
+``result.meta['blocks_info'][block]['fmu_strings'][name] == {'initial': ..., 'final': ...}``.
+
+Event inputs: input ports of discrete inputs (variability discrete) and tunable parameters are
+listed in ``event_inputs``. Co-Simulation sets them with the others before each doStep. Model
+Exchange sets them in event mode only: they are left out of the continuous sets of ``output``
+and ``derivatives`` (Python and compiled path); the engine's event handling calls
+``set_event_inputs(u)`` (True if any changed) inside event mode, and ``event_inputs_changed(u)``
+tells whether a change is pending.
 
 Units of the ports are the FMU's declared units, converted to quadform's notation
 (``m/s2`` -> ``m/s^2``, ``N.m`` -> ``N*m``; no unit -> ``1``). Which inputs an output depends on
@@ -30,7 +59,8 @@ Model Exchange: the FMU's continuous states are the block's engine state (initia
 from the FMU after initialisation) and ``derivatives`` returns the FMU's derivatives, so the
 engine's RK4 integrates them with the rest of the diagram. Co-Simulation (``FmuCoSimBlock``, a
 ``CoSimBlock``): ``do_step`` calls the FMU's doStep over each communication step with the inputs
-held. Value references are resolved once; each evaluation makes one set and one get call.
+held. Value references are resolved once; each evaluation makes one set and one get call per
+FMI value type of the ports.
 
 Compiled path: a Model Exchange block has a kernel (``quadform.fmu.kernel``) that makes the same
 FMI calls from the generated numba loop, by the C functions' addresses (no Python, no fmpy in
