@@ -41,7 +41,7 @@ from quadform.kernel import Kernel, check_kernel, jitable, kernel_arguments, por
 from quadform.stdblocks import Constant
 
 #: parameters a type needs to be built at all (FMU paths come from the fixture)
-REQUIRED = {"constant": {"value": [1.0, 2.0]}}
+REQUIRED = {"constant": {"value": [1.0, 2.0]}, "convert": {"to": "integer", "size": 2}}
 #: a valid operating point (inputs not listed are zero): inside the controllers' domain
 VALID_INPUTS = {
     "formation_sensor": {"p_leader": [6.0, 0.0, 0.0]},

@@ -15,6 +15,7 @@ from scipy.linalg import expm
 import quadform
 from quadform import Block, Diagram, Simulator, SolverOptions
 from quadform.errors import ParamError, QuadformError, ScenarioError, SimulationError
+from quadform.fmu import values as V
 from quadform.fmu.block import FmuBlock
 from quadform.fmu.build import build_fmus
 from tests.fmu.test_fmu_errors import rewrite
@@ -292,3 +293,22 @@ def test_values_that_do_not_fit_fail_at_run_time(fmus, engine):
         sc["solver"]["engine"] = "auto"  # a CS block runs in the Python path
     one_line(SimulationError, r"input u8 \(u8_in\) is 300\.0; fmi3SetUInt8 needs a whole number in \[0, 255\] \(use a convert block\)",
              quadform.run, sc)
+
+
+def test_array_dimension_from_a_structural_parameter(fmus, tmp_path):
+    """A <Dimension valueReference=..> takes the structural parameter's value: its start, or what
+    ``parameters`` sets (the C model has fixed sizes: only the default is instantiated)."""
+    def edit(name, data):
+        if name == "modelDescription.xml":
+            data = data.replace(b'start="0 0">\n      <Dimension start="2"/>', b'start="0 0">\n      <Dimension valueReference="99"/>')
+            data = data.replace(b'<Float64 name="u"', b'<UInt64 name="nu" valueReference="99" causality="structuralParameter" '
+                                b'variability="fixed" start="2"/>\n    <Float64 name="u"')
+        return name, data
+
+    path = rewrite(fmus["arrays_fmi3"], tmp_path / "s.fmu", edit)
+    b = FmuBlock("s", path=str(path))
+    assert [(q.name, q.shape) for q in b.inputs] == [("u", (2,))]
+    md = b.fmu_file.md
+    u = next(v for v in md.modelVariables if v.name == "u")
+    by_vr = {v.valueReference: v for v in md.modelVariables}
+    assert V.shape_of(u, {}, by_vr) == (2,) and V.shape_of(u, {"nu": 5}, by_vr) == (5,)
