@@ -11,16 +11,45 @@ Parameters
                       inputs:                         # block input port -> FMU input(s)
                         u: F                          #   one name  -> scalar port
                         tau: [tau_1, tau_2, tau_3]    #   a list    -> vector port
+                        A: A                          #   an FMI 3 array -> vector/matrix port
                       outputs:                        # block output port -> FMU output(s)
                         p: [x, y, z]                  #   (outputs or locals)
 
-                A section that is left out gives one scalar port per FMU variable of that
-                causality (names made identifiers: ``body.r_0[1]`` -> ``body_r_0_1``). Ports carry
-                Real/Float64 variables; a vector port needs all its variables in one unit. FMU
-                inputs that no port drives keep their start value (which ``parameters`` may set).
-``parameters``  ``{FMU variable: value}`` set before initialisation (parameters or unmapped inputs).
+                A section that is left out gives one port per FMU variable of that causality
+                (names made identifiers: ``body.r_0[1]`` -> ``body_r_0_1``). A vector port needs all
+                its variables in one unit and of one value kind. FMU inputs that no port drives keep
+                their start value (which ``parameters`` may set). A *tunable* parameter may be an
+                input port too.
+``parameters``  ``{FMU variable: value}`` set before initialisation: everything the standard lets a
+                host set then -- parameters (FMI 3 structural parameters in configuration mode),
+                unmapped inputs, and variables with ``initial`` exact or approx, e.g. a state's
+                start value. Not: constants, calculatedParameters, the independent variable,
+                variables with initial calculated. Values are checked against the variable's type
+                (an Enumeration takes an item name or value among its items; a Boolean true/false)
+                and shape (an FMI 3 array takes nested lists of its dimensions, row-major); one
+                setter call per FMI type.
 ``step``        CS only: communication step [s] (default: the engine step).
 ``debug_logging`` turn on the FMU's own debug logging.
+
+Types (``quadform.fmu.values``): every FMI value type but String (and FMI 3 Binary/Clock) can be
+a port, converted at the boundary into the float64 signal buffer; the port's value kind
+(``quadform.ports``) says what the numbers mean: Real/Float64/Float32 ``real``, Integer and
+Int8...UInt64 ``integer``, Boolean ``boolean`` (0/1), Enumeration ``enumeration`` (the port's
+``enum`` is the type's name). The diagram checks kinds when wiring (a ``convert`` block converts
+explicitly). Exactness: an integer input must be a whole number within its type's range, and
+within +-2^53 for Int64/UInt64 (float64 holds every integer up to 2^53); an Int64/UInt64 output
+beyond 2^53 is an error, not a rounded value; float64 -> Float32 rounds to nearest. FMI 3 arrays
+are vector (1-D) or matrix (2-D) ports of their ``<Dimension>`` (a start, or a structural
+parameter's value). Strings: String parameters are set through ``parameters``; String outputs
+are read after initialisation and at the end of the run into the run's metadata:
+``result.meta['blocks_info'][block]['fmu_strings'][name] == {'initial': ..., 'final': ...}``.
+
+Event inputs: input ports of discrete inputs (variability discrete) and tunable parameters are
+listed in ``event_inputs``. Co-Simulation sets them with the others before each doStep. Model
+Exchange sets them in event mode only: they are left out of the continuous sets of ``output``
+and ``derivatives`` (Python and compiled path); the engine's event handling calls
+``set_event_inputs(u)`` (True if any changed) inside event mode, and ``event_inputs_changed(u)``
+tells whether a change is pending.
 
 Units of the ports are the FMU's declared units, converted to quadform's notation
 (``m/s2`` -> ``m/s^2``, ``N.m`` -> ``N*m``; no unit -> ``1``). Which inputs an output depends on
@@ -30,7 +59,8 @@ Model Exchange: the FMU's continuous states are the block's engine state (initia
 from the FMU after initialisation) and ``derivatives`` returns the FMU's derivatives, so the
 engine's RK4 integrates them with the rest of the diagram. Co-Simulation (``FmuCoSimBlock``, a
 ``CoSimBlock``): ``do_step`` calls the FMU's doStep over each communication step with the inputs
-held. Value references are resolved once; each evaluation makes one set and one get call.
+held. Value references are resolved once; each evaluation makes one set and one get call per
+FMI value type of the ports.
 
 Compiled path: a Model Exchange block has a kernel (``quadform.fmu.kernel``) that makes the same
 FMI calls from the generated numba loop, by the C functions' addresses (no Python, no fmpy in
@@ -400,7 +430,7 @@ class FmuBlock(FmuMeEvents, Block):
         self._gout = groups(self._out_specs, "Get", lambda s: True)
         self._sent_ev = np.full(self._n_in, np.nan)  # the event inputs as last set (ME)
         self._valid_ev = False
-        nx = self._nx = len(self.fmu_file.md.derivatives) if me else 0
+        nx = self._nx = sum(V.size(self._shape(d.variable, self._where)) for d in self.fmu_file.md.derivatives) if me else 0
         kgroups = self._gin + self._gout  # the kernel's group records (ME)
         self._ints = np.zeros(K.n_ints(len(kgroups)), dtype=np.int64)  # the kernel's two arrays (quadform.fmu.kernel)
         self._handles = self._ints[:K.N_HANDLES]
@@ -430,8 +460,10 @@ class FmuBlock(FmuMeEvents, Block):
     def _setup_kind(self, p: Any) -> None:
         """ME: the FMU's continuous states become the block's state, initial values from the FMU."""
         md = self.fmu_file.md
-        self._state_names = [d.variable.derivative.name if d.variable.derivative is not None else d.variable.name
-                             for d in md.derivatives]
+        names = [d.variable.derivative.name if d.variable.derivative is not None else d.variable.name for d in md.derivatives]
+        sizes = [V.size(self._shape(d.variable, self._where)) for d in md.derivatives]  # an FMI 3 array state: n states
+        self._state_names = [n if k == 1 and not d.variable.dimensions else f"{n}[{i}]"
+                             for n, k, d in zip(names, sizes, md.derivatives) for i in range(k)]
         self._setup_events()
         fmu = self._instantiate(0.0)
         try:
@@ -514,6 +546,7 @@ class FmuBlock(FmuMeEvents, Block):
         for v in self._strings:
             try:
                 value = fmu.getString([v.valueReference])[0]
+                value = value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
             except Exception as e:
                 value = f"<not readable: {' '.join(str(e).split())}>"
             self.fmu_strings.setdefault(v.name, {})[when] = value
@@ -652,17 +685,23 @@ class FmuBlock(FmuMeEvents, Block):
             if status > 1:
                 raise self._failure(g.name, status, t)
 
-    def set_event_inputs(self, u: tuple, t: float) -> bool:
-        """Model Exchange, in event mode (or before the first continuous step): set the event
-        inputs (``event_inputs``: tunable parameters, discrete inputs) where they changed; True if
-        any did. ``u``: all the block's inputs, as for ``output``."""
+    def event_inputs_changed(self, u: tuple) -> bool:
+        """Whether ``set_event_inputs(u)`` would set anything (an input event for the engine)."""
         if not self._gev:
             return False
         for view, val in zip(self._u_views, u):
             view[...] = val
         staged = self._ustage[:self._n_in]
-        if self._valid_ev and all(np.array_equal(staged[g.idx], self._sent_ev[g.idx]) for g in self._gev):
+        return not (self._valid_ev and all(np.array_equal(staged[g.idx], self._sent_ev[g.idx]) for g in self._gev))
+
+    def set_event_inputs(self, u: tuple, t: float | None = None) -> bool:
+        """Model Exchange, in event mode (or before the first continuous step): set the event
+        inputs (``event_inputs``: tunable parameters, discrete inputs) where they changed; True if
+        any did. ``u``: all the block's inputs, as for ``output``."""
+        if not self.event_inputs_changed(u):
             return False
+        staged = self._ustage[:self._n_in]
+        t = float(self._sent[0]) if t is None else t
         self._check_started(t)
         self._valid_ev = False
         for g in self._gev:
