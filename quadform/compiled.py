@@ -62,7 +62,9 @@ Known limits: blocks without kernels (a co-simulation block without one included
 whole run use the Python path (recorded as ``meta["engine"] = "python"`` with ``meta["engine_reason"]``);
 ``solve_ivp`` and runs with a boundary hook (``Integrator.on_boundary``) run in Python. If Python
 raises in stage 0 of a step without any non-finite value reaching the state or a signal, the
-compiled path can log that step's row where Python does not.
+compiled path can log that step's row where Python does not. With co-simulation blocks the
+previous step is not replayed after a non-finite value (their doStep cannot be repeated): the
+non-finite check names the value even where a native block would have raised in Python.
 """
 from __future__ import annotations
 
@@ -652,7 +654,7 @@ class CompiledRun:
         # non-finite value at the start of step k: did Python raise during step k - 1?
         Xk, Sk, XDk = X.copy(), sim.S.copy(), sim.XD.copy()
         drop = 0
-        if k > 0:
+        if k > 0 and not any(s.kind == "cosim" for s in self.plan.slots):  # an FMU cannot redo a doStep
             for s in self.plan.slots:  # held outputs as at the start of step k - 1
                 if s.kind != "continuous":
                     for sl in sim.slots[s.index].out:
