@@ -59,8 +59,14 @@ Consts = namedtuple("Consts", [
     "k1_bar", "k2", "k3", "gamma1", "gamma2", "Lambda1", "Gamma1", "Gamma2", "Gamma3",
     "sigma1", "sigma2", "sigma3", "N", "width", "m", "g", "l_d", "alpha_d", "beta_d", "r_a", "r_c",
     "psi_d", "rbf_input", "C1", "C2", "C3", "chi3_tau", "cross_transpose", "ff_derivative",
-    "zeta3_min", "tan_tilt_max", "accel_max", "rate_max", "work",
+    "zeta3_min", "tan_tilt_max", "accel_max", "rate_max", "work", "range_clip",
 ])
+
+#: where the engine locates the crossings of r_a and r_c (quadform.events): outside the range the
+#: controller runs on l clipped this fraction of (r_c - r_a) inside it -- values that only stages
+#: past a located crossing see, never the accepted trajectory -- and ``handle_event`` raises the
+#: range error at the located time
+RANGE_CLIP = 1e-9
 
 
 def state_layout(N: int) -> list[str]:
@@ -135,7 +141,10 @@ def proposed_kernel(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_l
     after the block's ports (``quadform.kernel``), i the leader as in the paper.
     """
     if not (P.r_a < l < P.r_c):
-        return STATUS_RANGE
+        if P.range_clip <= 0.0:
+            return STATUS_RANGE
+        w = P.range_clip * (P.r_c - P.r_a)  # located crossings: see RANGE_CLIP
+        l = min(max(l, P.r_a + w), P.r_c - w)
     if not (abs(q[0]) < HALF_PI and abs(q[1]) < HALF_PI):
         return STATUS_ATTITUDE
     N = P.N
@@ -332,6 +341,14 @@ def proposed_kernel(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_l
 OUTPUT_SIZES = (1, 3, 3, 3, 3, 3, 3, 2, 3, 1, 1, 1)
 
 
+@jitable
+def proposed_indicators(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_leader, ddpsi_leader, p, v, q, dq, P, z):
+    """Zero-crossing functions (quadform.events) of the controller's domain: l - r_a, r_c - l."""
+    z[0] = l - P.r_a
+    z[1] = P.r_c - l
+    return 0
+
+
 def proposed_eval(x, l, alpha, beta, v_i, a_i, psi_i, dpsi_i, ddpsi_i, p, v, q, dq, c):
     """One evaluation of the controller: returns (outputs tuple, dx).
 
@@ -480,6 +497,8 @@ class ProposedController(Block):
         self.declare_state(np.full(11 + 9 * N, 0.0), state_layout(N))
         self.x0[11:] = p.W0
         self._c = self._constants(p)
+        self._c_located = self._c._replace(range_clip=RANGE_CLIP)
+        self.declare_indicators(["margin_a", "margin_c"])  # the domain r_a < l < r_c ((12), Remark 3)
         self._memo_key: bytes | None = None
         self._memo_val = None
 
@@ -499,6 +518,7 @@ class ProposedController(Block):
             p.accel_max if (on and p.accel_max > 0) else math.inf,
             p.max_rate if (on and p.max_rate > 0) else math.inf,
             np.empty(15 + CHI1_DIM + CHI2_DIM + dim3 + 3 * p.N),
+            0.0,
         )
 
     def guard_settings(self) -> dict:
@@ -525,23 +545,38 @@ class ProposedController(Block):
         l, alpha, beta, vl, al, psil, dpsil, ddpsil, pj, vj, q, dq = u
         self._check_domain(t, float(l), q)
         val = proposed_eval(x, float(l), float(alpha), float(beta), vl, al, float(psil), float(dpsil),
-                            float(ddpsil), pj, vj, q, dq, self._c)
+                            float(ddpsil), pj, vj, q, dq, self._consts())
         self._memo_key, self._memo_val = key, val
         return val
 
     def _check_domain(self, t, l, q):
         """The controller exists only for r_a < l < r_c ((12), Remark 3) and |phi|, |theta| < pi/2 ((8))."""
         p = self.p
-        if not (p.r_a < l < p.r_c):
-            raise SimulationError(f"block {self.name!r} (proposed): l = {l:.6g} m is outside (r_a, r_c) = "
-                                  f"({p.r_a:g}, {p.r_c:g}) m, where the unified error (12) is undefined", t)
+        if not (p.r_a < l < p.r_c) and not self.events_located:  # located: handle_event raises it
+            self._range_error(t, l)
         if not (abs(q[0]) < HALF_PI and abs(q[1]) < HALF_PI):
             raise SimulationError(f"block {self.name!r} (proposed): attitude lost, phi = {math.degrees(q[0]):.4g} deg, "
                                   f"theta = {math.degrees(q[1]):.4g} deg: the state transformation (8) needs "
                                   f"|phi|, |theta| < 90 deg", t)
 
+    def _range_error(self, t, l):
+        p = self.p
+        raise SimulationError(f"block {self.name!r} (proposed): l = {l:.6g} m is outside (r_a, r_c) = "
+                              f"({p.r_a:g}, {p.r_c:g}) m, where the unified error (12) is undefined", t)
+
+    def _consts(self) -> Consts:
+        return self._c_located if self.events_located else self._c
+
     def kernel(self) -> Kernel:
-        return Kernel(self._c, output=proposed_kernel, fused=True)
+        return Kernel(self._consts(), output=proposed_kernel, fused=True, indicators=proposed_indicators)
+
+    def indicators(self, t, x, u, p):
+        l = float(u[0])
+        return np.array([l - p.r_a, p.r_c - l])
+
+    def handle_event(self, t, x, u, p, cause):
+        """l reached r_a or r_c (located): the controller's domain ends there."""
+        self._range_error(t, float(u[0]))
 
     def output(self, t, x, u, p):
         return self._eval(t, x, u)[0]

@@ -127,11 +127,8 @@ class EventEngine:
                 continue
             try:
                 out[sl] = s.block.indicators(t, s.x_view, s.u, s.block.p)
-            except SimulationError:
-                raise
             except Exception as e:
-                raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.indicators) failed: "
-                                      f"{type(e).__name__}: {e}", t, block=s.path) from e
+                raise self.sim.block_failure(s, "indicators", t, e) from None
         return out
 
     def next_time(self) -> float | None:
@@ -211,11 +208,10 @@ class EventEngine:
     def _step_completed(self, s: Any, t: float) -> bool:
         try:
             return bool(s.block.step_completed(t, s.x_view, s.u, s.block.p))
-        except SimulationError:
+        except Terminated:
             raise
         except Exception as e:
-            raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.step_completed) failed: "
-                                  f"{type(e).__name__}: {e}", t, block=s.path) from e
+            raise self.sim.block_failure(s, "step_completed", t, e) from None
 
     # -- redoing a step ---------------------------------------------------------------------
     def _redo(self, k: int) -> np.ndarray:
@@ -306,11 +302,8 @@ class EventEngine:
                 if e.block is None:
                     e.block = s.path
                 raise
-            except SimulationError:
-                raise
             except Exception as e:
-                raise SimulationError(f"block {s.path!r} ({type(s.block).__name__}.handle_event) failed: "
-                                      f"{type(e).__name__}: {e}", t, block=s.path) from e
+                raise self.sim.block_failure(s, "handle_event", t, e) from None
             if x_new is not None:
                 x_new = np.asarray(x_new, dtype=float).reshape(-1)
                 if x_new.shape != (s.block.n_states,):

@@ -215,6 +215,11 @@ class Simulator:
             except Exception as e:
                 raise _block_failure(s, "update", t, e)
 
+    def block_failure(self, slot: Slot, what: str, t: float, e: Exception) -> SimulationError | Terminated:
+        """The SimulationError of block ``slot`` failing in its method ``what`` at t, with the
+        block's full path (the error it raised, or one wrapping another exception)."""
+        return _block_failure(slot, what, t, e)
+
     def grid_events(self, k: int, t: float, X: np.ndarray) -> None:
         """Events at grid point k (``quadform.events.EventEngine.at_grid``); X updated in place."""
         assert self.events is not None
