@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """What events cost (quadform.events), on the compiled path, warm.
 
-1. Checking when no event fires: Section IV-A (its sensors' zero-crossing functions l - r_a and
-   r_c - l are checked at every step) against the same run with ``locate: false`` (no
-   indicators: the sensors' own check only).
+1. Checking when no event fires: Section IV-A (the zero-crossing functions l - r_a and r_c - l
+   of both sensors and both controllers are checked at every step) against the same diagram
+   with those functions removed (``indicator_names`` emptied: no event blocks, the blocks' own
+   range checks only -- the engine as it was before events).
 2. One located event: a bouncing ball (native block, and the bouncingball ME FMU) dropped from
    1 m -- 4 and 11 bounces -- against the same ball dropped from 1000 m (the indicators are
    checked, none crosses); (difference) / (number of events).
@@ -48,7 +49,9 @@ def main() -> None:
     from tests.engine.test_events import Ball
 
     on = load_scenario("paper_iv_a")
-    off = load_scenario("paper_iv_a", ["f1.sensor.locate=false", "f2.sensor.locate=false"])
+    off = load_scenario("paper_iv_a")
+    for _, b in off.built.blocks:
+        b.indicator_names = []  # no zero-crossing functions: no event checking at all
     ball_fmu = {p.stem: p for p in build_fmus(models=["bouncingball"], fmi="2")}["bouncingball_fmi2"]
 
     def native_ball(h0: float) -> Callable[[], object]:
@@ -65,7 +68,7 @@ def main() -> None:
 
     runs = {
         "IV-A, crossings located (default)": lambda: on.simulator().run(),
-        "IV-A, locate: false": lambda: off.simulator().run(),
+        "IV-A, no zero-crossing functions": lambda: off.simulator().run(),
         "native ball, 4 bounces": native_ball(1.0),
         "native ball, no bounce": native_ball(1000.0),
         "FMU ball, 11 bounces": fmu_ball(1.0),
@@ -74,7 +77,7 @@ def main() -> None:
     t = best(runs, args.repeats)
     for k, (s, res) in t.items():
         print(f"{k:38s} {s * 1e3:9.2f} ms  engine {res.meta['engine']}, events {len(res.events)}")
-    a, b = t["IV-A, crossings located (default)"][0], t["IV-A, locate: false"][0]
+    a, b = t["IV-A, crossings located (default)"][0], t["IV-A, no zero-crossing functions"][0]
     print(f"\nevent checking when none fires (IV-A): {100 * (a - b) / b:+.1f} % of the run")
     for name, n in (("native ball", 4), ("FMU ball", 11)):
         with_ev = t[f"{name}, {n} bounces"][0]
