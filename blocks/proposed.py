@@ -420,6 +420,7 @@ class ProposedController(Block):
     """
 
     type_name = "proposed"
+    events_at_start = True  # a follower outside (r_a, r_c) at t_start violates from the start
     summary = "proposed state-transformation controller (Section III), F (24) and tau (25)"
     params = (
         Param("k1_bar", "float", 3.0, "k-bar_1 of (28) (Table 1's k1, ERRATA 8); > 1/2", unit="1/s", positive=True),

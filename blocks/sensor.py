@@ -107,6 +107,7 @@ class FormationSensor(Block):
     """
 
     type_name = "formation_sensor"
+    events_at_start = True  # a follower outside (r_a, r_c) at t_start violates from the start
     summary = "follower's limited-range measurement (4), unified error (12), range check r_a < l < r_c"
     params = (
         Param("l_d", "float", 6.0, "desired distance l_d (Section IV-A)", unit="m", positive=True),

@@ -130,6 +130,9 @@ class Block:
     needs_step_completed: bool = False
     #: whether the block may announce time events (``next_event_time``)
     has_time_events: bool = False
+    #: whether an indicator already in its domain z <= 0 at t_start is an event there (e.g. a
+    #: safety bound violated from the start); otherwise only changes of domain are events
+    events_at_start: bool = False
     #: set by the engine before a run: whether its events are located (fixed-step runs) -- a
     #: block may fall back on a check of its own where they are not (e.g. under solve_ivp)
     events_located: bool = False

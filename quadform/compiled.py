@@ -442,6 +442,10 @@ class Plan:
             L.append(f"{J}{z} = Z[{sl.start}:{sl.stop}]")
             L.append(f"{J}st_ = {call(s, 'indicators', s.x, [z])}  # {s.path}")
             L += fail(J, s, 4)
+        if events.start_slots:  # indicators already <= 0 at t_start are events (Block.events_at_start)
+            L += [f"{J}if k == 0:",
+                  f"{J}    info[0] = {EVENT}; info[1] = k; info[4] = nrow; info[6] = 1",
+                  f"{J}    return"]
         L += [f"{J}if k > 0:",
               f"{J}    cross = k == ev[0]",
               f"{J}    for i in range({events.nz}):",

@@ -13,7 +13,8 @@ of grid point k with the hits of its held blocks, before the log row), ``EventEn
 1. evaluates the indicators into Z and compares them with those of grid point k-1: one that
    changed domain (``z > 0`` against ``z <= 0``, as in FMI) means a state event in
    (t_{k-1}, t_k]; so does a time event announced strictly inside that interval. The step is
-   then redone from the backups of grid point k-1 (``_redo``, below);
+   then redone from the backups of grid point k-1 (``_redo``, below). At t_start (k = 0), an
+   indicator of a block with ``events_at_start`` that is already <= 0 is an event there;
 2. handles the time events due at t_k;
 3. calls ``step_completed`` of the blocks that need it (also at t_start), and handles the events
    they ask for;
@@ -113,6 +114,7 @@ class EventEngine:
         self.Sb = np.zeros(sim.S.size)
         self.held_out = [sl for s in sim.slots if s.kind != "continuous" for sl in s.out]
         self.step_slots = [s for s in self.slots if s.block.needs_step_completed]
+        self.start_slots = [s for s in self.slots if s.block.events_at_start and s.index in self.z_slices]
         self.time_slots = [s for s in self.slots if s.block.has_time_events]
         self.events: list[Event] = []
         self.sinks: Sequence[Any] = ()
@@ -174,12 +176,18 @@ class EventEngine:
                 if crossed or (te is not None and te < t - eps):
                     X[:] = self._redo(k)
                     happened = True
+            elif self.start_slots:  # k == 0: indicators that start in z <= 0 (Block.events_at_start)
+                self.indicators(t, self.Z)
+                for s in self.start_slots:
+                    low = np.flatnonzero(self.Z[self.z_slices[s.index]] <= 0.0)
+                    if low.size:
+                        causes[s.index] = Cause(indicators=tuple(int(i) for i in low))
             te = self.next_time()
             if te is not None and te <= t + eps:
                 for s in self.time_slots:
                     ts = s.block.next_event_time()
                     if ts is not None and ts <= t + eps:
-                        causes[s.index] = Cause(time=True)
+                        causes[s.index] = causes.get(s.index, Cause()).merged(Cause(time=True))
             first = 0
         else:
             causes[self.step_slots[resume].index] = Cause(step=True)

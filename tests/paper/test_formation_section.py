@@ -60,7 +60,10 @@ def test_a_follower_stopped_by_its_own_block_is_not_safe():
     assert "failed" not in followers["R2"]
     sc = load_scenario(TINY)
     from_samples = formation_summary(partial, formation_of(sc), t_ss=0.5)["followers"]
-    assert from_samples["R1"]["safe"] is True  # the logged samples alone would call R1 safe
+    l = partial[f"{formation_of(sc)[0]['sensor']}.l"]
+    assert ((l > 2.0) & (l < 15.0)).all()  # the logged samples alone would call R1 safe, but
+    assert from_samples["R1"]["t_violation"] == e.value.t  # the crossing located between them does not
+    assert from_samples["R1"]["safe"] is False and from_samples["R2"]["t_violation"] is None
     assert {k: v for k, v in followers["R1"].items() if k not in ("safe", "failed")} == \
         {k: v for k, v in from_samples["R1"].items() if k != "safe"}
 
