@@ -139,15 +139,7 @@ def test_every_declared_variable_is_readable_with_its_type_size_and_start(fmus, 
     the getter of its declared type with its declared number of elements (the FMU rejects a wrong
     type, an unknown value reference or a wrong count), and every start value is what the FMU has."""
     fmi = int(name[-1])
-    d, md = _unzipped(fmus[name], tmp_path)
-    s = (FMU2Slave if fmi == 2 else FMU3Slave)(guid=md.guid, unzipDirectory=d, modelIdentifier=name.rsplit("_", 1)[0],
-                                               instanceName="c")
-    s.instantiate()
-    if fmi == 2:
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-    else:
-        s.enterInitializationMode(startTime=0.0)
+    s, md = _in_initialization(fmus[name], tmp_path, "cs")
     for var in md.modelVariables:
         kind = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer" if fmi == 2 else "Int64"}.get(var.type, var.type)
         n = int(np.prod(var.shape)) if var.shape else 1
@@ -168,15 +160,7 @@ def test_what_may_be_set_when_follows_the_description(fmus, name, tmp_path):
     nothing calculated is; in CS step mode only inputs and tunable parameters are (the standards'
     rules for fmi*Set*; the C table's TM_SET_* flags must agree with causality/variability/initial)."""
     fmi = int(name[-1])
-    d, md = _unzipped(fmus[name], tmp_path)
-    s = (FMU2Slave if fmi == 2 else FMU3Slave)(guid=md.guid, unzipDirectory=d, modelIdentifier=name.rsplit("_", 1)[0],
-                                               instanceName="c")
-    s.instantiate()
-    if fmi == 2:
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-    else:
-        s.enterInitializationMode(startTime=0.0)
+    s, md = _in_initialization(fmus[name], tmp_path, "cs")
     variables = [x for x in md.modelVariables if x.causality != "independent"]
 
     def settable(var) -> bool:
@@ -262,15 +246,7 @@ def test_bouncingball_me_event_mode_changes_the_states(fmus, fmi, tmp_path):
     valuesOfContinuousStatesChanged; below v_min the ball rests with zero derivatives."""
     from ctypes import POINTER, c_double
 
-    d, md = _unzipped(fmus[f"bouncingball_fmi{fmi}"], tmp_path)
-    m = (FMU2Model if fmi == 2 else FMU3Model)(guid=md.guid, unzipDirectory=d, modelIdentifier="bouncingball",
-                                               instanceName="m")
-    m.instantiate()
-    if fmi == 2:
-        m.setupExperiment(startTime=0.0)
-        m.enterInitializationMode()
-    else:
-        m.enterInitializationMode(startTime=0.0)
+    m, md = _in_initialization(fmus[f"bouncingball_fmi{fmi}"], tmp_path, "me", "m")
     m.exitInitializationMode()
     update = m.newDiscreteStates if fmi == 2 else m.updateDiscreteStates
     assert not update()[3]  # nothing to do at h = 1
@@ -375,6 +351,22 @@ def test_stopper_fmi3_without_early_return_stops_at_the_step_end(fmus):
 
 def _unzipped(fmu: Path, tmp_path: Path) -> tuple[str, object]:
     return extract(str(fmu), str(tmp_path / fmu.stem)), read_model_description(str(fmu))
+
+
+def _in_initialization(fmu: Path, tmp_path: Path, kind: str, name: str = "c") -> tuple[object, object]:
+    """(fmpy instance of ``fmu`` in initialization mode at t = 0, its model description);
+    ``kind``: "me" or "cs"."""
+    d, md = _unzipped(fmu, tmp_path)
+    fmi = int(fmu.stem[-1])
+    cls = {(2, "me"): FMU2Model, (3, "me"): FMU3Model, (2, "cs"): FMU2Slave, (3, "cs"): FMU3Slave}[(fmi, kind)]
+    f = cls(guid=md.guid, unzipDirectory=d, modelIdentifier=fmu.stem.rsplit("_", 1)[0], instanceName=name)
+    f.instantiate()
+    if fmi == 2:
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+    else:
+        f.enterInitializationMode(startTime=0.0)
+    return f, md
 
 
 def test_stopper_fmi2_status_functions(fmus, tmp_path):
@@ -528,15 +520,7 @@ def test_tunable_rate_changes_during_the_run(fmus, fmi, kind):
 
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_tunable_k_is_refused_in_continuous_time_mode_and_taken_in_event_mode(fmus, fmi, tmp_path):
-    d, md = _unzipped(fmus[f"tunable_fmi{fmi}"], tmp_path)
-    cls = FMU2Model if fmi == 2 else FMU3Model
-    m = cls(guid=md.guid, unzipDirectory=d, modelIdentifier="tunable", instanceName="m")
-    m.instantiate()
-    if fmi == 2:
-        m.setupExperiment(startTime=0.0)
-        m.enterInitializationMode()
-    else:
-        m.enterInitializationMode(startTime=0.0)
+    m, md = _in_initialization(fmus[f"tunable_fmi{fmi}"], tmp_path, "me", "m")
     m.exitInitializationMode()
     (m.newDiscreteStates if fmi == 2 else m.updateDiscreteStates)()
     m.enterContinuousTimeMode()
@@ -558,15 +542,7 @@ def test_tunable_k_is_refused_in_continuous_time_mode_and_taken_in_event_mode(fm
 # -- FMU state and rebuild from sources ----------------------------------------------------------
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmu_state_round_trip(fmus, fmi, tmp_path):
-    d, md = _unzipped(fmus[f"bouncingball_fmi{fmi}"], tmp_path)
-    cls = FMU2Slave if fmi == 2 else FMU3Slave
-    s = cls(guid=md.guid, unzipDirectory=d, modelIdentifier="bouncingball", instanceName="b")
-    s.instantiate()
-    if fmi == 2:
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-    else:
-        s.enterInitializationMode(startTime=0.0)
+    s, md = _in_initialization(fmus[f"bouncingball_fmi{fmi}"], tmp_path, "cs", "b")
     s.exitInitializationMode()
     get_real = s.getReal if fmi == 2 else s.getFloat64
     s.doStep(0.0, 0.3)
