@@ -740,10 +740,13 @@ class CompiledRun:
                 return e, drop
             integ = sim.integrator
             assert isinstance(integ, FixedStep)  # why_not: the compiled path runs fixed-step integrators only
+            has_events, sim.has_events = sim.has_events, False  # a replay for the message: no event handling
             try:
                 integ.step(sim, k - 1, Xr, ())
             except SimulationError as e:
                 return e, 0
+            finally:
+                sim.has_events = has_events
             sim.S[:] = Sk
             sim.XD[:] = XDk
         sim.time = t
