@@ -165,12 +165,14 @@ class EventEngine:
         sim, opt = self.sim, self.sim.opt
         eps = 1e-9 * opt.dt
         happened = False
+        z_now = False  # whether Z holds the indicators of this grid point's evaluation
         causes: dict[int, Cause] = {}
         if resume is None:
             if k > 0:
                 crossed = False
                 if self.nz:
                     self.indicators(t, self.Z)
+                    z_now = True
                     crossed = bool((_domain(self.Z) != _domain(self.Zp)).any())
                 te = self.next_time()
                 if crossed or (te is not None and te < t - eps):
@@ -178,6 +180,7 @@ class EventEngine:
                     happened = True
             elif self.start_slots:  # k == 0: indicators that start in z <= 0 (Block.events_at_start)
                 self.indicators(t, self.Z)
+                z_now = True
                 for s in self.start_slots:
                     low = np.flatnonzero(self.Z[self.z_slices[s.index]] <= 0.0)
                     if low.size:
@@ -210,7 +213,10 @@ class EventEngine:
             if opt.check_finite:
                 sim.check(t, X)
         if self.nz:
-            self.indicators(t, self.Zp)
+            if z_now and not happened:
+                self.Zp[:] = self.Z  # the same evaluation: no second call
+            else:
+                self.indicators(t, self.Zp)
         self.backup(X)
 
     def _step_completed(self, s: Any, t: float) -> bool:
