@@ -19,6 +19,7 @@ from quadform.errors import QuadformError
 from quadform.fmu import build as fmubuild
 from quadform.fmu.build import MODELS, build_fmu, build_fmus, fmi_versions
 from quadform_blocks.plant import coriolis
+from tests.support.fmu import rebuilt_from_sources
 
 ALL = [f"{m}_fmi{v}" for m in MODELS for v in fmi_versions(m)]
 
@@ -130,14 +131,7 @@ def test_bad_fmi_version_is_rejected(tmp_path):
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmpy_compile_rebuilds_from_sources(fmus, fmi, tmp_path):
     """The sources/ in the FMU are enough: strip the binary, `fmpy compile`, same results."""
-    stripped = tmp_path / f"quadrotor_fmi{fmi}.fmu"
-    with zipfile.ZipFile(fmus[f"quadrotor_fmi{fmi}"]) as src, zipfile.ZipFile(stripped, "w") as dst:
-        for item in src.infolist():
-            if not item.filename.startswith("binaries/"):
-                dst.writestr(item, src.read(item))
-    proc = subprocess.run([sys.executable, "-m", "fmpy", "compile", str(stripped)], capture_output=True, text=True,
-                          cwd=tmp_path, timeout=300)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    stripped = rebuilt_from_sources(fmus[f"quadrotor_fmi{fmi}"], tmp_path)
     kw = dict(fmi_type="CoSimulation", stop_time=0.5, output_interval=1e-3,
               start_values={"F": 55.0, "tau_1": 0.01, "tau_2": -0.02, "tau_3": 0.005})
     ref = simulate_fmu(str(fmus[f"quadrotor_fmi{fmi}"]), **kw)

@@ -21,6 +21,7 @@ from scipy.linalg import expm
 
 from quadform.errors import QuadformError
 from quadform.fmu.build import FMUS_DIR, build_fmu, build_fmus, built_fmu, fmi_versions
+from tests.support.fmu import rebuilt_from_sources
 
 TESTMODELS = ["bouncingball", "stair", "stopper", "typesdemo", "arrays", "tunable"]
 NAMES = [f"{m}_fmi{v}" for m in TESTMODELS for v in fmi_versions(m)]
@@ -565,13 +566,6 @@ def test_fmu_state_round_trip(fmus, fmi, tmp_path):
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy compile needs cmake (pip install cmake)")
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmpy_compile_rebuilds_from_the_shipped_sources(fmus, fmi, tmp_path):
-    stripped = tmp_path / f"bouncingball_fmi{fmi}.fmu"
-    with zipfile.ZipFile(fmus[f"bouncingball_fmi{fmi}"]) as src, zipfile.ZipFile(stripped, "w") as dst:
-        for item in src.infolist():
-            if not item.filename.startswith("binaries/"):
-                dst.writestr(item, src.read(item))
-    proc = subprocess.run([sys.executable, "-m", "fmpy", "compile", str(stripped)], capture_output=True, text=True,
-                          cwd=tmp_path, timeout=300)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    stripped = rebuilt_from_sources(fmus[f"bouncingball_fmi{fmi}"], tmp_path)
     r = simulate_fmu(str(stripped), fmi_type="CoSimulation", stop_time=3.0, output_interval=0.01)
     np.testing.assert_allclose(r["h"], ball(r["time"]), rtol=0, atol=1e-9)

@@ -3,6 +3,9 @@ signals, a hover controller, and the quadrotor FMU wired next to the native plan
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -160,3 +163,17 @@ def closed_loop(plant: str, fmu_path: str | Path | None = None, kind: str = "me"
     for port in ("p", "v", "q", "dq"):
         d.connect(f"plant.{port}", f"ctrl.{port}")
     return d
+
+
+def rebuilt_from_sources(fmu: Path, tmp_path: Path) -> Path:
+    """``fmu`` without its binaries, rebuilt by ``fmpy compile`` from the sources it carries
+    (asserting that the compile succeeds); the rebuilt file, in ``tmp_path``."""
+    stripped = tmp_path / fmu.name
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(stripped, "w") as dst:
+        for item in src.infolist():
+            if not item.filename.startswith("binaries/"):
+                dst.writestr(item, src.read(item))
+    proc = subprocess.run([sys.executable, "-m", "fmpy", "compile", str(stripped)], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return stripped
