@@ -22,6 +22,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from quadform.errors import show
+
 FORMATION_KEYS = ("name", "leader", "plant", "sensor", "controller", "saturation", "r_a", "r_c")
 SUMMARY_KEYS = ("t_ss",)
 T_SS = 8.0  # s, Section IV-A: "for t >= 8 s"
@@ -91,7 +93,7 @@ class FormationSection:
                     entry[k] = loc.number(v, e, k, f"formation.{k}", positive=True)
                     continue
                 if not isinstance(v, str):
-                    raise loc.err(f"formation.{k}: expected a string, got {v!r}", e, k)
+                    raise loc.err(f"formation.{k}: expected a string, got {show(v)}", e, k)
                 if k != "name" and v not in known:
                     hint = "" if v not in groups else " (that is a subsystem; name the block inside it)"
                     raise loc.err(f"formation.{k}: no block {v!r}{hint}", e, k)

@@ -139,12 +139,14 @@ class Diagram:
             raise BuildError(_at(where, f"{ref!r}: {e}")) from None
 
     # -- flattening ---------------------------------------------------------------------
-    def _flatten(self, prefix: str, leaves: dict[str, Block], drivers: dict[str, tuple[str, str]]) -> None:
+    def _flatten(self, prefix: str, leaves: dict[str, Block], drivers: dict[str, tuple[str, str]],
+                 wheres: dict[str, str]) -> None:
         for name, elem in self.elements.items():
             if isinstance(elem, Diagram):
-                elem._flatten(prefix + name + ".", leaves, drivers)
+                elem._flatten(prefix + name + ".", leaves, drivers, wheres)
             else:
                 leaves[prefix + name] = elem
+                wheres[prefix + name] = self.where.get(name, "")
         for c in self.connections:
             src_path, src_port = self._resolve_out(c.src, c.where, prefix)
             for dst_path, dst_port in self._resolve_in(c.dst, c.where, prefix):
@@ -153,20 +155,26 @@ class Diagram:
                 except PortError as e:
                     raise BuildError(_at(c.where, str(e))) from None
                 if dst_path in drivers:
-                    raise BuildError(_at(c.where, f"input {dst_path} is driven twice: by {drivers[dst_path][0]} and by {src_path}"))
+                    first, first_where = drivers[dst_path]
+                    also = f" (first at {_short_where(first_where, c.where)})" if first_where and first_where != c.where else ""
+                    if first == src_path:
+                        raise BuildError(_at(c.where, f"input {dst_path} is connected to {src_path} twice{also}"))
+                    raise BuildError(_at(c.where, f"input {dst_path} is driven twice: by {first}{also} and by {src_path}"))
                 drivers[dst_path] = (src_path, c.where)
 
     def build(self) -> "BuiltDiagram":
         """Flatten, check and order the diagram. Raises BuildError naming what is wrong."""
         leaves: dict[str, Block] = {}
         drivers: dict[str, tuple[str, str]] = {}
-        self._flatten("", leaves, drivers)
-        missing = [f"{path}.{q.name}" for path, b in leaves.items() for q in b.inputs if f"{path}.{q.name}" not in drivers]
+        wheres: dict[str, str] = {}  # leaf path -> where it was declared
+        self._flatten("", leaves, drivers, wheres)
+        missing = [(path, q.name) for path, b in leaves.items() for q in b.inputs if f"{path}.{q.name}" not in drivers]
         if self.exported_inputs:
             raise BuildError(f"diagram {self.name!r} has open inputs {', '.join(self.exported_inputs)}; connect them before running")
-        if missing:
-            raise BuildError("unconnected input" + ("s" if len(missing) > 1 else "") + ": " + ", ".join(missing))
-        order = _order(leaves, {k: v[0] for k, v in drivers.items()})
+        if missing:  # located at the (first) block that has one
+            names = ", ".join(f"{path}.{port}" for path, port in missing)
+            raise BuildError(_at(wheres.get(missing[0][0], ""), "unconnected input" + ("s" if len(missing) > 1 else "") + ": " + names))
+        order = _order(leaves, drivers)
         aliases: dict[str, str] = {}
         self._collect_aliases("", aliases)
         return BuiltDiagram(self.name, [(p, leaves[p]) for p in order], {k: v[0] for k, v in drivers.items()}, aliases)
@@ -184,17 +192,26 @@ def _at(where: str, msg: str) -> str:
     return f"{where}: {msg}" if where else msg
 
 
-def _order(leaves: dict[str, Block], drivers: dict[str, str]) -> list[str]:
-    """Topological order of leaf blocks by direct feedthrough; BuildError with the cycle."""
+def _short_where(where: str, relative_to: str) -> str:
+    """``line 9`` for ``f.yaml:9`` seen from ``f.yaml:10``; the whole location from another file."""
+    file, _, line = where.rpartition(":")
+    return f"line {line}" if file and relative_to.rpartition(":")[0] == file else where
+
+
+def _order(leaves: dict[str, Block], drivers: dict[str, tuple[str, str]]) -> list[str]:
+    """Topological order of leaf blocks by direct feedthrough; BuildError with the cycle, located
+    at the connection that closes it (``drivers``: input path -> (output path, where))."""
     deps: dict[str, set[str]] = {p: set() for p in leaves}
     why: dict[tuple[str, str], str] = {}  # (before, after) -> "a.y -> b.u"
+    where: dict[tuple[str, str], str] = {}
     for path, b in leaves.items():
         direct = {name for q in b.outputs for name in b.depends_on(q.name)}
-        for name in direct:
-            src = drivers[f"{path}.{name}"]
+        for name in sorted(direct):
+            src, at = drivers[f"{path}.{name}"]
             src_block = src.rsplit(".", 1)[0]
             deps[path].add(src_block)
             why.setdefault((src_block, path), f"{src} -> {path}.{name}")
+            where.setdefault((src_block, path), at)
     order: list[str] = []
     state: dict[str, int] = {}  # 1 = on stack, 2 = done
 
@@ -204,8 +221,9 @@ def _order(leaves: dict[str, Block], drivers: dict[str, str]) -> list[str]:
         for d in sorted(deps[node]):
             if state.get(d) == 1:
                 flow = (stack[stack.index(d):] + [d])[::-1]  # each feeds the next
-                links = [why[(flow[i], flow[i + 1])] for i in range(len(flow) - 1)]
-                raise BuildError("algebraic loop: " + ", ".join(links))
+                pairs = [(flow[i], flow[i + 1]) for i in range(len(flow) - 1)]
+                at = next((where[pr] for pr in pairs if where.get(pr)), "")
+                raise BuildError(_at(at, "algebraic loop: " + ", ".join(why[pr] for pr in pairs)))
             if d not in state:
                 visit(d, stack)
         stack.pop()

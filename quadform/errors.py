@@ -1,11 +1,39 @@
 """Error types. Each maps to a CLI exit code: bad input -> 2, failure while running -> 1."""
 from __future__ import annotations
 
+import reprlib
+
+#: the longest message an error prints, and the longest shown value inside one (characters)
+MAX_MESSAGE = 2000
+MAX_VALUE = 120
+
+_repr = reprlib.Repr()
+_repr.maxstring, _repr.maxother, _repr.maxlist, _repr.maxdict, _repr.maxlevel = MAX_VALUE, MAX_VALUE, 8, 8, 3
+# the loader's located mappings and sequences (quadform.yamlio) are shown as the dict and list they are
+_repr.repr_LDict, _repr.repr_LList = _repr.repr_dict, _repr.repr_list  # type: ignore[attr-defined]
+
+
+def show(value: object) -> str:
+    """``repr(value)`` for a message, cut to about ``MAX_VALUE`` characters (``...`` marks a cut)."""
+    text = _repr.repr(value)
+    return text if len(text) <= MAX_VALUE else text[: MAX_VALUE - 3] + "..."
+
+
+def shorten(text: str, limit: int = MAX_MESSAGE) -> str:
+    """``text`` cut in the middle to at most ``limit`` characters, saying how much was left out."""
+    if len(text) <= limit:
+        return text
+    keep = (limit - 40) // 2
+    return f"{text[:keep]} ...[{len(text) - 2 * keep:,} characters left out]... {text[-keep:]}"
+
 
 class QuadformError(Exception):
-    """Base of every error quadform raises on purpose."""
+    """Base of every error quadform raises on purpose. Its text is cut to ``MAX_MESSAGE``."""
 
     exit_code = 2
+
+    def __str__(self) -> str:
+        return shorten(super().__str__())
 
 
 class ParamError(QuadformError):

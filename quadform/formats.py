@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from .errors import show
 from .integrators import ENGINES, IVP_METHODS, METHODS, SolverOptions, whole_multiple
 from .yamlio import eval_number
 
@@ -104,12 +105,12 @@ def read_value(k: Key, value: Any, what: str, fail: Callable[[str], Exception]) 
         return number(value, what, fail, positive=k.positive)
     if k.kind == "bool":
         if not isinstance(value, bool):
-            raise fail(f"{what}: expected true or false, got {value!r}")
+            raise fail(f"{what}: expected true or false, got {show(value)}")
         return value
     if k.kind == "enum":
         if value not in k.choices:
             want = " or ".join(repr(c) for c in k.choices) if len(k.choices) <= 3 else "one of " + ", ".join(k.choices) + ";"
-            raise fail(f"{what}: expected {want} got {value!r}" if want.endswith(";") else f"{what}: expected {want}, got {value!r}")
+            raise fail(f"{what}: expected {want} got {show(value)}" if want.endswith(";") else f"{what}: expected {want}, got {show(value)}")
         return value
     if k.kind == "patterns":
         items = [value] if isinstance(value, str) else value
@@ -125,11 +126,11 @@ def number(value: Any, what: str, fail: Callable[[str], Exception], positive: bo
         try:
             value = eval_number(value)
         except ValueError as e:
-            raise fail(f"{what}: expected a number, got {value!r} ({e})") from None
+            raise fail(f"{what}: expected a number, got {show(value)} ({e})") from None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise fail(f"{what}: expected a number, got {value!r}")
+        raise fail(f"{what}: expected a number, got {show(value)}")
     if positive and not value > 0:
-        raise fail(f"{what}: expected a number > 0, got {value!r}")
+        raise fail(f"{what}: expected a number > 0, got {show(value)}")
     return float(value)
 
 

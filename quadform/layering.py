@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterable
 
 import yaml
 
-from .errors import ScenarioError
+from .errors import ScenarioError, show
 from .yamlio import LDict, LList, load_yaml, origin
 
 REPLACE, DELETE, APPEND = "$replace", "$delete", "$append"
@@ -109,7 +109,7 @@ def _refs(doc: LDict, key: str) -> Iterable[tuple[str, Any, Any]]:
         node, k = (value, i) if isinstance(value, list) else (doc, key)
         if not isinstance(ref, str) or not ref:
             f, line = origin(node, k)
-            raise ScenarioError(f"{key}: expected a file name (or a list of them), got {ref!r}", f, line)
+            raise ScenarioError(f"{key}: expected a file name (or a list of them), got {show(ref)}", f, line)
         yield ref, node, k
 
 
@@ -365,11 +365,11 @@ def override_layer(key: str, value: Any, doc: dict, label: str, sections: Iterab
             return _layer({head: value}, label)
         return _layer({head: _nest(rest.split("."), value)}, label)
     if not rest:
-        raise ScenarioError(f"{label}: expected block.param (e.g. f1.ctrl.k1_bar=5) or section.key (e.g. time.stop=5)")
+        raise ScenarioError("expected block.param (e.g. f1.ctrl.k1_bar=5) or section.key (e.g. time.stop=5)", label)
     matched = [n for n in blocks if _glob(str(n), head)]
     if not matched:
         known = ", ".join(map(str, blocks)) or "(none)"
-        raise ScenarioError(f"{label}: no block matches {head!r}; blocks are: {known}")
+        raise ScenarioError(f"no block matches {head!r}; blocks are: {known}", label)
     replace = isinstance(value, dict) and "type" in value
     out: dict[str, Any] = {}
     subsystems = doc.get("subsystems") if isinstance(doc.get("subsystems"), dict) else {}
@@ -380,7 +380,7 @@ def override_layer(key: str, value: Any, doc: dict, label: str, sections: Iterab
             if isinstance(spec, dict) and spec.get("type") in subsystems:
                 out[name] = {"blocks": _nest_blocks(parts, {REPLACE: value})}
             else:
-                raise ScenarioError(f"{label}: {name!r} is a leaf block; replace it with --set {name}=" + "'{type: ...}'")
+                raise ScenarioError(f"{name!r} is a leaf block; replace it with --set {name}=" + "'{type: ...}'", label)
         else:
             out[name] = {"params": {rest: value}}
     return _layer({"blocks": out}, label)
@@ -391,7 +391,7 @@ def replace_block_layer(name: str, value: Any, doc: dict, label: str) -> LDict:
     blocks = doc.get("blocks") if isinstance(doc.get("blocks"), dict) else {}
     matched = [n for n in blocks if _glob(str(n), name)]
     if not matched:
-        raise ScenarioError(f"{label}: no block matches {name!r}; blocks are: {', '.join(map(str, blocks)) or '(none)'}")
+        raise ScenarioError(f"no block matches {name!r}; blocks are: {', '.join(map(str, blocks)) or '(none)'}", label)
     return _layer({"blocks": {n: {REPLACE: value} for n in matched}}, label)
 
 

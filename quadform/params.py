@@ -13,7 +13,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import ParamError
+from .errors import ParamError, show
 
 _KINDS = ("float", "int", "bool", "str", "vector", "matrix", "any")
 
@@ -74,7 +74,7 @@ class Param:
 
     def coerce(self, value: Any, where: str) -> Any:
         """Return ``value`` converted to this parameter's type, or raise ParamError."""
-        bad = ParamError(f"{where}: parameter {self.name!r} expects {self.expected()}, got {value!r}")
+        bad = ParamError(f"{where}: parameter {self.name!r} expects {self.expected()}, got {show(value)}")
         if self.kind == "any":
             return value
         if self.kind == "bool":

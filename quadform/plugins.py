@@ -25,9 +25,12 @@ registrations take precedence over entry points of the same name.
 from __future__ import annotations
 
 import importlib
+import re
 import sys
+import traceback
 from dataclasses import dataclass
 from importlib.metadata import entry_points
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 from .errors import QuadformError
@@ -129,16 +132,29 @@ def load_all(group: str) -> dict[str, Any]:
 def import_target(target: str, what: str) -> Any:
     """Import ``"package.module:attr"`` (attr may be dotted) or ``"package.module"``."""
     module_name, _, attr = target.partition(":")
+    if not re.fullmatch(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*", module_name) or not re.fullmatch(r"([A-Za-z_]\w*(\.[A-Za-z_]\w*)*)?", attr):
+        raise PluginError(f"{what}: expected 'package.module:Class' (dotted Python names), got {target!r}")
     try:
         obj: Any = importlib.import_module(module_name)
     except ImportError as e:
         raise PluginError(f"{what}: cannot import module {module_name!r} ({e})") from None
+    except (Exception, SystemExit) as e:  # the user's module itself fails: say where and why, in one line
+        raise PluginError(f"{what}: importing module {module_name!r} failed: {_import_failure(e)}") from None
     for part in filter(None, attr.split(".")):
         try:
             obj = getattr(obj, part)
         except AttributeError:
             raise PluginError(f"{what}: module {module_name!r} has no attribute {attr!r}") from None
     return obj
+
+
+def _import_failure(e: BaseException) -> str:
+    """``SyntaxError: invalid syntax (mod.py, line 3)``, or the innermost frame of the user's module."""
+    if isinstance(e, SyntaxError):
+        return f"SyntaxError: {e.msg} ({Path(e.filename or '?').name}, line {e.lineno})"
+    frames = [f for f in traceback.extract_tb(e.__traceback__) if "importlib" not in f.filename]
+    where = f" ({Path(frames[-1].filename).name}, line {frames[-1].lineno})" if frames else ""
+    return f"{type(e).__name__}: {' '.join(str(e).split())}{where}"
 
 
 # -- the protocols a hook implements ------------------------------------------------------

@@ -27,6 +27,7 @@ and what was expected.
 from __future__ import annotations
 
 import copy
+import fnmatch
 import json
 import re
 from dataclasses import dataclass, field
@@ -39,13 +40,13 @@ import yaml
 from . import blocktypes, formats, sections
 from .block import Block
 from .diagram import BuiltDiagram, Diagram
-from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError
+from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError, show
 from .formats import whole_multiple
 from .layering import format_resolved, load_layers, merge, override_layer, prune_wires, replace_block_layer, resolve_doc
 from .params import Param
 from .result import Result
 from .simulator import Simulator, Sink, SolverOptions
-from .yamlio import LDict, LList, eval_number, load_yaml, origin
+from .yamlio import LDict, LList, eval_number, load_yaml, origin, parse_value
 
 TOP_KEYS = tuple(k for k in formats.ENGINE_KEYS if k not in ("extends", "use"))
 BLOCK_KEYS, INSTANCE_KEYS, SUBSYSTEM_KEYS = formats.BLOCK_KEYS, formats.INSTANCE_KEYS, formats.SUBSYSTEM_KEYS
@@ -121,8 +122,8 @@ def _override_layer(key: str, value: Any, doc: dict) -> dict:
     tops = (*TOP_KEYS, *sections.registered())
     if "." not in key and not any(c in key for c in "*?") and key not in tops:
         if not (isinstance(value, dict) and "type" in value):
-            raise ScenarioError(f"{label}: expected block.param (e.g. f1.ctrl.k1_bar=5), section.key (time.stop=5) "
-                                f"or block={{type: ..., params: ...}} to replace a block")
+            raise ScenarioError("expected block.param (e.g. f1.ctrl.k1_bar=5), section.key (time.stop=5) "
+                                "or block={type: ..., params: ...} to replace a block", label)
         return replace_block_layer(key, value, doc, label)
     return override_layer(key, value, doc, label, tops)
 
@@ -141,7 +142,7 @@ def parse_override(item: str, file: str = "--set") -> tuple[str, Any]:
     if not key or not all(_NAME_RE.fullmatch(part) or "*" in part or "?" in part for part in key.split(".")):
         raise ScenarioError(f"--set {item!r}: {key!r} is not a dotted path like block.param", "--set")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        value = parse_value(raw) if raw.strip() else ""
     except yaml.YAMLError:
         raise ScenarioError(f"--set {item!r}: cannot parse the value {raw!r}", "--set") from None
     return key, value
@@ -191,7 +192,9 @@ def _build_scenario(doc: dict, ctx: _Ctx, text: str) -> Scenario:
         built = diagram.build()
     except (BuildError, PortError, ParamError) as e:
         raise _located(str(e), ctx) from None
+    _check_sample_times(built, options, builder.located, ctx)
     log_every, log_ports = _log_spec(doc, ctx, options)
+    _check_log_ports(log_ports, built, doc, ctx)
     options.log_every = log_every
     loaded = sections.load_all(doc, ctx, built, reserved=TOP_KEYS)
     sc = Scenario(name, ctx.file, text, doc, diagram, built, options, log_ports, loaded)
@@ -249,11 +252,36 @@ def _log_spec(doc: dict, ctx: _Ctx, opt: SolverOptions) -> tuple[int, list[str]]
     return k, log["ports"]
 
 
+def _check_sample_times(built: Any, opt: SolverOptions, located: dict[str, str], ctx: _Ctx) -> None:
+    """Every held block's sample time is a whole multiple of the step (as the simulator needs),
+    reported at the line of the block (its ``sample_time`` where the file gives one)."""
+    for path, b in built.blocks:
+        st = getattr(b, "sample_time", None)
+        if st and whole_multiple(st, opt.dt) is None:
+            where = located.get(path)
+            msg = f"block {path!r}: sample time {st} s is not a whole multiple of the step {opt.dt} s"
+            raise _located(f"{where}: {msg}" if where else msg, ctx)
+
+
+def _check_log_ports(patterns: list[str], built: Any, doc: dict, ctx: _Ctx) -> None:
+    """Every ``log.ports`` pattern matches at least one output ``block.port`` of the diagram."""
+    signals = [f"{path}.{q.name}" for path, b in built.blocks for q in b.outputs]
+    node = doc.get("log")
+    ports = node.get("ports") if isinstance(node, dict) else None
+    for i, pat in enumerate(patterns):
+        if not any(fnmatch.fnmatchcase(sig, pat) for sig in signals):
+            shown = ", ".join(signals[:12]) + (f", ... ({len(signals)} in all)" if len(signals) > 12 else "")
+            at = (ports, i) if isinstance(ports, list) else (node, "ports")
+            raise ctx.err(f"log.ports: pattern {show(pat)} matches no output port; ports are: {shown}", *at)
+
+
 class _Builder:
     """Turns the 'blocks'/'connections' of a document (or subsystem) into a Diagram."""
 
     def __init__(self, ctx: _Ctx, templates: dict) -> None:
         self.ctx, self.templates = ctx, templates
+        #: leaf block path -> where it is declared ("file:line", its sample_time's line if given)
+        self.located: dict[str, str] = {}
 
     def fill(self, diagram: Diagram, spec: dict, path: str, stack: tuple[str, ...]) -> None:
         ctx = self.ctx
@@ -295,15 +323,18 @@ class _Builder:
         ctx = self.ctx
         full = f"{path}{name}"
         if not isinstance(bspec, dict):
-            raise ctx.err(f"block {full!r}: expected a mapping with 'type' (and 'params'), got {bspec!r}", parent, name)
+            raise ctx.err(f"block {full!r}: expected a mapping with 'type' (and 'params'), got {show(bspec)}", parent, name)
         btype = bspec.get("type")
         allowed = BLOCK_KEYS + (INSTANCE_KEYS if isinstance(btype, str) and btype in self.templates else ())
         for k in bspec:
             if k not in allowed:
                 extra = f" ({', '.join(INSTANCE_KEYS)} only on an instance of a subsystem)" if k in INSTANCE_KEYS else ""
                 raise ctx.err(f"block {full!r}: unknown key {k!r}; expected one of: {', '.join(allowed)}{extra}", bspec, k)
+        if "type" in bspec and (not isinstance(btype, str) or not btype):
+            raise ctx.err(f"block {full!r}: 'type' must be a block type name (a registered block type, a subsystem name "
+                          f"or 'package.module:Class'), got {show(btype)}", bspec, "type")
         if not isinstance(btype, str) or not btype:
-            raise ctx.err(f"block {full!r}: missing 'type' (a registered block type, a subsystem name or 'package.module:Class')", bspec, "type" if "type" in bspec else None)
+            raise ctx.err(f"block {full!r}: missing 'type' (a registered block type, a subsystem name or 'package.module:Class')", bspec, None)
         params = bspec.get("params") or LDict()
         if not isinstance(params, dict):
             raise ctx.err(f"block {full!r}: 'params' must be a mapping of name -> value", bspec, "params")
@@ -340,6 +371,7 @@ class _Builder:
             except QuadformError as e:
                 raise ctx.err(str(e), bspec, "sample_time") from None
         block.type_label = btype  # type: ignore[attr-defined]
+        self.located[full] = ctx.where(bspec, "sample_time" if "sample_time" in bspec else "type")
         return block
 
     def param_values(self, cls: type, params: dict, full: str) -> dict:
@@ -348,7 +380,7 @@ class _Builder:
         out = {}
         for key, value in params.items():
             if not isinstance(key, str):
-                raise ctx.err(f"block {full!r}: parameter names must be strings, got {key!r}", params, key)
+                raise ctx.err(f"block {full!r}: parameter names must be strings, got {show(key)}", params, key)
             s = specs.get(key)
             if s is None:
                 raise ctx.err(f"block {full!r} ({cls.type_name or cls.__name__}): unknown parameter {key!r}; known parameters: {', '.join(specs) or '(none)'}", params, key)

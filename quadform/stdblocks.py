@@ -10,6 +10,8 @@ from quadform.errors import ParamError, SimulationError
 from quadform.kernel import Kernel, jitable
 from quadform.ports import KINDS
 
+from .errors import show
+
 
 @jitable
 def constant_output(t, x, P, y):
@@ -51,12 +53,12 @@ class Constant(Block):
         ok = bool(vals) and arr.ndim <= 2 and all(isinstance(x, (int, float)) and (boolean or not isinstance(x, bool)) for x in vals)
         if not ok:
             raise ParamError(f"block {self.name!r} (constant): parameter 'value' expects a number or a non-empty list of numbers "
-                             f"(or a list of equal-length lists: a matrix), got {v!r}")
+                             f"(or a list of equal-length lists: a matrix), got {show(v)}")
         self._y = np.array(v, dtype=float)
         if p.kind in ("integer", "enumeration") and not np.all((self._y == np.round(self._y)) & (np.abs(self._y) <= 2.0**53)):
-            raise ParamError(f"block {self.name!r} (constant): kind {p.kind} needs whole numbers (|v| <= 2^53), got {v!r}")
+            raise ParamError(f"block {self.name!r} (constant): kind {p.kind} needs whole numbers (|v| <= 2^53), got {show(v)}")
         if boolean and not np.all((self._y == 0) | (self._y == 1)):
-            raise ParamError(f"block {self.name!r} (constant): kind boolean needs true/false or 0/1, got {v!r}")
+            raise ParamError(f"block {self.name!r} (constant): kind boolean needs true/false or 0/1, got {show(v)}")
         self.add_output("y", self._y.shape, p.unit, "the constant value", depends=(),
                         kind=p.kind, enum=p.enum)
 
@@ -142,7 +144,7 @@ class Convert(Block):
         ok = (isinstance(size, int) and not isinstance(size, bool) and size >= 0) or (
             isinstance(size, (list, tuple)) and len(size) in (1, 2) and all(isinstance(n, int) and n > 0 for n in size))
         if not ok:
-            raise ParamError(f"block {self.name!r} (convert): parameter 'size' expects 0, n or [r, c], got {size!r}")
+            raise ParamError(f"block {self.name!r} (convert): parameter 'size' expects 0, n or [r, c], got {show(size)}")
         shape = size if isinstance(size, int) else tuple(size)
         self.add_input("u", shape, p.unit, "the value to convert", kind="any")
         y = self.add_output("y", shape, p.unit, f"u as {p.to}", depends=("u",), kind=p.to, enum=p.enum)
@@ -178,7 +180,7 @@ class Gain(Block):
         k = np.array(p.k, dtype=float) if not isinstance(p.k, (str, bool, dict)) else None
         n = p.size
         if k is None or not (k.ndim == 0 or (k.ndim == 2 and k.shape == (n, n) and n > 0)):
-            raise ParamError(f"block {self.name!r} (gain): parameter 'k' expects a number or a {n}x{n} matrix, got {p.k!r}")
+            raise ParamError(f"block {self.name!r} (gain): parameter 'k' expects a number or a {n}x{n} matrix, got {show(p.k)}")
         self._k = k
         self.add_input("u", n, p.unit_in, "input")
         self.add_output("y", n, p.unit_out, "k u")

@@ -8,11 +8,12 @@ from __future__ import annotations
 import ast
 import math
 import operator
+import re
 from typing import Any
 
 import yaml
 
-from .errors import ScenarioError
+from .errors import ScenarioError, show
 
 
 class LDict(dict):
@@ -64,7 +65,30 @@ def origin(node: Any, key: Any = None) -> tuple[str | None, int | None]:
 
 
 class _Loader(yaml.SafeLoader):
-    pass
+    """SafeLoader with YAML 1.2 booleans: only true/false (any case form) are booleans, so that
+    ``guards: off`` or ``--set x.mode=on`` stay the strings a choice parameter expects."""
+
+
+def _yaml12_booleans(loader: type[yaml.SafeLoader]) -> None:
+    bool_tag = "tag:yaml.org,2002:bool"
+    table = {ch: [r for r in rs if r[0] != bool_tag] for ch, rs in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    loader.yaml_implicit_resolvers = table
+    loader.add_implicit_resolver(bool_tag, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
+
+
+_yaml12_booleans(_Loader)
+
+
+class _ScalarLoader(yaml.SafeLoader):
+    """The same booleans for a single value (``--set K=V``); plain dicts and lists."""
+
+
+_yaml12_booleans(_ScalarLoader)
+
+
+def parse_value(text: str) -> Any:
+    """A value written on the command line, read as YAML (1.2 booleans). Raises yaml.YAMLError."""
+    return yaml.load(text, Loader=_ScalarLoader)  # noqa: S506 - a SafeLoader subclass
 
 
 def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LDict:
@@ -81,7 +105,7 @@ def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LDict:
         try:
             hash(key)
         except TypeError:
-            raise ScenarioError(f"a mapping key must be a plain value, got {key!r}", loader.name, key_node.start_mark.line + 1) from None
+            raise ScenarioError(f"a mapping key must be a plain value, got {show(key)}", loader.name, key_node.start_mark.line + 1) from None
         if key in written:
             raise ScenarioError(f"duplicate key {key!r} (first at line {out.key_lines[key]})", loader.name, key_node.start_mark.line + 1)
         if id(key_node) in own:
@@ -104,13 +128,27 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _constru
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
 
+#: bounds of one YAML document: its size in characters, and the number of nodes it has once
+#: every alias is expanded (an "alias bomb" of 800 bytes expands to billions). The largest
+#: shipped document has 314 expanded nodes and 4 kB; the bounds leave room for a swarm of a
+#: thousand followers written out one by one.
+MAX_DOCUMENT_CHARS = 1_000_000
+MAX_EXPANDED_NODES = 100_000
+
+
 def load_yaml(text: str, file: str) -> Any:
-    """Parse YAML text; syntax errors become a located ScenarioError."""
+    """Parse YAML text; syntax errors and oversize documents become a located ScenarioError."""
+    if len(text) > MAX_DOCUMENT_CHARS:
+        raise ScenarioError(f"document too large: {len(text):,} characters (at most {MAX_DOCUMENT_CHARS:,})", file)
     loader = None
     try:
         loader = _Loader(text)
         loader.name = file
-        return loader.get_single_data()
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_expanded_size(node, file)
+        return loader.construct_document(node)
     except ScenarioError:
         raise
     except yaml.MarkedYAMLError as e:
@@ -124,6 +162,29 @@ def load_yaml(text: str, file: str) -> Any:
     finally:
         if loader is not None:
             loader.dispose()
+
+
+def _check_expanded_size(root: yaml.Node, file: str) -> None:
+    """Count the nodes of ``root`` with every alias expanded (memoised per node: linear time)."""
+    size: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if id(node) in size:
+            continue
+        if isinstance(node, yaml.ScalarNode):
+            size[id(node)] = 1
+            continue
+        kids = [c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode) else list(node.value)
+        if not children_done:
+            stack.append((node, True))
+            stack.extend((c, False) for c in kids if id(c) not in size)
+            continue
+        n = 1 + sum(size.get(id(c), 0) for c in kids)  # a node inside itself (a recursive alias) counts 0
+        size[id(node)] = n
+        if n > MAX_EXPANDED_NODES:
+            raise ScenarioError(f"document too large once its aliases are expanded: more than {MAX_EXPANDED_NODES:,} "
+                                "values (an alias bomb?)", file, node.start_mark.line + 1)
 
 
 # -- numeric expressions in parameter values ("pi/3", "-pi/3", "2*sqrt(2)") ----------------

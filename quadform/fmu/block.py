@@ -99,7 +99,7 @@ from typing import Any
 import numpy as np
 
 from ..block import ALL_INPUTS, Block
-from ..errors import ParamError, QuadformError, SimulationError
+from ..errors import ParamError, QuadformError, SimulationError, show
 from ..kernel import Kernel
 from ..params import Param
 from . import kernel as K
@@ -276,7 +276,7 @@ class FmuBlock(FmuMeEvents, Block):
         if port_map is None:
             port_map = {}
         if not isinstance(port_map, dict) or set(port_map) - {"inputs", "outputs"}:
-            raise ParamError(f"{where} must be a mapping with keys 'inputs' and/or 'outputs', got {port_map!r}")
+            raise ParamError(f"{where} must be a mapping with keys 'inputs' and/or 'outputs', got {show(port_map)}")
         specs: dict[str, list[_PortSpec]] = {}
         for section, causalities in (("inputs", ("input",)), ("outputs", ("output", "local"))):
             entries = port_map.get(section)
@@ -285,13 +285,13 @@ class FmuBlock(FmuMeEvents, Block):
                 entries = {port_name(v.name, taken): v.name for v in f.md.modelVariables
                            if v.causality == causalities[0] and V.port_kind(v) is not None}
             if not isinstance(entries, dict):
-                raise ParamError(f"{where}.{section} must map port names to a variable name or a list of names, got {entries!r}")
+                raise ParamError(f"{where}.{section} must map port names to a variable name or a list of names, got {show(entries)}")
             out: list[_PortSpec] = []
             for port, names in entries.items():
                 at = f"{where}.{section}.{port}"
                 vector = isinstance(names, (list, tuple))
                 if not (isinstance(names, str) or (vector and names and all(isinstance(n, str) for n in names))):
-                    raise ParamError(f"{at}: expected a variable name or a non-empty list of names, got {names!r}")
+                    raise ParamError(f"{at}: expected a variable name or a non-empty list of names, got {show(names)}")
                 vs, shapes = [], []
                 for n in (names if vector else [names]):
                     v = f.variable(n, at, causalities)
@@ -353,7 +353,7 @@ class FmuBlock(FmuMeEvents, Block):
         if parameters is None:
             return []
         if not isinstance(parameters, dict):
-            raise ParamError(f"{where} must map FMU variable names to values, got {parameters!r}")
+            raise ParamError(f"{where} must map FMU variable names to values, got {show(parameters)}")
         driven = {v.name: s.name for s in self._in_specs for v in s.variables}
         out = []
         for name, value in parameters.items():

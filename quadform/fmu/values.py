@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import show
 from . import kernel as K
 
 REALS = ("Real", "Float64", "Float32")
@@ -110,7 +111,7 @@ def coerce(v: Any, value: Any, shape: tuple[int, ...], where: str) -> list[Any]:
         a = np.array(value, dtype=object)
         if a.shape != shape:
             got = "a scalar" if a.ndim == 0 else f"shape {list(a.shape)}"
-            raise ValueError(f"{where}: expects an array of shape {list(shape)} (nested lists), got {got}: {value!r}")
+            raise ValueError(f"{where}: expects an array of shape {list(shape)} (nested lists), got {got}: {show(value)}")
         arr = list(a.reshape(-1))
     items = arr if shape else [value]
     return [_scalar(v, t, x, where) for x in items]
@@ -145,7 +146,7 @@ def _scalar(v: Any, t: str, x: Any, where: str) -> Any:
         return x
     expected = {"Enumeration": "an item name or its integer value", "Boolean": "true or false",
                 "String": "a string"}.get(t, "a number" if t in REALS else "an integer")
-    raise ValueError(f"{where}: expects {expected} (type {t}), got {x!r}")
+    raise ValueError(f"{where}: expects {expected} (type {t}), got {show(x)}")
 
 
 def settable_reason(v: Any) -> str | None:

@@ -1,4 +1,4 @@
-# expect: 10: input sat.F is driven twice: by a.y and by b.y
+# expect: 10: input sat.F is driven twice: by a.y (first at line 9) and by b.y
 name: x
 time: {stop: 1, step: 0.01}
 blocks:
