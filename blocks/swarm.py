@@ -27,8 +27,14 @@ from .saturation import saturate
 HALF_PI = math.pi / 2
 
 
+#: the most vehicles one batched block takes: 100,000 quadrotors are 1.2 million states, a few
+#: hundred MB of buffers and already about 300x slower than real time at 1 ms; beyond it a
+#: mistyped n (1e9) would allocate until the machine runs out of memory
+MAX_VEHICLES = 100_000
+
+
 def _n_param(doc: str = "number of vehicles") -> Param:
-    return Param("n", "int", 1, doc, unit="1", low=1)
+    return Param("n", "int", 1, doc, unit="1", low=1, high=MAX_VEHICLES)
 
 
 # -- plant --------------------------------------------------------------------------------

@@ -69,7 +69,33 @@ class Scenario:
     meta: dict = field(default_factory=dict)
 
     def simulator(self, sinks: Sequence[Sink] = ()) -> Simulator:
-        return Simulator(self.built, self.options, sinks)
+        sim = Simulator(self.built, self.options, sinks)
+        _check_memory(sim, self.options, self.file)
+        return sim
+
+
+def _check_memory(sim: Simulator, opt: SolverOptions, file: str) -> None:
+    """Refuse a run whose in-memory record (every output, every logged step, as float64, held
+    once as rows and once as the result's array) would not fit in the memory available."""
+    rows = int(round((opt.t_stop - opt.t_start) / opt.dt)) // max(int(opt.log_every), 1) + 1
+    need = 2 * 8 * rows * (sim.S.size + 1)
+    avail = _available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise ScenarioError(f"the run would record {need / 2**30:.1f} GiB in memory ({sim.S.size:,} output values x "
+                            f"{rows:,} logged steps) and {avail / 2**30:.1f} GiB are available: log less often "
+                            "(log: {every: ...}), run for less time, or use fewer blocks", file)
+
+
+def _available_memory() -> int | None:
+    """MemAvailable of /proc/meminfo in bytes (None where there is no such file)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
 
 
 # ----------------------------------------------------------------------------------------

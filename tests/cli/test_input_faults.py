@@ -192,3 +192,16 @@ def test_validate_rejects_a_log_pattern_that_matches_nothing(tmp_path: Path) -> 
     assert line.startswith("error: s.yaml:11: log.ports: pattern 'plant*.p' matches no output port; ports are: a.y, sat.u")
     proc = quadform(["run", p.name, "--out", "x.mcap"], cwd=tmp_path)
     assert proc.returncode == 2 and not (tmp_path / "x.mcap").exists()
+
+
+# -- sizes that would exhaust the machine -------------------------------------------------------
+def test_a_mistyped_swarm_size_is_refused_before_allocating(tmp_path: Path) -> None:
+    line = bad(["validate", "swarm_pd", "--set", "swarm.n=1000000000"], tmp_path, timeout=60)
+    assert "parameter 'n' expects an integer >= 1 <= 100000, got 1000000000" in line
+
+
+def test_a_run_whose_record_cannot_fit_in_memory_is_refused_before_it_starts(tmp_path: Path) -> None:
+    """2.4 million outputs logged at every one of 10,001 steps: ~358 GiB, on any machine here."""
+    line = bad(["run", "swarm_pd", "--set", "swarm.n=100000", "--set", "log.every=0.001", "--quiet"], tmp_path, timeout=120)
+    assert "swarm_pd.yaml: the run would record 357.7 GiB in memory (2,400,012 output values x 10,001 logged steps)" in line
+    assert "log less often" in line
