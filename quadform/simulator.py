@@ -384,7 +384,12 @@ class Simulator:
         if summary is not None:
             result.summary = summary
         for s in opened[1:]:
-            s.close(summary, None if error is None else str(error))
+            try:
+                s.close(summary, None if error is None else str(error))
+            except SimulationError as e:  # a sink that could not finish its file (disk full)
+                if error is None:
+                    error = result.error = e
+                    result.meta["outcome"] = "failed"
         if error is not None:
             error.result = result  # type: ignore[attr-defined]
             raise error

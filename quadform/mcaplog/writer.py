@@ -9,6 +9,13 @@ compression) and at least every ``flush_every`` seconds of simulation time; a ru
 SIGKILL leaves a file whose complete chunks ``load_truncated`` reads. When the run fails or is
 interrupted (SIGINT), the simulator still calls ``close`` and the file is finished properly,
 with the error in the ``quadform.outcome`` metadata record.
+
+Write faults: the writer writes through an ``OutFile`` (``outfile.py``), which keeps the first
+failed write (disk full, I/O error). The sink checks it after every row (a batch reaches the
+file only when the publisher flushes) and raises ``SimulationError`` naming the file and the OS
+error: the run stops there, the sinks are closed and the file keeps its complete chunks
+(``load_truncated``). The target must be a regular file (a device such as ``/dev/full`` is
+refused when the sink opens, before the run).
 """
 from __future__ import annotations
 
@@ -20,10 +27,12 @@ import foxglove
 import numpy as np
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
+from ..errors import SimulationError
 from ..result import SignalInfo
 from . import metadata as md
 from .cast import SceneOptions
 from .errors import McapLogError
+from .outfile import OutFile
 from .topics import Publisher, signal_record, topic_of
 
 
@@ -74,9 +83,12 @@ class McapSink:
         self._compression, self._level = compression, compression_level
         self._scenario_name, self._keep_paths = scenario_name, keep_paths
         self._writer: Any = None
+        self._file: OutFile | None = None
         self._pub: Publisher | None = None
         self._events: Any = None  # the /quadform/events channel, made at the first event
         self.closed = False
+        #: a write fault was raised (close does not raise it again)
+        self.reported = False
 
     def open(self, signals: Sequence[SignalInfo], meta: dict[str, Any]) -> None:
         ctx = foxglove.Context()
@@ -85,11 +97,14 @@ class McapSink:
                                   compression_threads=0)  # single-threaded: same bytes on every machine
         pub = Publisher(ctx, signals, meta, **self._opts)  # raises on bad patterns before the file exists
         try:
-            self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=ctx, writer_options=options)
+            if os.path.exists(self.path) and not os.path.isfile(self.path):
+                raise OSError(0, "is a folder" if os.path.isdir(self.path) else "not a regular file")
+            self._file = OutFile(self.path)
         except OSError as e:
             pub.close()
             raise McapLogError(f"McapSink: cannot create {self.path}: {e.strerror or e}") from None
-        self._ctx, self._pub, self.closed = ctx, pub, False
+        self._writer = foxglove.open_mcap(self._file, context=ctx, writer_options=options)
+        self._ctx, self._pub, self.closed, self.reported = ctx, pub, False, False
         name = md.scenario_name(meta, self._scenario_name)
         recs = md.open_records(meta, [dict(signal_record(s), topic=topic_of(s.block)) for s in pub.selected], name,
                                self._keep_paths)
@@ -98,17 +113,33 @@ class McapSink:
         for att_name, media, data in md.open_attachments(meta, name, self._keep_paths):
             self._writer.attach(log_time=0, create_time=0, name=att_name, media_type=media, data=data)
         self._next_flush: float | None = None
+        if self._file.error is not None:
+            self._fail(None, opening=True)
+
+    def _fail(self, t: float | None, opening: bool = False) -> None:
+        """Raise the SimulationError of the first failed write (closing the file first when opening)."""
+        e = self._file.error if self._file is not None else None
+        assert e is not None
+        msg = f"cannot write the log {self.path}: {e.strerror or e}"
+        self.reported = True
+        if opening:
+            self.close(None, msg)
+        raise SimulationError(msg, t)
 
     def write(self, t: float, values: np.ndarray) -> None:
         pub = self._pub
         assert pub is not None, "McapSink.write before open"
         pub.write(t, values)
+        if self._file.error is not None:  # type: ignore[union-attr]
+            self._fail(t)
         if self._flush_every:
             if self._next_flush is None:
                 self._next_flush = t + self._flush_every
             elif t >= self._next_flush:
                 pub.flush()
                 self._writer.flush()  # finishes the current chunk: it is on disk from now on
+                if self._file.error is not None:  # type: ignore[union-attr]
+                    self._fail(t)
                 while self._next_flush <= t:
                     self._next_flush += self._flush_every
 
@@ -122,8 +153,12 @@ class McapSink:
             self._events = foxglove.Channel(md.EVENTS_TOPIC, schema=schema, message_encoding="json", context=self._ctx)
         origin = pub._origin if pub._origin is not None else min(0.0, ev.t)
         self._events.log(json.dumps(ev.as_dict(), sort_keys=True).encode(), log_time=int(round((ev.t - origin) * 1e9)))
+        if self._file.error is not None:  # type: ignore[union-attr]
+            self._fail(ev.t)
 
     def close(self, summary: dict[str, Any] | None, error: str | None) -> None:
+        """Finish the file. Raises SimulationError if a write fails now (and none was reported):
+        the log is then cut short of its summary (``load_truncated`` reads its chunks)."""
         if self.closed or self._pub is None:
             return
         self.closed = True
@@ -141,4 +176,10 @@ class McapSink:
         finally:
             w.close()
             self._writer = None
+            f, self._file = self._file, None
+            if f is not None:
+                f.close()
+        if f is not None and f.error is not None and not self.reported:
+            self.reported = True
+            raise SimulationError(f"cannot write the log {self.path}: {f.error.strerror or f.error}", pub.t_last)
 
