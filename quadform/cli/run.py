@@ -9,7 +9,6 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from ..errors import SimulationError
@@ -19,6 +18,16 @@ HELP = "run a scenario"
 DESCRIPTION = "Run a scenario file and print a short summary."
 
 
+def _port(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a TCP port 1..65535") from None
+    if not 1 <= n <= 65535:
+        raise argparse.ArgumentTypeError(f"{n}: expected a TCP port 1..65535")
+    return n
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--out", metavar="RUN.mcap", help="write an MCAP log of the run (Foxglove, quadform replay)")
@@ -26,22 +35,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", metavar="K=V", help="override a value, e.g. f1.ctrl.k1_bar=5 or time.stop=5 (repeatable)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
     p.add_argument("--live", action="store_true", help="serve the run live over the Foxglove WebSocket protocol on 127.0.0.1")
-    p.add_argument("--live-port", type=int, default=8765, help="port for --live (default 8765)")
+    p.add_argument("--live-port", type=_port, default=8765, metavar="PORT", help="port for --live, 1..65535 (default 8765)")
     p.add_argument("--fast", action="store_true", help="with --live: as fast as possible instead of real time")
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..outputs import WriteError, check_file
     from ..scenario import load_scenario
     from ..scenario import run as run_scenario
 
     sc = load_scenario(args.scenario, args.set or ())
+    # the outputs are checked once the scenario is known good and before anything runs
+    if args.out:
+        check_file(args.out, "--out")
+    if args.summary:
+        check_file(args.summary, "--summary", regular=False)
     sinks: list[Any] = []
     if args.live:
         from ..mcaplog.live import LiveSink
 
         sinks.append(LiveSink(port=args.live_port, realtime=not args.fast))
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and sys.stderr.isatty()
     progress, close = _progress(sc.options.t_stop - sc.options.t_start, show)
     try:
@@ -49,12 +62,21 @@ def run(args: argparse.Namespace) -> int:
     except SimulationError as e:
         close()
         partial = getattr(e, "result", None)
-        if args.summary and partial is not None and partial.summary:
-            _write_json(args.summary, {**partial.summary, "error": str(e)})
+        if not args.quiet and partial is not None and partial.summary and "summary_error" not in partial.summary:
+            print(format_summary(partial.summary, partial.wall_time))
         kept = f"; log kept up to the failure in {args.out}" if args.out else ""
+        if args.summary and partial is not None and partial.summary:
+            try:
+                _write_json(args.summary, {**partial.summary, "error": str(e)})
+            except WriteError as w:
+                kept += f"; {w}"
         print(f"error: run failed: {e}{kept}", file=sys.stderr)
         return 1
     close()
+    if res.summary.get("summary_error"):  # a section's summary that failed on the run's values
+        print(f"error: the run completed but its summary failed: {res.summary['summary_error']}"
+              + (f"; log kept in {args.out}" if args.out else ""), file=sys.stderr)
+        return 1
     summary = dict(res.summary)
     summary["wall_time_s"] = round(res.wall_time, 4)
     # which engine ran (compiled or python) is kept out of the log, whose bytes must not depend on it
@@ -64,8 +86,6 @@ def run(args: argparse.Namespace) -> int:
     if res.meta.get("events"):
         summary["events"] = res.meta["events"]
     summary.setdefault("outcome", res.meta.get("outcome"))
-    if args.summary:
-        _write_json(args.summary, summary)
     if not args.quiet:
         print(format_summary(res.summary, res.wall_time) + f"\n  engine: {res.meta.get('engine')}"
               + (f" ({res.meta['engine_reason']})" if res.meta.get("engine_reason") else ""))
@@ -77,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         if args.out:
             print(f"log: {args.out}")
+    if args.summary:  # after the print: a summary that cannot be written is still shown
+        _write_json(args.summary, summary)
     return 0
 
 
@@ -116,6 +138,6 @@ def _progress(total: float, enabled: bool) -> tuple[Callable[[float], None] | No
 
 
 def _write_json(path: str, data: dict) -> None:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
+    from ..outputs import write_text
+
+    write_text(path, json.dumps(data, indent=2, allow_nan=True) + "\n", "the summary")
