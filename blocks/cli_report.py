@@ -18,7 +18,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from quadform.outputs import WriteError, check_dir
+
     from .report import make_report
 
-    make_report(Path(args.out), quick=args.quick, match=not args.no_match, progress=None if args.quiet else print)
+    check_dir(args.out, "--out")  # before the runs: a folder that cannot be written is exit 2
+    try:
+        make_report(Path(args.out), quick=args.quick, match=not args.no_match, progress=None if args.quiet else print)
+    except OSError as e:  # the disk filled up while writing (exit 1)
+        raise WriteError(f"cannot write {e.filename or args.out}: {e.strerror or e}") from None
     return 0

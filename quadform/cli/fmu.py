@@ -37,8 +37,14 @@ def run(args: argparse.Namespace) -> int:
 
 def _build(args: argparse.Namespace) -> int:
     from ..fmu.build import build_fmus, default_out
+    from ..outputs import WriteError, check_dir
 
-    paths = build_fmus(args.fmi, args.out)
+    if args.out is not None:
+        check_dir(args.out, "--out")
+    try:
+        paths = build_fmus(args.fmi, args.out)
+    except OSError as e:  # a folder that cannot be written, or the disk filled up while writing
+        raise WriteError(f"cannot write {e.filename or args.out or default_out()}: {e.strerror or e}") from None
     for p in paths:
         print(p)
     if not args.quiet:

@@ -19,12 +19,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..graph import draw
+    from ..outputs import WriteError, check_file
     from ..scenario import load_scenario
 
     sc = load_scenario(args.scenario, args.set or ())
     out = Path(args.output)
     if out.suffix.lower() not in (".svg", ".png", ".pdf"):
         raise QuadformError(f"graph: output {args.output!r} must end in .svg, .png or .pdf")
-    draw(sc, out)
+    check_file(out, "-o")
+    try:
+        draw(sc, out)
+    except OSError as e:  # the disk filled up while writing (exit 1)
+        raise WriteError(f"cannot write {args.output}: {e.strerror or e}") from None
     print(f"wrote {out}")
     return 0

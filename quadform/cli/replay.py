@@ -1,6 +1,7 @@
 """``quadform replay RUN.mcap [--summary] [--plot DIR] [--layout FILE]``: what a logged run holds.
 
-Exit 0, or 2 with one line ``error: ...`` on stderr for bad input.
+Exit 0, or 2 with one line ``error: ...`` on stderr for bad input (an unreadable log, an output
+path that cannot be written: checked before anything is written), 1 if writing fails midway.
 """
 from __future__ import annotations
 
@@ -27,11 +28,16 @@ def _error(msg: str) -> int:
 def run(args: argparse.Namespace) -> int:
     from ..mcaplog.reader import McapLogError, read_mcap
     from ..mcaplog.replay import describe, summary_json
+    from ..outputs import WriteError, check_dir, check_file, write_text
 
     try:
         log = read_mcap(args.log, allow_truncated=True)
     except McapLogError as e:
         return _error(str(e))
+    if args.plot:
+        check_dir(args.plot, "--plot")
+    if args.layout:
+        check_file(args.layout, "--layout", regular=False)
     if log.truncated:
         print(f"warning: {log.note}", file=sys.stderr)
     if args.summary:
@@ -48,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             files = plot_result(log.result, args.plot)
         except OSError as e:
-            return _error(f"{args.plot}: cannot write figures ({e.strerror or e})")
+            raise WriteError(f"cannot write the figure {e.filename or args.plot}: {e.strerror or e}") from None
         print(f"wrote {len(files)} figure(s) to {args.plot}", file=sys.stderr if args.summary else sys.stdout)
     if args.layout:
         import warnings
@@ -58,10 +64,6 @@ def run(args: argparse.Namespace) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             layout = build_layout(log.result.signals, log.meta)
-        try:
-            with open(args.layout, "w") as f:
-                f.write(dumps(layout))
-        except OSError as e:
-            return _error(f"{args.layout}: cannot write ({e.strerror or e})")
+        write_text(args.layout, dumps(layout), "the layout")
         print(f"wrote Foxglove layout {args.layout}", file=sys.stderr if args.summary else sys.stdout)
     return 0

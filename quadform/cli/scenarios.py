@@ -20,7 +20,14 @@ def run(args: argparse.Namespace) -> int:
     from ..shipped import copy_scenario, list_scenarios
 
     if args.copy:
-        target = copy_scenario(args.copy, Path(args.dest))
+        from ..outputs import check_dir, check_file
+
+        dest = Path(args.dest)  # a folder, or the copy's file name (as copy_scenario takes it)
+        if dest.is_dir():
+            check_dir(dest, "DEST")
+        elif not dest.exists():
+            check_file(dest, "DEST")
+        target = copy_scenario(args.copy, dest)
         print(f"wrote {target}")
         return 0
     items = list_scenarios()

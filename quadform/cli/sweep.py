@@ -33,12 +33,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..outputs import WriteError, check_dir
     from ..sweep import load_sweep, run_sweep, sweep_report, write_sweep_plot
 
     sw = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("sweeps") / sw.name
-    res = run_sweep(sw, out, workers=args.workers, dask=args.dask, mcap=args.mcap, resume=args.resume,
-                    progress=sys.stderr.isatty())
+    check_dir(out, "--out")  # before any case runs
+    if args.mcap:
+        check_dir(out / "cases", "--out")
+    try:
+        res = run_sweep(sw, out, workers=args.workers, dask=args.dask, mcap=args.mcap, resume=args.resume,
+                        progress=sys.stderr.isatty())
+    except OSError as e:  # the table, a case's log: the disk filled up while writing (exit 1)
+        if e.filename is None:
+            raise
+        raise WriteError(f"cannot write {e.filename}: {e.strerror or e}") from None
     rate = f", {res.ran / res.wall_s:.3g} cases/s" if res.ran and res.wall_s > 0 else ""
     print(f"sweep {sw.name}: {res.n_cases} cases: ran {res.ran} ({res.ran - res.failed} ok, {res.failed} failed), "
           f"skipped {res.skipped} already done; {res.wall_s:.2f} s{rate} on {res.executor}")

@@ -26,7 +26,10 @@ def _safe(name: str) -> str:
 def save(fig: Figure, path: str) -> str:
     """Write a matplotlib ``Figure`` as a PNG without pyplot (the decorations' figures too)."""
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110, metadata={"Software": None})
+    try:
+        fig.savefig(path, dpi=110, metadata={"Software": None})
+    except OSError as e:  # name the figure (disk full, ...)
+        raise OSError(e.errno, e.strerror or str(e), path) from None
     return path
 
 
