@@ -44,19 +44,20 @@ def _first_violation(result: Any, f: dict, t: np.ndarray, l: np.ndarray) -> floa
 def follower_summary(result: Any, f: dict, t_ss: float = 8.0) -> dict:
     """Metrics of one follower ``f`` (a dict as in ``formation_summary``)."""
     t = np.asarray(result.t)
-    e1 = np.asarray(result[f"{f['sensor']}.e1"])
-    l = np.asarray(result[f"{f['sensor']}.l"])
-    out: dict[str, Any] = {
-        "rms_e1_ss": _rms_norm(e1[t >= t_ss]),
-        "rms_e1": _rms_norm(e1),
-        "l_min": float(np.min(l)) if l.size else float("nan"),
-        "l_max": float(np.max(l)) if l.size else float("nan"),
-        "t_violation": _first_violation(result, f, t, l),
-        "safe": bool(l.size and np.all((l > f["r_a"]) & (l < f["r_c"]))),
-        "t_end": float(t[-1]) if t.size else float("nan"),
-        "n_ss": int(np.count_nonzero(t >= t_ss)),
-    }
-    out["safe"] = out["safe"] and out["t_violation"] is None
+    out: dict[str, Any] = {"t_end": float(t[-1]) if t.size else float("nan"), "n_ss": int(np.count_nonzero(t >= t_ss))}
+    if f.get("sensor"):  # without one: no formation error, distance or safety
+        e1 = np.asarray(result[f"{f['sensor']}.e1"])
+        l = np.asarray(result[f"{f['sensor']}.l"])
+        out = {
+            "rms_e1_ss": _rms_norm(e1[t >= t_ss]),
+            "rms_e1": _rms_norm(e1),
+            "l_min": float(np.min(l)) if l.size else float("nan"),
+            "l_max": float(np.max(l)) if l.size else float("nan"),
+            "t_violation": _first_violation(result, f, t, l),
+            "safe": bool(l.size and np.all((l > f["r_a"]) & (l < f["r_c"]))),
+            **out,
+        }
+        out["safe"] = out["safe"] and out["t_violation"] is None
     if f.get("controller"):
         out["rms_tau"] = _rms_norm(np.asarray(result[f"{f['controller']}.tau"]))
     if f.get("plant"):

@@ -24,6 +24,8 @@ import numpy as np
 
 FORMATION_KEYS = ("name", "leader", "plant", "sensor", "controller", "saturation", "r_a", "r_c")
 SUMMARY_KEYS = ("t_ss",)
+#: the outputs the summary reads from the blocks an entry names (``metrics.follower_summary``)
+ROLE_OUTPUTS = {"sensor": ("e1", "l"), "controller": ("tau",), "plant": ("q",), "saturation": ("saturated",)}
 T_SS = 8.0  # s, Section IV-A: "for t >= 8 s"
 _NUMBER = {"anyOf": [{"type": "number"}, {"type": "string", "description": "arithmetic such as pi/3"}]}
 
@@ -50,6 +52,20 @@ def _margins(r: dict) -> tuple[float | None, float | None]:
 
 def _f(x: Any) -> str:
     return "-" if x is None else f"{float(x):.4g}"
+
+
+def _check_roles(entry: dict, node: dict, loc: Any, built: Any) -> None:
+    """Each block an entry names has the outputs its role is read for (else a located error)."""
+    for role, needs in ROLE_OUTPUTS.items():
+        path = entry.get(role)
+        if not path:
+            continue
+        block = built.block(path)
+        have = {q.name for q in block.outputs}
+        missing = [n for n in needs if n not in have]
+        if missing:
+            raise loc.err(f"formation.{role}: block {path!r} ({type(block).__name__}) has no output {missing[0]!r}; "
+                          f"a follower's {role} must output {' and '.join(needs)} (read by the summary)", node, role)
 
 
 class FormationSection:
@@ -96,6 +112,7 @@ class FormationSection:
                     hint = "" if v not in groups else " (that is a subsystem; name the block inside it)"
                     raise loc.err(f"formation.{k}: no block {v!r}{hint}", e, k)
                 entry[k] = v
+            _check_roles(entry, e, loc, built)
             sensor = entry.get("sensor")
             if sensor:
                 sp = built.block(sensor).p
