@@ -151,7 +151,7 @@ class FormationSection:
         lines = [f"  {'follower':<10} {'rms_e1_ss':>10} {'rms_e1':>8} {'l_min':>7} {'l_max':>7} {'safe':>5} {'rms_tau':>8} {'tilt°':>6} {'sat s':>6}"]
         for name, m in followers.items():
             lines.append(f"  {name:<10} {m.get('rms_e1_ss', nan):>10.4f} {m.get('rms_e1', nan):>8.4f} "
-                         f"{m.get('l_min', nan):>7.3f} {m.get('l_max', nan):>7.3f} {str(m.get('safe')):>5} "
+                         f"{m.get('l_min', nan):>7.3f} {m.get('l_max', nan):>7.3f} {str(m.get('safe', '-')):>5} "
                          f"{m.get('rms_tau', nan):>8.4f} {m.get('max_tilt_deg', nan):>6.1f} {m.get('thrust_saturated_s', nan):>6.3f}")
         return lines
 

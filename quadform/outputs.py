@@ -1,8 +1,9 @@
 """Output paths of the CLI: checked before a run starts, written with one clear error.
 
-``check_file(path, option)`` / ``check_dir(path, option)`` make the missing parent folders and
-test that the target can be created there -- a probe file created and removed at once, so a
-failed check (or a run that fails later) leaves no file behind -- and raise ``OutputError``
+``check_file(path, option)`` / ``check_dir(path, option)`` test that the target can be created
+-- the missing folders are made and a probe file created, then all removed again, so a check
+leaves nothing behind whether it passes or not (the writers make their folders) -- and raise
+``OutputError``
 (exit 2, one line naming the option, the path and the OS error) for: a folder given as a file,
 a file used as a folder in the path, a read-only filesystem, a filesystem without free space,
 a device where a regular file is needed. ``write_text`` writes a small output (JSON, layout)
@@ -34,15 +35,27 @@ def _why(e: OSError) -> str:
     return e.strerror or str(e)
 
 
-def _parents(p: Path, option: str, shown: str) -> None:
-    """Make the missing folders above ``p``; a file standing where a folder is needed is named."""
+def _parents(p: Path, option: str, shown: str) -> list[Path]:
+    """Make the missing folders above ``p`` (returned, outermost first); a file standing where a
+    folder is needed is named."""
     for up in reversed(p.parents):
         if up.exists() and not up.is_dir():
             raise OutputError(f"{option} {shown}: {up} is a file, not a folder")
+    made = [up for up in reversed(p.parents) if not up.exists()]
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
+        _remove(made)
         raise OutputError(f"{option} {shown}: cannot create the folder {p.parent}: {_why(e)}") from None
+    return made
+
+
+def _remove(made: list[Path]) -> None:
+    for d in reversed(made):
+        try:
+            d.rmdir()
+        except OSError:
+            pass
 
 
 def _space(folder: Path, option: str, shown: str) -> None:
@@ -68,45 +81,54 @@ def check_file(path: str | os.PathLike[str], option: str, *, regular: bool = Tru
         if regular:
             raise OutputError(f"{option} {shown}: not a regular file ({_kind(p)}); give a file name")
         return p
-    _parents(p, option, shown)
+    made = _parents(p, option, shown)
     try:
         if p.exists():  # opened for writing without truncating it: the run will replace it
             os.close(os.open(p, os.O_WRONLY))
         else:
             os.close(os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
             os.unlink(p)
+        if not p.exists() or p.stat().st_size == 0:  # replacing a file frees its space
+            _space(p.parent, option, shown)
     except OSError as e:
         raise OutputError(f"{option} {shown}: cannot write: {_why(e)}") from None
-    if not p.exists() or p.stat().st_size == 0:  # replacing a file frees its space
-        _space(p.parent, option, shown)
+    finally:
+        _remove(made)
     return p
 
 
 def check_dir(path: str | os.PathLike[str], option: str) -> Path:
-    """Check that files can be written into the folder ``path`` (made if missing, with its parents)."""
+    """Check that files can be written into the folder ``path`` (which may not exist yet)."""
     p, shown = Path(path), os.fspath(path)
     if p.exists() and not p.is_dir():
         raise OutputError(f"{option} {shown}: is a file, expected a folder")
-    _parents(p, option, shown)
+    made = _parents(p, option, shown)
     try:
-        p.mkdir(exist_ok=True)
-    except OSError as e:
-        raise OutputError(f"{option} {shown}: cannot create the folder: {_why(e)}") from None
-    probe = p / f".quadform-probe-{os.getpid()}"
-    try:
-        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        os.unlink(probe)
-    except OSError as e:
-        raise OutputError(f"{option} {shown}: cannot write into the folder: {_why(e)}") from None
-    _space(p, option, shown)
+        if not p.exists():
+            try:
+                p.mkdir()
+            except OSError as e:
+                raise OutputError(f"{option} {shown}: cannot create the folder: {_why(e)}") from None
+            made.append(p)
+        probe = p / f".quadform-probe-{os.getpid()}"
+        try:
+            os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            os.unlink(probe)
+        except OSError as e:
+            raise OutputError(f"{option} {shown}: cannot write into the folder: {_why(e)}") from None
+        _space(p, option, shown)
+    finally:
+        _remove(made)
     return p
 
 
 def write_text(path: str | os.PathLike[str], text: str, what: str) -> None:
-    """Write ``text`` to ``path``; on failure remove what was written and raise ``WriteError``."""
+    """Write ``text`` to ``path`` (its folders made); on failure remove what was written and raise
+    ``WriteError``."""
     p = Path(path)
     regular = not p.exists() or p.is_file()
     try:
+        p.parent.mkdir(parents=True, exist_ok=True)
         with open(p, "w") as f:
             f.write(text)
     except OSError as e:

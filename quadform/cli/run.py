@@ -9,6 +9,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from ..errors import SimulationError
@@ -50,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
         check_file(args.out, "--out")
     if args.summary:
         check_file(args.summary, "--summary", regular=False)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     sinks: list[Any] = []
     if args.live:
         from ..mcaplog.live import LiveSink
