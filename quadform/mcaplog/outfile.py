@@ -30,7 +30,7 @@ class OutFile:
             view, done = memoryview(data), 0
             try:
                 while done < n:
-                    done += os.pwrite(self._fd, view[done:], self._pos + done)
+                    done += _pwrite(self._fd, view[done:], self._pos + done)
             except OSError as e:
                 self.error = e
         self._pos += n
@@ -56,3 +56,11 @@ class OutFile:
             except OSError as e:
                 if self.error is None:
                     self.error = e
+
+
+def _lseek_write(fd: int, data: memoryview, pos: int) -> int:
+    os.lseek(fd, pos, os.SEEK_SET)
+    return os.write(fd, data)
+
+
+_pwrite = getattr(os, "pwrite", _lseek_write)  # no pwrite on Windows

@@ -103,7 +103,12 @@ class McapSink:
         except OSError as e:
             pub.close()
             raise McapLogError(f"McapSink: cannot create {self.path}: {e.strerror or e}") from None
-        self._writer = foxglove.open_mcap(self._file, context=ctx, writer_options=options)
+        try:
+            self._writer = foxglove.open_mcap(self._file, context=ctx, writer_options=options)
+        except BaseException:
+            self._file.close()
+            pub.close()
+            raise
         self._ctx, self._pub, self.closed, self.reported = ctx, pub, False, False
         name = md.scenario_name(meta, self._scenario_name)
         recs = md.open_records(meta, [dict(signal_record(s), topic=topic_of(s.block)) for s in pub.selected], name,
