@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     if args.summary:
         text = summary_json(log)
         if text is None:
-            why = "the run was killed" if log.truncated else "the run stored none"
+            why = "the log was cut short: the run was killed or its disk was full" if log.truncated else "the run stored none"
             return _error(f"{args.log}: no summary in the log ({why})")
         print(text)
     else:

@@ -117,12 +117,12 @@ def read_mcap(path: str | os.PathLike[str], *, allow_truncated: bool = False) ->
     if md.RUN not in st.metadata and not st.data:
         raise McapLogError(f"{path}: not a quadform log (no '{md.RUN}' metadata and no block channels)")
     if truncated and not allow_truncated:
-        raise TruncatedLogError(f"{path}: the file is truncated (not finished by its writer, e.g. the run was killed); "
+        raise TruncatedLogError(f"{path}: the file is truncated (not finished by its writer, e.g. the run was killed or its disk was full); "
                                 "read its complete chunks with quadform.mcaplog.load_truncated(path)")
     result, rows_note = _assemble(path, st, truncated)
     note = ""
     if truncated:
-        note = (f"{os.path.basename(path)} is truncated (its writer did not finish it, e.g. the run was killed): "
+        note = (f"{os.path.basename(path)} is truncated (its writer did not finish it, e.g. the run was killed or its disk was full): "
                 f"read {st.chunks} complete chunk(s), {rows_note}; anything later is lost")
     log = McapLog(path, result, st.metadata, st.attachments, {st.channels[c].topic: st.topics[c] for c in st.channels},
                   st.library, st.chunks, truncated, note)

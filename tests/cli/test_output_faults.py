@@ -134,6 +134,8 @@ def test_disk_full_during_run_stops_it_with_the_summary_and_keeps_the_chunks(mou
     # and a third-party reader reads the same messages up to the torn chunk
     n, last = mcap_messages(out)
     assert n > 1000 and abs(last / 1e9 - log.result.t[-1]) < 0.05
+    one_error(cli("replay", out, "--summary"), 2, f"{out}: no summary in the log (the log was cut short: the run was killed "
+                                               "or its disk was full)")
 
 
 def test_disk_full_when_the_log_is_finished_fails_the_run(mounts, tmp_path):
