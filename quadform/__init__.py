@@ -9,7 +9,6 @@ from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioEr
 from .params import Param
 from .ports import Port
 from .result import Result
-from .simulator import Simulator, SolverOptions
 
 __all__ = [
     "Block", "CoSimBlock", "Diagram", "BuiltDiagram", "Param", "Port", "Result", "Simulator",
@@ -23,4 +22,8 @@ def __getattr__(name: str):  # lazy: keep `import quadform` light
         from . import scenario
 
         return getattr(scenario, name)
+    if name in ("Simulator", "SolverOptions"):  # the engine (compiled path, events, integrators)
+        from . import simulator
+
+        return getattr(simulator, name)
     raise AttributeError(name)

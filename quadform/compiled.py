@@ -578,7 +578,6 @@ def load(plan: Plan) -> tuple[Callable, Path, str]:
         fn = _loaded.get(key)
         if fn is not None:
             return fn, cache_dir() / f"qf_{key}.py", key
-        _register_jitables()
         d = cache_dir()
         d.mkdir(parents=True, exist_ok=True)
         path = d / f"qf_{key}.py"
@@ -596,6 +595,71 @@ def load(plan: Plan) -> tuple[Callable, Path, str]:
         fn = module.chunk
         _loaded[key] = fn
         return fn, path, key
+
+
+def fast_load(fn: Any, args: tuple) -> bool:
+    """Load the machine code numba cached for ``fn(*args)`` without numba's full initialisation.
+
+    A numba dispatcher loading from its disk cache first refreshes its target context
+    (``BaseContext.refresh``: imports and installs every typing and lowering registry of numba,
+    about 0.3 s of a fresh process, needed to *compile*, not to run cached code). This looks up
+    the cached overload itself (``FunctionCache._load_overload``, what ``Dispatcher.compile``
+    calls after the refresh) with only the runtime the code needs (NRT), and adds it to ``fn``.
+    True if ``fn`` now has the overload; False on a cache miss or if numba's internals differ
+    from those known here -- the ordinary call then compiles or loads as usual.
+    """
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+        from numba.core.runtime import rtsys
+
+        sig = tuple(fn.typeof_pyval(a) for a in args)
+        with global_compiler_lock:
+            if sig in fn.overloads:
+                return True
+            cache, ctx = fn._cache, fn.targetctx
+            if not getattr(cache, "_enabled", False):
+                return False
+            rtsys.initialize(ctx)
+            cres = cache._load_overload(sig, ctx)
+            _preload_blas()
+            if cres is None or cres.objectmode:
+                return False
+            ctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+            fn.add_overload(cres)
+            return True
+    except Exception:  # noqa: BLE001 - an optimisation only: the ordinary path follows
+        return False
+
+
+def _preload_blas() -> None:
+    """Import ``scipy.linalg.cython_blas`` without ``scipy.linalg`` (unless that is imported).
+
+    numba's ``np.dot`` looks BLAS up in that extension module on its first call, and importing
+    it the usual way runs ``scipy/linalg/__init__.py`` first: all of scipy.linalg, about 0.2 s,
+    of which the module itself needs nothing. Imported here under a bare stand-in for its
+    package, which is then removed (a later ``import scipy.linalg`` imports the real package;
+    the extension module stays in ``sys.modules``, where numba and ``from scipy.linalg import
+    cython_blas`` find it). Any failure leaves the usual import to numba.
+    """
+    name = "scipy.linalg"
+    if name in sys.modules or f"{name}.cython_blas" in sys.modules:
+        return
+    try:
+        import types
+
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.submodule_search_locations:
+            return
+        stub = types.ModuleType(name)
+        stub.__path__ = list(spec.submodule_search_locations)
+        sys.modules[name] = stub
+        try:
+            importlib.import_module(f"{name}.cython_blas")
+        finally:
+            if sys.modules.get(name) is stub:
+                del sys.modules[name]
+    except Exception:  # noqa: BLE001 - an optimisation only
+        pass
 
 
 # -- running --------------------------------------------------------------------------------
@@ -625,14 +689,21 @@ class CompiledRun:
         else:
             self.Z, self.Zp = np.zeros(0), np.zeros(0)
         self.ev = np.array([-1, 0], dtype=np.int64)
+        self.fast_load = fast_load(self.fn, self._args(0, 0))
+        if not self.fast_load:
+            with _lock:
+                _register_jitables()  # what numba needs to compile the kernels' helpers
         self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing
         self.load_time = _time.perf_counter() - t0
 
-    def _call(self, k0: int, k1: int, n: int | None = None) -> None:
+    def _args(self, k0: int, k1: int, n: int | None = None) -> tuple:
         sim, opt = self.sim, self.sim.opt
-        self.fn(k0, k1, opt.n_steps if n is None else n, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X,
+        return (k0, k1, opt.n_steps if n is None else n, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X,
                 sim.Xe, sim.XD, sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info,
                 self.Z, self.Zp, self.ev, self.P)
+
+    def _call(self, k0: int, k1: int, n: int | None = None) -> None:
+        self.fn(*self._args(k0, k1, n))
 
     def run(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
         sim, opt = self.sim, self.sim.opt

@@ -88,7 +88,11 @@ def refresh() -> None:
 
 
 def _installed_refs(group: str) -> dict[str, Ref]:
-    """The installed entry points of ``group``, read once per ``sys.path`` (a scan costs ~20 ms)."""
+    """The installed entry points of ``group``, read once per ``sys.path`` (a scan costs ~10 ms).
+
+    A distribution's name is read once, from its ``.dist-info`` folder's name where it has one
+    (``_normalized_name``): parsing its metadata costs ~1 ms per entry point, and more on first use.
+    """
     global _installed
     key = tuple(sys.path)
     if _installed is None or _installed[0] != key:
@@ -96,9 +100,12 @@ def _installed_refs(group: str) -> dict[str, Ref]:
     refs = _installed[1]
     if group not in refs:
         refs[group] = {}
+        dist_names: dict[int, str] = {}
         for ep in sorted(entry_points(group=group), key=lambda e: e.name):
-            dist = getattr(getattr(ep, "dist", None), "name", "") or ""
-            refs[group].setdefault(ep.name, Ref(group, ep.name, ep.value, dist))
+            dist = getattr(ep, "dist", None)
+            if id(dist) not in dist_names:
+                dist_names[id(dist)] = getattr(dist, "_normalized_name", None) or getattr(dist, "name", "") or ""
+            refs[group].setdefault(ep.name, Ref(group, ep.name, ep.value, dist_names[id(dist)]))
     return refs[group]
 
 

@@ -79,6 +79,26 @@ def _version() -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``quadform`` with ``argv`` (default: the command line); returns the exit code."""
+    code = _main(argv)
+    if argv is None:  # the command line: the process ends now
+        _before_exit()
+    return code
+
+
+def _before_exit() -> None:
+    """Let the interpreter's shutdown skip its cyclic garbage collections.
+
+    After a run the process holds some 10^5 objects (numpy, numba, llvmlite, scipy); the
+    collections of the shutdown visit them all, about 0.1 s of CPU time. ``gc.freeze`` moves
+    them out of the collector's reach; files and sinks are closed by then (standard streams
+    are flushed by the shutdown as usual).
+    """
+    import gc
+
+    gc.freeze()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.verb_run(args) or 0)

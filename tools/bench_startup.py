@@ -1,0 +1,108 @@
+"""Start-up cost of a fresh process with a warm cache (issue 14): ``quadform run paper_iv_a``.
+
+    python tools/bench_startup.py [--repeats 5] [--scenario paper_iv_a]
+
+1. Whole commands, each in ``--repeats`` fresh processes (medians of wall and CPU time, the CPU
+   time being the one less disturbed by other load on the machine): ``python -c pass`` (the
+   interpreter alone), ``import quadform``, ``quadform run SCENARIO --quiet``.
+2. Where the time of ``quadform run`` goes: a fresh process that runs the verb's steps one by
+   one and times each (medians over the repeats); *exit* is the interpreter's shutdown, the
+   rest of the parent's wall time after the child's last mark.
+
+The cache (``$QUADFORM_CACHE``) is warmed by one run first. Bytecode caching is left as the
+environment has it (``PYTHONDONTWRITEBYTECODE`` set: every module compiled from source, not what
+an installed package does -- the figures say which). No assertions: a measurement only.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+#: the child: the steps of ``quadform run SCENARIO --quiet`` (quadform/cli/run.py), timed
+CHILD = r"""
+import sys, time, json
+marks = [("start", time.perf_counter(), time.process_time())]
+def mark(name):
+    marks.append((name, time.perf_counter(), time.process_time()))
+import numpy; mark("import numpy")
+import quadform; mark("import quadform")
+from quadform import cli; mark("import quadform.cli")
+args = cli.build_parser().parse_args(["run", sys.argv[1], "--quiet"]); mark("argument parser (verbs)")
+from quadform.scenario import load_scenario, summarize
+sc = load_scenario(args.scenario); mark("load scenario (YAML, plugins, blocks)")
+import numba; mark("import numba")
+from quadform import compiled
+init = compiled.CompiledRun.__init__
+def timed_init(self, sim):
+    mark("run: before the compiled run"); init(self, sim); mark("compiled function (numba cache load)")
+compiled.CompiledRun.__init__ = timed_init
+res = sc.simulator().run(sc.meta, summarize=summarize(sc)); mark("run, summary")
+print(json.dumps({"marks": marks, "engine": res.meta["engine"]}))
+import gc; gc.freeze()  # as quadform.cli.main does before the shutdown
+sys.stdout.flush()
+"""
+
+
+def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, float, str]:
+    """(wall s, CPU s of the child, stdout) of one fresh process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, out
+
+
+def quadform_command() -> list[str]:
+    exe = os.path.join(os.path.dirname(sys.executable), "quadform")
+    return [exe] if os.path.exists(exe) else [sys.executable, "-m", "quadform.cli"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--scenario", default="paper_iv_a")
+    args = ap.parse_args()
+    env = dict(os.environ)
+    run_cmd = [*quadform_command(), "run", args.scenario, "--quiet"]
+    subprocess.run(run_cmd, env=env, check=True)  # warm the cache
+    print(f"# fresh processes, warm cache, medians of {args.repeats}; PYTHONDONTWRITEBYTECODE="
+          f"{env.get('PYTHONDONTWRITEBYTECODE', '(unset)')}, load average {os.getloadavg()[0]:.2f}")
+    commands = {"python -c pass": [sys.executable, "-c", "pass"],
+                "python -c 'import quadform'": [sys.executable, "-c", "import quadform"],
+                f"quadform run {args.scenario} --quiet": run_cmd}
+    print(f"{'command':<40} {'wall ms':>9} {'CPU ms':>9}")
+    for name, cmd in commands.items():
+        runs = [timed(cmd, env)[:2] for _ in range(args.repeats)]
+        print(f"{name:<40} {statistics.median(w for w, _ in runs) * 1e3:>9.0f} {statistics.median(c for _, c in runs) * 1e3:>9.0f}")
+    phases: dict[str, list[tuple[float, float]]] = {}
+    info = {}
+    for _ in range(args.repeats):
+        wall, cpu, out = timed([sys.executable, "-c", CHILD, args.scenario], env)
+        info = json.loads(out.strip().splitlines()[-1])
+        marks = info["marks"]
+        prev = marks[0]
+        for name, t, c in marks[1:]:
+            phases.setdefault(name, []).append((t - prev[1], c - prev[2]))
+            prev = (name, t, c)
+        # the child's own clock starts after the interpreter started: both ends go to "startup, exit"
+        phases.setdefault("interpreter start-up and exit", []).append((wall - (prev[1] - marks[0][1]), cpu - (prev[2] - marks[0][2])))
+    print(f"\n# where `quadform run {args.scenario} --quiet` spends its time (engine {info.get('engine')})")
+    print(f"{'phase':<40} {'wall ms':>9} {'CPU ms':>9}")
+    total_w = total_c = 0.0
+    for name, vals in phases.items():
+        w, c = statistics.median(v[0] for v in vals), statistics.median(v[1] for v in vals)
+        total_w, total_c = total_w + w, total_c + c
+        print(f"{name:<40} {w * 1e3:>9.0f} {c * 1e3:>9.0f}")
+    print(f"{'sum of the medians':<40} {total_w * 1e3:>9.0f} {total_c * 1e3:>9.0f}")
+
+
+if __name__ == "__main__":
+    main()
