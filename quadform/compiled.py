@@ -1,9 +1,12 @@
 """The compiled fast path: the whole fixed-step loop of a diagram generated as one numba function.
 
-When every block of a diagram provides a ``Kernel`` (``Block.kernel()``, see
-``quadform.kernel``) and the solver is ``rk4``, ``Simulator.run`` hands the run to this module
-(``solver: {engine: auto}``, the default; ``engine: python`` forces the interpreted path,
-``engine: compiled`` makes a diagram that cannot compile an error). What happens:
+When a block of a diagram provides a ``Kernel`` (``Block.kernel()``, see ``quadform.kernel``)
+and the solver is ``rk4``, ``Simulator.run`` hands the run to this module (``solver: {engine:
+auto}``, the default; ``engine: python`` forces the interpreted path, ``engine: compiled`` makes
+a diagram that cannot compile an error). Blocks without a (complete) kernel -- a user's own
+Python block -- are called from the generated loop (``PyCalls``: a C callback into their Python
+methods, on the same buffers, as the Python path calls them), the rest runs compiled; the run's
+``meta["engine_python_blocks"]`` names them. What happens:
 
 1. **Plan.** Every block gets fixed slices of the engine's buffers: its inputs are views of the
    signal buffer ``S`` (a float for a scalar port), its outputs views of ``S``, its state a view
@@ -58,9 +61,9 @@ The driver knows the simulator only through its public stepping API (``initializ
 ``quadform.integrators``) and its buffer layout (``Target`` below); this module does not import
 ``quadform.simulator``.
 
-Known limits: blocks without kernels (a co-simulation block without one included) make the
-whole run use the Python path (recorded as ``meta["engine"] = "python"`` with ``meta["engine_reason"]``);
-``solve_ivp`` and runs with a boundary hook (``Integrator.on_boundary``) run in Python. If Python
+Known limits: a diagram without any kernel, ``solve_ivp`` and runs with a boundary hook
+(``Integrator.on_boundary``) run in Python (``meta["engine"] = "python"``, ``meta["engine_reason"]``);
+a Python call from the loop costs about 1 us on top of the block's own method. If Python
 raises in stage 0 of a step without any non-finite value reaching the state or a signal, the
 compiled path can log that step's row where Python does not. With co-simulation blocks the
 previous step is not replayed after a non-finite value (their doStep cannot be repeated): the
@@ -85,7 +88,7 @@ from .block import Block, CoSimBlock
 from .diagram import BuiltDiagram
 from .errors import SimulationError, Terminated
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
-from .kernel import JITABLE, TERMINATE, Kernel, check_kernel
+from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -93,8 +96,12 @@ from .sampled import SampledBlock
 CHUNK_SECONDS = 0.5
 #: status of the chunk (info[0]): an event at grid point info[1] (``quadform.events``)
 EVENT = -3
+#: status of a Python call from the loop (``PyCalls``) whose method raised (kept in ``PyCalls.error``)
+PY_FAILED = 1
+#: what a Python call from the loop does (its argument ``what``; info[5] of a failure)
+PY_WHAT = ("output", "derivatives", "update", "", "indicators", "step_completed")
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 7
+GENERATOR_VERSION = 8
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -165,6 +172,7 @@ class _Slot:
     fused_in_eval: bool = True  # a fused kernel's dx taken from its eval call
     n_states: int = 0
     sample_time: float = 0.0
+    py: str = ""  # why the block runs as Python calls from the loop ("": it has a kernel)
 
 
 def kernel_of(block: Block, path: str | None = None) -> tuple[Kernel | None, str, str | None]:
@@ -210,11 +218,19 @@ def why_not(sim: Target) -> str | None:
         return f"solver method {sim.opt.method!r} runs in Python (the compiled path is fixed-step, rk4, only)"
     if integ.on_boundary is not None:
         return "a boundary hook (Integrator.on_boundary) runs in Python"
+    if all(kernel_of(b, path)[2] is not None for path, b in sim.diagram.blocks):
+        return "no block has a kernel (nothing to compile)"
+    return numba_available()
+
+
+def python_blocks(sim: Target) -> dict[str, str]:
+    """The blocks of a compiled run that run as Python calls from the loop: path -> why."""
+    out = {}
     for path, b in sim.diagram.blocks:
         _, _, reason = kernel_of(b, path)
         if reason is not None:
-            return f"block {path!r} ({type(b).__name__}) {reason}"
-    return numba_available()
+            out[path] = f"{type(b).__name__} {reason}"
+    return out
 
 
 class Plan:
@@ -241,8 +257,10 @@ class Plan:
         order = {path: i for i, (path, _) in enumerate(sim.diagram.blocks)}
         for i, s in enumerate(sim.slots):
             k, kind, reason = kernel_of(s.block, s.path)
-            assert k is not None, reason
-            slot = _Slot(i, s.path, s.block, k, kind, period=s.period, n_states=s.block.n_states)
+            if k is None or reason is not None:  # a Python call from the loop (PyCalls)
+                k = Kernel(params=())
+                kind = "sampled" if isinstance(s.block, SampledBlock) else s.kind
+            slot = _Slot(i, s.path, s.block, k, kind, period=s.period, n_states=s.block.n_states, py=reason or "")
             for q in s.block.inputs:
                 src = sim.diagram.drivers[f"{s.path}.{q.name}"]
                 sl = offsets[src]
@@ -273,6 +291,8 @@ class Plan:
         P = lambda s: f"P{s.index}"  # noqa: E731
 
         def call(s: _Slot, what: str, x: str, outs: Sequence[str], tvar: str = "ts") -> str:
+            if s.py:  # the block's Python method, called back (PyCalls)
+                return f"ccall(pycb, ({s.index}, {PY_WHAT.index(what)}, {tvar}))  # Python"
             args = [tvar, x, *s.ins, P(s), *outs]
             return f"{kern_names[(s.index, what)]}({', '.join(args)})"
 
@@ -282,9 +302,11 @@ class Plan:
                     f"{ind}    return"]
 
         bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P"
-        head = ["import math", "import numpy as np", "import numba", "from quadform.borrow import borrowed", "",
+        head = ["import math", "import numpy as np", "import numba", "from quadform.borrow import borrowed",
+                "from quadform.ccall import ccall", "",
                 "", "@numba.njit(cache=True, error_model='numpy', nogil=True)",
-                f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}):",
+                f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}, pycb):",
+                "    # pycb: the address of the Python calls of the blocks without kernels (quadform.compiled.PyCalls)",
                 f"    # generated by quadform.compiled: one {self.tableau.name} run of a fixed diagram (do not edit)",
                 f"    {bufs} = borrowed(({bufs}))  # no reference counting (quadform.borrow)"]
         L += head
@@ -293,6 +315,8 @@ class Plan:
         L += self.view_lines
         scratch: list[str] = []
         for s in self.slots:
+            if s.py:
+                continue
             if s.kernel.fused:
                 if s.kind == "continuous" and s.n_states and s.fused_in_eval:
                     pass
@@ -325,7 +349,7 @@ class Plan:
                 if s.kernel.fused:
                     outs.append(s.d if (s.n_states and s.fused_in_eval) else f"dxs{s.index}")
                 repeat = [st for st in range(1, tab.stages) if tab.c[st] == tab.c[st - 1]]
-                if not s.block.inputs and not s.n_states and not s.kernel.fused and repeat:
+                if not s.block.inputs and not s.n_states and not s.kernel.fused and repeat and not s.py:
                     # a pure function of t (a source): a stage at the time of the stage before it
                     # (RK4's third) finds its values already there (nothing else writes them)
                     L.append(f"{I}if {' and '.join(f'st != {st}' for st in repeat)}:")
@@ -374,7 +398,7 @@ class Plan:
         for s in self.slots:
             if s.kind != "continuous" or not s.n_states:
                 continue
-            if s.kernel.fused:
+            if s.kernel.fused:  # (never a Python block's)
                 if s.fused_in_eval:
                     continue
                 outs = [f"ys{s.index}_{j}" for j in range(len(s.outs))] + [s.d]
@@ -384,12 +408,22 @@ class Plan:
                 L.append(f"{I}st_ = {call(s, 'derivatives', s.x, [s.d])}  # {s.path}")
                 L += fail(I, s, 1)
         L += [f"{I}for i in range(nx):", f"{I}    K[st, i] = D[i]"]
-        held = [s for s in self.slots if (s.kind in ("discrete", "sampled") and s.n_states) or s.kind == "cosim"]
+        held = [s for s in self.slots if (s.kind in ("discrete", "sampled") and s.n_states) or s.kind == "cosim"
+                or (s.py and s.kind != "continuous")]  # a Python block's update is called as in Python
         if held:
             L.append(f"{I}if st == 0:  # -- discrete updates and co-simulation steps at the hits")
             for s in held:
                 J = I + "        "
                 L.append(f"{I}    if k % {s.period} == 0:  # {s.path}")
+                if s.py:  # update / do_step in Python; TERMINATE: the block asks to end the run
+                    L += [f"{J}st_ = {call(s, 'update', s.x, [])}",
+                          f"{J}if st_ == {TERMINATE}:",
+                          f"{J}    if term_ < 0:",
+                          f"{J}        term_ = {s.index}"]
+                    L += [f"{J}elif st_ != 0:",
+                          f"{J}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = 2",
+                          f"{J}    return"]
+                    continue
                 if s.kind == "cosim":
                     args = ["ts", f"{s.period} * h", *s.ins, P(s)]
                     L += [f"{J}st_ = {kern_names[(s.index, 'do_step')]}({', '.join(args)})",
@@ -428,8 +462,8 @@ class Plan:
         step_completed kernel, in order; one asking for an event returns (info[6] = 2, info[7]:
         its position). ``ev[1]``: the checks at k0 were made by Python (skip them).
         """
-        ind = [s for s in self.slots if s.kernel.indicators is not None and s.block.n_indicators]
-        stp = [s for s in self.slots if s.kernel.step_completed is not None and s.block.needs_step_completed]
+        ind = [s for s in self.slots if (s.py or s.kernel.indicators is not None) and s.block.n_indicators]
+        stp = [s for s in self.slots if (s.py or s.kernel.step_completed is not None) and s.block.needs_step_completed]
         if not ind and not stp and not any(s.block.has_events for s in self.slots):
             return []
         events = self.sim.events
@@ -541,9 +575,9 @@ def _register_jitables() -> None:
 
 def _module_sources(plan: Plan) -> list[str]:
     """Source files whose change must invalidate the cache: every module with kernels or helpers."""
-    from . import borrow
+    from . import borrow, ccall
 
-    files: set[str] = {borrow.__file__}
+    files: set[str] = {borrow.__file__, ccall.__file__}
     for fn in [*JITABLE, *[v for v in plan.kernel_globals.values() if callable(v)]]:
         files.update(getattr(fn, "__quadform_sources__", ()))  # generated kernels name their generator
         try:
@@ -663,6 +697,102 @@ def _preload_blas() -> None:
 
 
 # -- running --------------------------------------------------------------------------------
+class PyCalls:
+    """The blocks without kernels, called from the compiled loop: one C callback into Python.
+
+    The loop calls ``ccall(pycb, (index, what, t))`` (``quadform.ccall``; ``pycb`` is the address
+    of a ctypes callback) where it would call a kernel; ``what`` indexes ``PY_WHAT``. The
+    callback runs the block's Python method exactly as the Python path does
+    (``Simulator._outputs`` / ``derivatives`` / ``advance_held``, ``EventEngine``) on the same
+    buffers (the loop works in the simulator's ``S``, ``Xe``, ``XD`` and the run's ``D``, ``Z``), and
+    returns 0, ``TERMINATE`` (the block's update / do_step raised ``Terminated``, kept in
+    ``terminated``), ``EVENT_REQUESTED`` (step_completed), or ``PY_FAILED`` with the exception in
+    ``error`` (raised by the driver as the Python path would raise it, KeyboardInterrupt
+    included) -- an exception never crosses the C boundary.
+    """
+
+    def __init__(self, run: CompiledRun) -> None:
+        import ctypes
+
+        sim = run.sim
+        self.error: tuple[int, int, float, BaseException] | None = None
+        self.terminated: dict[int, Terminated] = {}
+        self.calls: dict[int, Callable[[float], int]] = {}
+        for s in run.plan.slots:
+            if s.py:
+                self._bind(sim, sim.slots[s.index], s.kind, run)
+        proto = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_int64, ctypes.c_int64, ctypes.c_double)
+        self._callback = proto(self._call)  # kept alive as long as the run
+        self.address = ctypes.cast(self._callback, ctypes.c_void_p).value or 0
+
+    def _call(self, index: int, what: int, t: float) -> int:
+        try:
+            return self.calls[index * 8 + what](t)
+        except BaseException as e:  # noqa: BLE001 - handed to the driver, never to C
+            self.error = (index, what, t, e)
+            return PY_FAILED
+
+    def _bind(self, sim: Any, slot: Any, kind: str, run: CompiledRun) -> None:
+        b, xv, u, outs, i = slot.block, slot.x_view, slot.u, slot.out, slot.index
+        S, D, xs = sim.S, run.D, slot.xs
+
+        def output(t: float) -> int:
+            y = b.output(t, xv, u, b.p)
+            for sl, v in zip(outs, y):
+                S[sl] = v
+            return 0
+
+        def derivatives(t: float) -> int:
+            D[xs] = b.derivatives(t, xv, u, b.p)
+            return 0
+
+        def update(t: float) -> int:
+            try:
+                if kind == "cosim":
+                    b.do_step(t, slot.period * sim.opt.dt, u)
+                else:
+                    xv[:] = b.update(t, xv, u, b.p)
+            except Terminated as e:
+                self.terminated[i] = e
+                return TERMINATE
+            return 0
+
+        def step_completed(t: float) -> int:
+            return EVENT_REQUESTED if b.step_completed(t, xv, u, b.p) else 0
+
+        calls: dict[str, Callable[[float], int]] = {"output": output, "derivatives": derivatives, "update": update,
+                                                    "step_completed": step_completed}
+        if run.events is not None and i in run.events.z_slices:
+            Z, zs = run.events.Z, run.events.z_slices[i]
+
+            def indicators(t: float) -> int:
+                Z[zs] = b.indicators(t, xv, u, b.p)
+                return 0
+
+            calls["indicators"] = indicators
+        for name, fn in calls.items():
+            self.calls[i * 8 + PY_WHAT.index(name)] = fn
+
+    def failure(self, sim: Any) -> SimulationError | Terminated | BaseException:
+        """The error of the failed Python call, as the Python path raises it."""
+        assert self.error is not None
+        index, what, t, e = self.error
+        self.error = None
+        if not isinstance(e, Exception):  # KeyboardInterrupt, SystemExit
+            return e
+        if isinstance(e, Terminated) and PY_WHAT[what] == "step_completed":
+            return e  # as quadform.events passes it on
+        return sim.block_failure(sim.slots[index], PY_WHAT[what], t, e)
+
+    def termination(self, sim: Any, t: float) -> Terminated | None:
+        """The earliest termination request of the Python blocks' updates in the step just done."""
+        req = None
+        for index, e in sorted(self.terminated.items()):
+            req = earliest(req, sim.block_failure(sim.slots[index], "update", t, e))
+        self.terminated.clear()
+        return req
+
+
 class CompiledRun:
     """One run of a simulator (a ``Target``) through the compiled function."""
 
@@ -689,6 +819,7 @@ class CompiledRun:
         else:
             self.Z, self.Zp = np.zeros(0), np.zeros(0)
         self.ev = np.array([-1, 0], dtype=np.int64)
+        self.py = PyCalls(self)
         self.fast_load = fast_load(self.fn, self._args(0, 0))
         if not self.fast_load:
             with _lock:
@@ -700,7 +831,7 @@ class CompiledRun:
         sim, opt = self.sim, self.sim.opt
         return (k0, k1, opt.n_steps if n is None else n, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X,
                 sim.Xe, sim.XD, sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info,
-                self.Z, self.Zp, self.ev, self.P)
+                self.Z, self.Zp, self.ev, self.P, self.py.address)
 
     def _call(self, k0: int, k1: int, n: int | None = None) -> None:
         self.fn(*self._args(k0, k1, n))
@@ -720,6 +851,8 @@ class CompiledRun:
                 ev[0] = _event_step(events.next_time(), opt.t_start, h)
             try:
                 self._call(k, k1, n_end)
+                if self.py.error is not None and not isinstance(self.py.error[3], Exception):
+                    raise self.py.failure(sim)  # a KeyboardInterrupt during a Python call
             except KeyboardInterrupt:
                 self._deliver(sinks, LOG, LOGT, int(info[4]))
                 sim.time = opt.t_start + k * h
@@ -757,7 +890,9 @@ class CompiledRun:
         sim, opt = self.sim, self.sim.opt
         t = opt.t_start + k * opt.dt
         sim.time = t
-        req = sim.replay(index, "update", t)  # the block raises what its kernel recorded
+        py = self.py.termination(sim, t)
+        req = py if self.plan.slots[index].py else sim.replay(index, "update", t)  # the block raises what its kernel recorded
+        req = earliest(req, py) if isinstance(req, Terminated) else req
         if not isinstance(req, Terminated):
             slot = sim.slots[index]
             raise req or SimulationError(f"block {slot.path!r} ({type(slot.block).__name__}): its compiled kernel asked to "
@@ -784,6 +919,8 @@ class CompiledRun:
         status, k, st, index, what = (int(v) for v in (info[0], info[1], info[2], info[3], info[5]))
         t = opt.t_start + k * h
         sim.time = t
+        if status != -1 and self.plan.slots[index].py and self.py.error is not None:  # a Python call raised
+            return self.py.failure(sim), 0  # type: ignore[return-value]
         if status != -1:  # a kernel's status (-1: a non-finite value)
             ts = self.plan.tableau.stage_time(t, h, st)
             slot = sim.slots[index]

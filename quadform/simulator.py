@@ -43,7 +43,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .block import Block, CoSimBlock
-from .compiled import CompiledRun, why_not
+from .compiled import CompiledRun, python_blocks, why_not
 from .diagram import BuiltDiagram
 from .errors import ParamError, QuadformError, SimulationError, Terminated
 from .events import EventEngine
@@ -366,6 +366,8 @@ class Simulator:
             run_meta["engine_reason"] = reason
         if compiled is not None:
             run_meta["engine_cache"] = str(compiled.path)
+            if any(s.py for s in compiled.plan.slots):  # blocks without kernels, called from the loop
+                run_meta["engine_python_blocks"] = python_blocks(self)
         if self.events is not None and isinstance(self.integrator, FixedStep):
             run_meta["events"] = self.events.summary()
         result = recorder.result(self.diagram.aliases, run_meta, wall)

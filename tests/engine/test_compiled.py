@@ -192,17 +192,25 @@ def hover_with_user_block() -> Diagram:
     return d
 
 
-def test_user_block_without_kernel_falls_back_to_python():
+def test_user_block_without_kernel_runs_as_a_python_call_from_the_compiled_loop():
+    """(tests/engine/test_mixed.py compares such runs with the Python path bit for bit.)"""
     built = hover_with_user_block().build()
     sim = Simulator(built, SolverOptions(t_stop=0.2, dt=1e-3))
-    assert "block 'g' (PlainGain) has no kernel" in why_not(sim)
+    assert why_not(sim) is None
     res = sim.run()
-    assert res.meta["engine"] == "python" and "PlainGain" in res.meta["engine_reason"]
+    assert res.meta["engine"] == "compiled" and res.meta["engine_python_blocks"] == {"g": "PlainGain has no kernel"}
     ref = quadform.run(HOVER, ["time.stop=0.2", "log.every=0.001"])
     assert ref.meta["engine"] == "compiled"
     np.testing.assert_allclose(res["plant.p"], ref["plant.p"], atol=TOL)  # k = 1: the same loop
-    with pytest.raises(ParamError, match="engine 'compiled' requested but block 'g'"):
-        Simulator(built, SolverOptions(t_stop=0.2, dt=1e-3, engine="compiled")).run()
+    with pytest.raises(ParamError, match="engine 'compiled' requested but no block has a kernel"):
+        from quadform.stdblocks import Gain, StateSpace
+
+        d = Diagram("no_kernel")
+        d.add(StateSpace("sys", A=[[0.0]], B=[[1.0]], C=[[1.0]], x0=[1.0]))
+        d.add(Gain("g", k=[[-1.0]], size=1))
+        d.connect("sys.y", "g.u")
+        d.connect("g.y", "sys.u")
+        Simulator(d.build(), SolverOptions(t_stop=0.2, dt=1e-3, engine="compiled")).run()
 
 
 def test_engine_option_in_yaml():

@@ -147,9 +147,10 @@ def test_solve_ivp_ends_where_the_fixed_step_run_does():
     assert r.meta["outcome"] == "terminated" and np.array_equal(r.t, f.t)
 
 
-def test_a_request_from_output_ends_the_run_at_the_last_logged_row():
-    r = run(diagram(StopInOutput("stop")))
-    assert r.meta["engine"] == "python" and r.meta["outcome"] == "terminated"
+@pytest.mark.parametrize("engine", ["auto", "python"])  # auto: StopInOutput (no kernel) called from the compiled loop
+def test_a_request_from_output_ends_the_run_at_the_last_logged_row(engine):
+    r = run(diagram(StopInOutput("stop")), engine=engine)
+    assert r.meta["engine"] == ("compiled" if engine == "auto" else "python") and r.meta["outcome"] == "terminated"
     assert r["ramp.y"][-1] < 0.3 and r.t[-1] + DT >= 0.3 - 1e-12  # the row that asked is not logged
     assert r.meta["t_end"] == r.t[-1] and r.meta["terminate_time"] == pytest.approx(r.t[-1] + DT, abs=1e-15)
 

@@ -50,8 +50,7 @@ def test_batched_vehicle_j_is_the_single_vehicle(engine):
     res = quadform.run(SWARM, [f"swarm.n={n}", f"time.stop={stop}", "log.every=0.01", f"solver.engine={engine}"])
     assert res.meta["engine"] == engine
     for j in range(n):
-        ref = Simulator(single_follower(j, n).build(), SolverOptions(t_stop=stop, dt=1e-3, log_every=10)).run()
-        assert ref.meta["engine"] == "python"  # Sum has no kernel
+        ref = Simulator(single_follower(j, n).build(), SolverOptions(t_stop=stop, dt=1e-3, log_every=10, engine="python")).run()
         for port in ("p", "v", "q", "dq"):
             np.testing.assert_allclose(res[f"swarm.plant.{port}"][:, 3 * j:3 * j + 3], ref[f"plant.{port}"], rtol=0, atol=1e-12)
         np.testing.assert_allclose(res["swarm.ctrl.F"][:, j], ref["ctrl.F"], rtol=0, atol=1e-12)
