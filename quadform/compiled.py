@@ -63,7 +63,7 @@ The driver knows the simulator only through its public stepping API (``initializ
 
 Known limits: a diagram without any kernel, ``solve_ivp`` and runs with a boundary hook
 (``Integrator.on_boundary``) run in Python (``meta["engine"] = "python"``, ``meta["engine_reason"]``);
-a Python call from the loop costs about 1 us on top of the block's own method. If Python
+a Python call from the loop costs about 3 us on top of the block's own method (tools/bench_mixed.py). If Python
 raises in stage 0 of a step without any non-finite value reaching the state or a signal, the
 compiled path can log that step's row where Python does not. With co-simulation blocks the
 previous step is not replayed after a non-finite value (their doStep cannot be repeated): the

@@ -1,6 +1,6 @@
 """Start-up cost of a fresh process with a warm cache (issue 14): ``quadform run paper_iv_a``.
 
-    python tools/bench_startup.py [--repeats 5] [--scenario paper_iv_a]
+    python tools/bench_startup.py [--repeats 5] [--scenario paper_iv_a] [--against CHECKOUT]
 
 1. Whole commands, each in ``--repeats`` fresh processes (medians of wall and CPU time, the CPU
    time being the one less disturbed by other load on the machine): ``python -c pass`` (the
@@ -9,7 +9,9 @@
    one and times each (medians over the repeats); *exit* is the interpreter's shutdown, the
    rest of the parent's wall time after the child's last mark.
 
-The cache (``$QUADFORM_CACHE``) is warmed by one run first. Bytecode caching is left as the
+``--against CHECKOUT`` times the commands of 1 also with another source checkout's ``quadform``
+first on ``PYTHONPATH`` (e.g. ``git worktree add /tmp/base <commit>``), interleaved with this
+one's, for a before/after. The cache (``$QUADFORM_CACHE``) is warmed by one run first. Bytecode caching is left as the
 environment has it (``PYTHONDONTWRITEBYTECODE`` set: every module compiled from source, not what
 an installed package does -- the figures say which). No assertions: a measurement only.
 """
@@ -69,19 +71,28 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scenario", default="paper_iv_a")
+    ap.add_argument("--against", metavar="CHECKOUT", help="also time another checkout's quadform (before/after)")
     args = ap.parse_args()
     env = dict(os.environ)
+    envs = {"": env}
+    if args.against:
+        envs["against: "] = {**env, "PYTHONPATH": os.pathsep.join(p for p in (args.against, env.get("PYTHONPATH")) if p)}
     run_cmd = [*quadform_command(), "run", args.scenario, "--quiet"]
-    subprocess.run(run_cmd, env=env, check=True)  # warm the cache
+    for e in envs.values():
+        subprocess.run(run_cmd, env=e, check=True)  # warm the cache
     print(f"# fresh processes, warm cache, medians of {args.repeats}; PYTHONDONTWRITEBYTECODE="
           f"{env.get('PYTHONDONTWRITEBYTECODE', '(unset)')}, load average {os.getloadavg()[0]:.2f}")
     commands = {"python -c pass": [sys.executable, "-c", "pass"],
                 "python -c 'import quadform'": [sys.executable, "-c", "import quadform"],
                 f"quadform run {args.scenario} --quiet": run_cmd}
-    print(f"{'command':<40} {'wall ms':>9} {'CPU ms':>9}")
+    print(f"{'command':<50} {'wall ms':>9} {'CPU ms':>9}")
     for name, cmd in commands.items():
-        runs = [timed(cmd, env)[:2] for _ in range(args.repeats)]
-        print(f"{name:<40} {statistics.median(w for w, _ in runs) * 1e3:>9.0f} {statistics.median(c for _, c in runs) * 1e3:>9.0f}")
+        runs: dict[str, list[tuple[float, float]]] = {k: [] for k in envs}
+        for _ in range(args.repeats):
+            for k, e in envs.items():
+                runs[k].append(timed(cmd, e)[:2])
+        for k, r in runs.items():
+            print(f"{k + name:<50} {statistics.median(w for w, _ in r) * 1e3:>9.0f} {statistics.median(c for _, c in r) * 1e3:>9.0f}")
     phases: dict[str, list[tuple[float, float]]] = {}
     info = {}
     for _ in range(args.repeats):
