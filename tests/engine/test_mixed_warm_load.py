@@ -34,8 +34,11 @@ def fresh_run(name: str) -> dict:
 
 
 def test_a_fresh_process_loads_the_cached_code_without_the_compile_registries():
-    here = quadform.run("paper_iv_a", ["time.stop=0.5"])  # compiles (or loads) into the cache
+    here = quadform.run("paper_iv_a", ["time.stop=0.5"])
     assert here.meta["engine"] == "compiled"
+    # a first fresh process compiles into (or loads from) the cache: the function ``here`` may come
+    # from this process's memory, compiled by an earlier test into another cache folder
+    fresh_run("paper_iv_a")
     child = fresh_run("paper_iv_a")
     assert child["engine"] == "compiled"
     assert child["registries"] == []  # numba did not prepare to compile
