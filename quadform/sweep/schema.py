@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .spec import DISTRIBUTIONS
+from .spec import DISTRIBUTIONS, MAX_CASES
 
 
 def sweep_schema() -> dict[str, Any]:
@@ -50,7 +50,9 @@ def sweep_schema() -> dict[str, Any]:
                                'required': ['n'],
                                'properties': {'n': {'type': 'integer',
                                                     'minimum': 1,
-                                                    'description': 'number of draws'},
+                                                    'maximum': MAX_CASES,
+                                                    'description': 'number of draws (grid x zip x n at most '
+                                                                   f'{MAX_CASES} cases)'},
                                               'seed': {'type': 'integer',
                                                        'minimum': 0,
                                                        'description': 'alternative place for the sweep seed'},

@@ -27,7 +27,8 @@ what varies. Every case is the base scenario with a list of ``--set``-style over
       - value: {of: f*.plant.p0, index: 2, min: 0}
 
 Cases are the product grid x zip x random: ``case = (g * n_zip + z) * n_random + r``. A sweep
-with none of the three has one case (the base scenario with ``set``).
+with none of the three has one case (the base scenario with ``set``); one with more than
+``MAX_CASES`` (100000) is refused at once, naming the key that makes it large (``random.n``).
 
 Distributions (numbers may be expressions such as ``2*pi``):
 
@@ -78,6 +79,12 @@ TOP_KEYS = ("scenario", "name", "description", "seed", "set", "grid", "zip", "ra
 RANDOM_KEYS = ("n", "seed", "max_tries")
 DISTRIBUTIONS = ("uniform", "normal", "choice", "uniform_ball", "factor")
 CONSTRAINTS = ("distance", "value")
+#: at most this many cases per sweep (grid x zip x random.n), checked before any case is drawn.
+#: The bound is memory: at the end every journal entry (1.5-3 KB on disk) is read back to write
+#: the table, ~7-10 KB per case in memory, so 1e5 cases need ~1 GB and 1e6 would need ~10 GB.
+#: 1e5 runs of Section IV-A are also 2-9 core-hours (0.07-0.3 core-s each), and 100 times the
+#: paper-sized Monte Carlo study (1000 cases). Larger studies: several sweeps, different seeds.
+MAX_CASES = 100_000
 
 
 @dataclass
@@ -178,6 +185,7 @@ def load_sweep(path: str | Path) -> Sweep:
     _random(doc, loc, sweep)
     sweep.lines = _key_lines(doc)
     _check_zip(doc, loc, sweep)
+    _check_size(doc, loc, sweep)
     _check_unique(doc, loc, sweep)
     _check_against_scenario(sweep, loc, doc if isinstance(doc, LDict) else LDict())
     return sweep
@@ -287,6 +295,40 @@ def _check_zip(doc: dict, loc: _Loc, sweep: Sweep) -> None:
                       doc["zip"], bad)
 
 
+def _check_size(doc: dict, loc: _Loc, sweep: Sweep) -> None:
+    parts: list[tuple[str, float, Any, str]] = []
+    if sweep.grid:
+        parts.append(("grid", math.prod(len(v) for v in sweep.grid.values()), doc, "grid"))
+    if sweep.zipped:
+        parts.append(("zip", len(next(iter(sweep.zipped.values()))), doc, "zip"))
+    if sweep.n_random:
+        parts.append(("random.n", sweep.n_random, doc["random"], "n"))
+    if sweep.n_cases > MAX_CASES:
+        name, _, node, key = max(parts, key=lambda part: part[1])
+        raise loc.err(_too_many([(p[0], p[1]) for p in parts], blame=name), node, key)
+
+
+def _too_many(parts: list[tuple[str, float]], blame: str | None = None) -> str:
+    """``random.n: 1000000000000 cases, more than the limit of ...`` (``parts``: the factors)."""
+    def count(x: float) -> str:
+        return str(int(x)) if math.isfinite(x) and x == int(x) else f"{x:g}"
+
+    total = count(math.prod(x for _, x in parts))
+    what = f"{total} cases" if len(parts) == 1 else f"{' x '.join(f'{name} {count(x)}' for name, x in parts)} = {total} cases"
+    return (f"{blame or parts[0][0]}: {what}, more than the limit of {MAX_CASES} cases per sweep "
+            "(quadform.sweep.spec.MAX_CASES); split the study into sweeps with different seeds")
+
+
+def _count(n: int | float | str) -> float:
+    """The value of a case count written as a number or an expression (-1 if it is neither)."""
+    from ..yamlio import eval_number
+
+    try:
+        return float(eval_number(n) if isinstance(n, str) else n)
+    except (ValueError, OverflowError):
+        return -1.0
+
+
 def _check_unique(doc: dict, loc: _Loc, sweep: Sweep) -> None:
     seen: dict[str, str] = {}
     sections: list[tuple[str, dict]] = [("grid", sweep.grid), ("zip", sweep.zipped), ("random", {d.key: d for d in sweep.draws}),
@@ -320,6 +362,8 @@ def _random(doc: dict, loc: _Loc, sweep: Sweep) -> None:
         if isinstance(k, str) and "." not in k and k not in RANDOM_KEYS:
             raise loc.err(f"random: unknown key {k!r}; expected {', '.join(RANDOM_KEYS)} or a dotted parameter key", r, k)
     n = r.get("n")
+    if isinstance(n, (int, float, str)) and not isinstance(n, bool) and _count(n) > MAX_CASES:  # also 1e12, a string in YAML
+        raise loc.err(_too_many([("random.n", _count(n))]), r, "n")
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         node, key = (r, "n") if "n" in r else (doc, "random")
         raise loc.err(f"random: 'n' (number of draws) must be an integer >= 1, got {n!r}", node, key)
