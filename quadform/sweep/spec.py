@@ -537,6 +537,17 @@ def _check_against_scenario(sweep: Sweep, loc: _Loc, doc: Any) -> None:
         _evaluate(c, base, sweep)
 
 
+def _fixed_origin(fixed: Any, name: str) -> tuple[Any, Any]:
+    """(node, key) of the override of ``name`` in the sweep's ``set:`` (a mapping or a list)."""
+    if isinstance(fixed, dict) and name in fixed:
+        return fixed, name
+    if isinstance(fixed, list):
+        for i, item in enumerate(fixed):
+            if isinstance(item, str) and item.partition("=")[0].strip() == name:
+                return fixed, i
+    return fixed, None
+
+
 def _try_load(sweep: Sweep, overrides: list[str], node: Any, key: Any, where: str) -> Any:
     from ..scenario import load_scenario
 
@@ -544,6 +555,10 @@ def _try_load(sweep: Sweep, overrides: list[str], node: Any, key: Any, where: st
         return load_scenario(sweep.scenario, overrides)
     except ScenarioError as e:
         detail = re.sub(r"^--set [^:]*: ", "", e.reason) if e.file == "--set" else str(e)
+        if e.file and e.file.startswith("--set ") and key == "set" and isinstance(node, dict):
+            # one of the fixed overrides is at fault: located at its own line of 'set:'
+            node, key = _fixed_origin(node.get("set"), e.file[len("--set "):].partition("=")[0])
+            detail = f"{e.file[len('--set '):]}: {e.reason}"
         raise _Loc(sweep.file).err(f"{where}: {' '.join(detail.split())}", node, key) from None
     except QuadformError as e:
         raise _Loc(sweep.file).err(f"{where}: {_one_line(e)}", node, key) from None

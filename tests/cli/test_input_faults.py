@@ -205,3 +205,11 @@ def test_a_run_whose_record_cannot_fit_in_memory_is_refused_before_it_starts(tmp
     line = bad(["run", "swarm_pd", "--set", "swarm.n=100000", "--set", "log.every=0.001", "--quiet"], tmp_path, timeout=120)
     assert "swarm_pd.yaml: the run would record 357.7 GiB in memory (2,400,012 output values x 10,001 logged steps)" in line
     assert "log less often" in line
+
+
+@pytest.mark.parametrize("form", ["mapping", "list"])
+def test_a_bad_fixed_override_of_a_sweep_is_located_at_its_own_line(tmp_path: Path, form: str) -> None:
+    fixed = "set:\n  time.stop: 0.1\n  ctrl.nosuch: 1\n" if form == "mapping" else "set:\n  - time.stop=0.1\n  - ctrl.nosuch=1\n"
+    p = write(tmp_path, "scenario: paper_iv_a\n" + fixed + "grid:\n  f1.ctrl.k2: [1, 2]\n", "sweep.yaml")
+    line = bad(["sweep", p.name, "--out", "out"], tmp_path)
+    assert line == "error: sweep.yaml:4: set: ctrl.nosuch=1: no block matches 'ctrl'; blocks are: leader, f1, f2"
