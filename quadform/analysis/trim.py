@@ -57,9 +57,10 @@ def _assign(values: Mapping[str, Any] | None, names: list[str], what: str) -> di
     out: dict[str, float] = {}
     for key, v in (values or {}).items():
         hit = expand(key, names, what)
-        arr = np.atleast_1d(np.asarray(v, dtype=float)) if v is not None else None
-        if arr is None:
-            raise ParamError(f"{what}: {key!r} needs a number")
+        try:
+            arr = np.atleast_1d(np.asarray(v, dtype=float)).reshape(-1)
+        except (TypeError, ValueError):
+            raise ParamError(f"{what}: {key!r} needs a number or a list of numbers, got {v!r}") from None
         if arr.size not in (1, len(hit)):
             raise ParamError(f"{what}: {key!r} names {len(hit)} values but {arr.size} are given")
         for i, n in enumerate(hit):
@@ -92,7 +93,10 @@ def trim(target: Any, *, inputs: Iterable[str] = (), outputs: Iterable[str] = ()
             if v is None or (isinstance(v, str) and v.strip().lower() == "free"):
                 constrained[i] = False
             else:
-                target_dx[i] = float(v)
+                try:
+                    target_dx[i] = float(v)
+                except (TypeError, ValueError):
+                    raise ParamError(f"derivatives: {key!r} needs a number (or null: unconstrained), got {v!r}") from None
     idx = np.array([names.index(n) for n in free_names], dtype=int)
     nx = cut.nx
 
