@@ -19,6 +19,7 @@ linearized: a discrete, sampled or co-simulation block is refused, by name.
 """
 from __future__ import annotations
 
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -35,6 +36,8 @@ from ..ports import Port
 #: the relative finite-difference step (module docstring)
 STEP = float(np.finfo(float).eps ** (1 / 3))
 _EXT = "__linearize_inputs"
+#: one-sided slopes further apart than this (relative) mark a kink (``central_jacobian``)
+KINK_TOL = 1e-3
 
 
 @dataclass
@@ -137,6 +140,7 @@ class Cut:
         self.input_names = [n for ref, q in zip(self.inputs, ports) for n in element_names(ref, q)]
         self.output_names = [n for ref in self.outputs for n in element_names(ref, offsets[built.aliases.get(ref, ref)][1])]
         self.u_sizes = [q.size for q in ports]
+        self.kinks: list[str] = []
 
     @property
     def nx(self) -> int:
@@ -180,8 +184,14 @@ class Cut:
             dx, y = self.evaluate(op.t, z[:nx], z[nx:])
             return np.concatenate([dx, y])
 
+        kinks: list[Kink] = []
         with self.started():
-            Jac = central_jacobian(F, z0, step)
+            Jac = central_jacobian(F, z0, step, kinks)
+        rows, cols = self.state_names + self.output_names, self.state_names + self.input_names
+        #: where the diagram is not differentiable at ``op`` (``central_jacobian``), as messages
+        self.kinks = [f"{cols[k.col]}: not differentiable here (one-sided slopes of "
+                      f"{'d/dt ' if k.row < nx else ''}{rows[k.row]}: {k.forward:.6g} and {k.backward:.6g}); "
+                      "the central difference is their mean" for k in kinks]
         ny = Jac.shape[0] - nx
         A, B = Jac[:nx, :nx], Jac[:nx, nx:]
         C, D = Jac[nx:, :nx].reshape(ny, nx), Jac[nx:, nx:].reshape(ny, nu)
@@ -192,6 +202,8 @@ class Cut:
         import control
 
         A, B, C, D = self.jacobians(op, step)
+        for k in self.kinks:
+            warnings.warn(k, stacklevel=2)
         sys = control.ss(A, B, C, D, name=self.built.name or "linearized")
         # python-control refuses '.' in names it parses (its interconnect syntax 'sys.signal');
         # the index maps are what its own constructors fill, so the diagram's paths go in there
@@ -201,17 +213,40 @@ class Cut:
         return sys
 
 
-def central_jacobian(F: Any, z0: np.ndarray, step: float = STEP) -> np.ndarray:
-    """dF/dz at z0, column by column, (F(z + h e_j) - F(z - h e_j)) / 2h with h = step max(1, |z_j|)."""
-    f0 = np.asarray(F(z0))
+def central_jacobian(F: Any, z0: np.ndarray, step: float = STEP, kinks: list | None = None) -> np.ndarray:
+    """dF/dz at z0, column by column, (F(z + h e_j) - F(z - h e_j)) / 2h with h = step max(1, |z_j|).
+
+    ``kinks``: a list that receives ``Kink``s, the columns where the one-sided differences
+    disagree by more than ``KINK_TOL`` max(1, |dF/dz|) (for a smooth F they differ by h |F''|,
+    ~1e-5 |F''|): F is not differentiable there (a saturation at its bound) and the central
+    difference is the mean of the two one-sided slopes.
+    """
+    f0 = np.asarray(F(z0), dtype=float)
     J = np.empty((f0.size, z0.size))
     for j in range(z0.size):
         h = step * max(1.0, abs(z0[j]))
         zp, zm = z0.copy(), z0.copy()
         zp[j] += h
         zm[j] -= h
-        J[:, j] = (np.asarray(F(zp)) - np.asarray(F(zm))) / (zp[j] - zm[j])
+        fp, fm = np.asarray(F(zp), dtype=float), np.asarray(F(zm), dtype=float)
+        J[:, j] = (fp - fm) / (zp[j] - zm[j])
+        if kinks is not None and f0.size:
+            fwd, bwd = (fp - f0) / (zp[j] - z0[j]), (f0 - fm) / (z0[j] - zm[j])
+            gap = np.abs(fwd - bwd) - KINK_TOL * np.maximum(1.0, np.abs(J[:, j]))
+            i = int(np.argmax(gap))
+            if gap[i] > 0:
+                kinks.append(Kink(j, i, float(fwd[i]), float(bwd[i])))
     return J
+
+
+@dataclass
+class Kink:
+    """A point where F is not differentiable: column ``col`` (variable), row ``row``, the two slopes."""
+
+    col: int
+    row: int
+    forward: float
+    backward: float
 
 
 def load(target: Any, overrides: Iterable[str] = ()) -> tuple[BuiltDiagram, SolverOptions | None]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -68,8 +69,10 @@ def run(args: argparse.Namespace) -> int:
         cut = Cut(built, args.inputs, args.outputs, args.block)
         op = operating_point(cut, options, args.at)
     A, B, C, D = cut.jacobians(op)
+    for k in cut.kinks:
+        print(f"warning: {k}", file=sys.stderr)
     doc = {"name": built.name, "t": op.t, "states": cut.state_names, "inputs": cut.input_names, "outputs": cut.output_names,
-           "A": A.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist(), "operating_point": op.as_dict()}
+           "A": A.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist(), "operating_point": op.as_dict(), "kinks": cut.kinks}
     if trim_info is not None:
         doc["trim"] = trim_info
     if args.out:

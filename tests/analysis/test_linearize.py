@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -133,3 +134,16 @@ def test_discrete_block_is_refused_by_name():
     text = plant_yaml().replace("thrust: {type: constant,", "thrust: {sample_time: 0.01, type: constant,")
     with pytest.raises(ParamError, match=r"block 'thrust' is discrete \(sample time 0\.01 s\): only continuous-time"):
         linearize(text, inputs=["plant.u"])
+
+
+def test_a_saturation_at_its_bound_is_reported_as_a_kink():
+    """F = F_max: the one-sided slopes of v_z' in F are 1/m and 0; the central difference is their mean."""
+    text = plant_yaml().replace("thrust.y -> plant.u", "thrust.y -> sat.F\n  - sat.u -> plant.u").replace(
+        "  plant: {type: quadrotor", "  sat: {type: thrust_saturation, params: {F_min: 20, F_max: 100}}\n  plant: {type: quadrotor")
+    text = text.replace(f"value: {M * G!r}", "value: 100.0")
+    with pytest.warns(UserWarning, match=r"sat\.F: not differentiable here \(one-sided slopes of d/dt plant\.vz: 0 and 0\.230415\)"):
+        sys = linearize(text, inputs=["sat.F"])
+    assert sys.B[5, 0] == pytest.approx(0.5 / M, abs=1e-8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # smooth: no warning
+        linearize(text.replace("value: 100.0", "value: 60.0"), inputs=["sat.F"])
