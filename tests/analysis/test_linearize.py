@@ -147,3 +147,42 @@ def test_a_saturation_at_its_bound_is_reported_as_a_kink():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # smooth: no warning
         linearize(text.replace("value: 100.0", "value: 60.0"), inputs=["sat.F"])
+
+
+def test_closed_loop_pd_hover_has_the_analytic_poles():
+    """The PD loop of blocks/pd.py at hover (p = p_ref, at rest), no inputs cut: z has s^2 + kd s + kp,
+    yaw s^2 + kdq s + kq, and x, y each the cascade s^4 + kdq s^3 + kq s^2 + kq kd s + kq kp."""
+    text = """
+name: pd_loop
+time: {stop: 1.0, step: 0.001}
+blocks:
+  ref: {type: constant, params: {value: [1, 2, 3], unit: m}}
+  ctrl: {type: pd_hover}
+  sat: {type: thrust_saturation, params: {F_min: 20, F_max: 100}}
+  plant: {type: quadrotor, params: {p0: [1, 2, 3]}}
+  zero_d: {type: constant, params: {value: [0, 0, 0], unit: N}}
+  zero_td: {type: constant, params: {value: [0, 0, 0], unit: N*m}}
+connections:
+  - ref.y -> ctrl.p_ref
+  - plant.p -> ctrl.p
+  - plant.v -> ctrl.v
+  - plant.q -> ctrl.q
+  - plant.dq -> ctrl.dq
+  - ctrl.F -> sat.F
+  - sat.u -> plant.u
+  - ctrl.tau -> plant.tau
+  - zero_d.y -> plant.d
+  - zero_td.y -> plant.tau_d
+"""
+    sys = linearize(text, outputs=["plant.p"])
+    assert sys.ninputs == 0 and sys.nstates == 12
+    kp, kd, kq, kdq = (2.0, 4.0), (2.5, 4.0), (60.0, 20.0), (14.0, 8.0)  # (x/y, z) and (roll/pitch, yaw) gains
+    xy = np.roots([1, kdq[0], kq[0], kq[0] * kd[0], kq[0] * kp[0]])
+    expect = np.concatenate([xy, xy, np.roots([1, kd[1], kp[1]]), np.roots([1, kdq[1], kq[1]])])
+    got = np.linalg.eigvals(sys.A)
+    # z's double pole at -2 moves by ~sqrt(|dA|) ~ sqrt(1e-10) = 1e-5 under the differences' error
+    left = list(got)
+    for e in expect:  # each analytic pole matched to the nearest computed one not yet used
+        k = int(np.argmin([abs(g - e) for g in left]))
+        assert abs(left.pop(k) - e) < 1e-4, (e, got)
+    assert got.real.max() < 0
