@@ -337,6 +337,11 @@ def _listing(names: Iterable[str], n: int = 12) -> str:
 def _input(blocks: dict[str, Block], ref: str) -> str:
     ref = str(ref).strip()
     path, _, port = ref.rpartition(".")
+    inner = [p for p in blocks if path and p.startswith(path + ".")]
+    if inner:
+        leaf = [f"{p}.{q.name}" for p in inner for q in blocks[p].inputs if q.name == port]
+        raise ParamError(f"input {ref!r}: {path!r} is a subsystem; name the input of one of its blocks"
+                         + (f": {', '.join(leaf)}" if leaf else f" ({_listing(inner)})"))
     if not path or path not in blocks:
         raise ParamError(f"input {ref!r}: no block {path or ref!r} in the diagram (expected BLOCK.PORT); blocks are: {_listing(blocks)}")
     b = blocks[path]

@@ -84,3 +84,28 @@ def test_discrete_block_and_bad_trim_spec_exit_2(tmp_path):
     proc = quadform(["linearize", good, "--inputs", "plant.u", "--trim", spec])
     assert proc.returncode == 2
     assert one_error_line(proc) == f"error: {spec}: unknown key 'fixx'; expected inputs, outputs, free, fix, guess, derivatives, at, tol"
+
+
+def test_subsystem_paths_outputs_by_alias_and_inputs_by_leaf():
+    """In paper_iv_a: a subsystem's output alias (f1.p) is accepted; its input is named by its leaf."""
+    proc = quadform(["linearize", "paper_iv_a", "--inputs", "f1.plant.u", "--outputs", "f1.p", "--json"])
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["outputs"] == ["f1.p[0]", "f1.p[1]", "f1.p[2]"] and doc["inputs"] == ["f1.plant.u"]
+    assert "f2.plant.vz" in doc["states"] and "f1.ctrl" in " ".join(doc["states"])
+    C = np.array(doc["C"])
+    assert C[0, doc["states"].index("f1.plant.x")] == pytest.approx(1.0)
+    proc = quadform(["linearize", "paper_iv_a", "--inputs", "f1.p_leader"])
+    assert proc.returncode == 2
+    assert one_error_line(proc) == "error: input 'f1.p_leader': 'f1' is a subsystem; name the input of one of its blocks: f1.sensor.p_leader"
+
+
+def test_kink_is_a_warning_not_an_error(tmp_path):
+    f = tmp_path / "sat.yaml"
+    text = plant_yaml().replace("thrust.y -> plant.u", "thrust.y -> sat.F\n  - sat.u -> plant.u").replace(
+        "  plant: {type: quadrotor", "  sat: {type: thrust_saturation, params: {F_min: 20, F_max: 100}}\n  plant: {type: quadrotor")
+    f.write_text(text.replace(f"value: {M * G!r}", "value: 100.0"))
+    proc = quadform(["linearize", f, "--inputs", "sat.F"])
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip() == ("warning: sat.F: not differentiable here (one-sided slopes of d/dt plant.vz: 0 and 0.230415); "
+                                   "the central difference is their mean")
