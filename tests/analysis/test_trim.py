@@ -55,3 +55,30 @@ def test_trim_names_unknown_variables():
         trim(plant_yaml(), inputs=["plant.u"], free=["plant.nope"])
     with pytest.raises(ParamError, match=r"fix: 'plant\.tau' names 3 values but 2 are given"):
         trim(plant_yaml(), inputs=["plant.tau"], free=["plant.u"], fix={"plant.tau": [0, 0]})
+
+
+def test_steady_turn_bank_angle_and_circle():
+    """A level coordinated turn at speed V, yaw rate w (v along x at psi = 0): the centripetal
+    acceleration V w along +y needs -sin(phi) u/m = V w and cos(phi) u/m = g, so phi = -atan(V w / g),
+    u = m sqrt(g^2 + (V w)^2), theta = 0, tau = 0 (the Coriolis terms vanish with only psi' != 0).
+    Held open-loop the model's yaw symmetry keeps it on the circle of radius V / w."""
+    V, W, T = 2.0, 0.5, 10.0
+    tr = trim(plant_yaml(u=30.0, q0=(0, 0, 0), dq0=(0, 0, W)), inputs=["plant.u", "plant.tau"], free=FREE, guess=GUESS,
+              fix={"plant.vx": V}, derivatives={"plant.x": V, "plant.vy": V * W, "plant.psi": W})
+    assert tr.success and tr.residual < 1e-12, (tr.residual, tr.worst)
+    assert tr.op.value("plant.phi") == pytest.approx(-np.arctan(V * W / G), abs=1e-10)
+    assert tr.op.value("plant.u") == pytest.approx(M * np.hypot(G, V * W), abs=1e-9)
+    assert abs(tr.op.value("plant.theta")) < 1e-10 and max(abs(tr.op.value(f"plant.tau[{i}]")) for i in range(3)) < 1e-10
+    u = tr.op.value("plant.u")
+    q0 = [tr.op.value(n) for n in ("plant.phi", "plant.theta", "plant.psi")]
+    text = plant_yaml(u=u, q0=q0, dq0=(0, 0, W)).replace("p0: [1, 2, 3],", f"p0: [1, 2, 3], v0: [{V}, 0, 0],")
+    text = text.replace("time: {stop: 10.0, step: 0.001}", "time: {stop: 10.0, step: 0.01}\nsolver: {method: rk4, engine: python}")
+    res = quadform.run(text)
+    p = res["plant.p"]
+    r = V / W
+    radius = np.hypot(p[:, 0] - 1.0, p[:, 1] - (2.0 + r))  # centre at (1, 2 + r)
+    # RK4's global error on a rotation at w h = 5e-3 is ~ T V w^4 h^4 ~ 1e-9 here; 1e-7 leaves margin
+    assert np.abs(radius - r).max() < 1e-7
+    assert np.abs(p[:, 2] - 3.0).max() < 1e-7
+    ang = np.unwrap(np.arctan2(p[:, 1] - (2.0 + r), p[:, 0] - 1.0))
+    assert ang[-1] - ang[0] == pytest.approx(W * T, abs=1e-7)  # at the yaw rate
