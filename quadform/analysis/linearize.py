@@ -29,7 +29,7 @@ import numpy as np
 
 from ..block import Block, CoSimBlock
 from ..diagram import BuiltDiagram
-from ..errors import ParamError
+from ..errors import ParamError, SimulationError
 from ..integrators import SolverOptions, whole_multiple
 from ..ports import Port
 
@@ -204,7 +204,13 @@ class Cut:
         A, B, C, D = self.jacobians(op, step)
         for k in self.kinks:
             warnings.warn(k, stacklevel=2)
-        sys = control.ss(A, B, C, D, name=self.built.name or "linearized")
+        if self.nx == 0:
+            raise ParamError("nothing to linearize: the diagram has no continuous states")
+        if B.shape[1] == 0:  # python-control reads a (1, 0) matrix as (0, 0): build with one zero input, then drop it
+            sys = control.ss(A, np.zeros((self.nx, 1)), C, np.zeros((C.shape[0], 1)), name=self.built.name or "linearized")
+            sys.B, sys.D, sys.ninputs = B, D, 0
+        else:
+            sys = control.ss(A, B, C, D, name=self.built.name or "linearized")
         # python-control refuses '.' in names it parses (its interconnect syntax 'sys.signal');
         # the index maps are what its own constructors fill, so the diagram's paths go in there
         sys.state_index = {n: i for i, n in enumerate(self.state_names)}
@@ -285,7 +291,10 @@ def operating_point(cut: Cut, options: SolverOptions | None, at: float | None = 
         opt = replace(options, t_stop=t)
         opt.log_every = max(1, opt.n_steps)
         sim = Simulator(built, opt)
-        sim.run()
+        res = sim.run()
+        if res.meta.get("outcome") == "terminated":
+            raise SimulationError(f"--at {t}: block {res.meta.get('terminated_by')!r} ended the run at t = "
+                                  f"{res.meta.get('terminate_time'):.6g} s ({res.meta.get('terminate_reason')}), before the operating point")
         X = np.array(sim.X_final, dtype=float)
         with _started(sim, t):
             sim.evaluate(t, X)

@@ -7,9 +7,10 @@ import warnings
 import numpy as np
 import pytest
 
+from quadform import Block
 from quadform.analysis import Cut, linearize, operating_point
 from quadform.analysis.linearize import central_jacobian, load
-from quadform.errors import ParamError
+from quadform.errors import ParamError, SimulationError, Terminated
 from quadform_blocks.plant import QuadrotorPlant
 
 M, J, G = 4.34, np.array([0.082, 0.0845, 0.1377]), 9.8
@@ -186,3 +187,28 @@ connections:
         k = int(np.argmin([abs(g - e) for g in left]))
         assert abs(left.pop(k) - e) < 1e-4, (e, got)
     assert got.real.max() < 0
+
+
+class Stopper(Block):
+    """x' = 1 that asks the run to end once t passes 0.5 s (from its derivatives)."""
+
+    def setup(self, p) -> None:
+        self.add_output("y", (), "1", depends=())
+        self.declare_state([0.0], ["x"])
+
+    def output(self, t, x, u, p):
+        return (x[0],)
+
+    def derivatives(self, t, x, u, p):
+        if 0.5 < t < 0.6:
+            raise Terminated("enough", t)
+        return np.ones(1)
+
+
+def test_at_after_a_terminated_run_is_an_error():
+    text = "name: stop\ntime: {stop: 2.0, step: 0.01}\nblocks:\n  s: {type: 'tests.analysis.test_linearize:Stopper'}\n"
+    sys = linearize(text, at=0.4, outputs=["s.y"])  # one state, no input, one output: B and D are (1, 0)
+    assert sys.A.shape == (1, 1) and sys.B.shape == (1, 0) and sys.D.shape == (1, 0) and sys.ninputs == 0
+    assert sys.C[0, 0] == pytest.approx(1.0) and sys.state_labels == ["s.x"]
+    with pytest.raises(SimulationError, match=r"^--at 1\.0: block 's' ended the run at t = 0\.5\d* s \(enough\), before the operating point$"):
+        linearize(text, at=1.0, outputs=["s.y"])
