@@ -109,3 +109,19 @@ def test_kink_is_a_warning_not_an_error(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.strip() == ("warning: sat.F: not differentiable here (one-sided slopes of d/dt plant.vz: 0 and 0.230415); "
                                    "the central difference is their mean")
+
+
+def test_infeasible_trim_and_bad_out_exit_2(plant_file, tmp_path):
+    spec = tmp_path / "tau_only.yaml"
+    spec.write_text("free: [plant.tau]\nfix: {plant.u: 30}\n")  # thrust fixed below m g: v_z' = 30/m - g cannot be 0
+    proc = quadform(["linearize", plant_file, "--inputs", "plant.u,plant.tau", "--trim", spec])
+    assert proc.returncode == 2
+    line = one_error_line(proc)
+    assert line.startswith(f"error: {spec}: trim did not converge: largest residual 2.89 in d/dt plant.vz"), line
+    assert line.endswith("free: plant.tau[0], plant.tau[1], plant.tau[2]")
+    proc = quadform(["linearize", plant_file, "--block", "plant", "--out", tmp_path])
+    assert proc.returncode == 2
+    assert one_error_line(proc) == f"error: --out {tmp_path}: is a folder, expected a file name"
+    proc = quadform(["linearize", plant_file, "--block", "plant", "--at", "1", "--trim", spec])
+    assert proc.returncode == 2
+    assert one_error_line(proc).startswith("error: linearize: --at and --trim exclude each other")
