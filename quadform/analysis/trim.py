@@ -20,7 +20,8 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from ..errors import ParamError
-from .linearize import Cut, OperatingPoint, central_jacobian, load, operating_point
+from .differences import central_jacobian
+from .linearize import Cut, OperatingPoint, load, operating_point
 
 SPEC_KEYS = ("inputs", "outputs", "free", "fix", "guess", "derivatives", "at", "tol")
 

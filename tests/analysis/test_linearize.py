@@ -9,7 +9,8 @@ import pytest
 
 from quadform import Block
 from quadform.analysis import Cut, linearize, operating_point
-from quadform.analysis.linearize import central_jacobian, load
+from quadform.analysis.differences import central_jacobian
+from quadform.analysis.linearize import load
 from quadform.errors import ParamError, SimulationError, Terminated
 from quadform_blocks.plant import QuadrotorPlant
 
