@@ -13,7 +13,7 @@ from .result import Result
 __all__ = [
     "Block", "CoSimBlock", "Diagram", "BuiltDiagram", "Param", "Port", "Result", "Simulator",
     "SolverOptions", "QuadformError", "ScenarioError", "BuildError", "ParamError", "PortError",
-    "SimulationError", "run", "load_scenario",
+    "SimulationError", "run", "load_scenario", "linearize", "trim",
 ]
 
 
@@ -26,4 +26,8 @@ def __getattr__(name: str):  # lazy: keep `import quadform` light
         from . import simulator
 
         return getattr(simulator, name)
+    if name in ("linearize", "trim"):  # quadform.analysis: linearization and trim (python-control, scipy)
+        from . import analysis
+
+        return getattr(analysis, name)
     raise AttributeError(name)

@@ -213,3 +213,10 @@ def test_at_after_a_terminated_run_is_an_error():
     assert sys.C[0, 0] == pytest.approx(1.0) and sys.state_labels == ["s.x"]
     with pytest.raises(SimulationError, match=r"^--at 1\.0: block 's' ended the run at t = 0\.5\d* s \(enough\), before the operating point$"):
         linearize(text, at=1.0, outputs=["s.y"])
+
+
+def test_the_api_is_also_at_the_top_level():
+    import quadform
+    import quadform.analysis
+
+    assert quadform.linearize is quadform.analysis.linearize and quadform.trim is quadform.analysis.trim
