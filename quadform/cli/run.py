@@ -90,8 +90,10 @@ def run(args: argparse.Namespace) -> int:
         summary["events"] = res.meta["events"]
     summary.setdefault("outcome", res.meta.get("outcome"))
     if not args.quiet:
+        py_blocks = res.meta.get("engine_python_blocks") or {}
         print(format_summary(res.summary, res.wall_time) + f"\n  engine: {res.meta.get('engine')}"
-              + (f" ({res.meta['engine_reason']})" if res.meta.get("engine_reason") else ""))
+              + (f" ({res.meta['engine_reason']})" if res.meta.get("engine_reason") else "")
+              + (f" (Python calls: {', '.join(py_blocks)})" if py_blocks else ""))
         if res.meta.get("events"):
             print(f"  {format_events(res.meta['events'])}")
     if res.meta.get("outcome") == "terminated":  # a block ended the run early, cleanly: exit 0

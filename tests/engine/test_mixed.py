@@ -283,3 +283,15 @@ def test_a_diagram_without_any_kernel_stays_on_the_python_path():
     d.connect("plant.x", "acc.u")
     res = Simulator(d.build(), SolverOptions(t_stop=0.1, dt=1e-3)).run()
     assert res.meta["engine"] == "python" and res.meta["engine_reason"] == "no block has a kernel (nothing to compile)"
+
+
+def test_quadform_run_names_the_blocks_run_as_python_calls(tmp_path):
+    from tests.support.cli import quadform
+
+    scenario = tmp_path / "hover_user.yaml"
+    scenario.write_text("extends: hover_pd\ntime: {stop: 0.2}\n"
+                        "blocks:\n  g: {type: 'tests.engine.test_compiled:PlainGain'}\n"
+                        "connections: {$delete: [ctrl.F -> sat.F], $append: [ctrl.F -> g.u, g.y -> sat.F]}\n")
+    proc = quadform(["run", str(scenario)])
+    assert proc.returncode == 0, proc.stderr
+    assert "engine: compiled (Python calls: g)" in proc.stdout
