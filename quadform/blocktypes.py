@@ -12,6 +12,7 @@ BUILTIN: dict[str, str] = {
     "sum": "quadform.stdblocks:Sum",
     "state_space": "quadform.stdblocks:StateSpace",
     "convert": "quadform.stdblocks:Convert",
+    "lti": "quadform.lti:LTI",
 }
 
 
