@@ -11,7 +11,9 @@ function. With offsets (a linearization's operating point)::
 so a state feedback u = -K (x - x_trim) + u_trim is ``D = -K, u0 = x_trim, y0 = u_trim``.
 Ports: one input ``u`` (m,) in ``unit_in`` and one output ``y`` (p,) in ``unit_out``, or named
 ports splitting u and y, ``inputs: {p: [3, m], v: [3, m/s]}`` (size 0: a scalar port), in order.
-Runs in Python (no kernel): from the compiled loop it is called back, like any block without one.
+With its single ports ``u``/``y`` a linear system has a kernel (the compiled path; the Python
+methods run the same loops); with named ports, or a NonlinearIOSystem, it runs in Python, called
+back from the compiled loop like any block without a kernel. Nothing given: y = u, one entry.
 """
 from __future__ import annotations
 
@@ -21,8 +23,40 @@ import numpy as np
 
 from .block import Block
 from .errors import ParamError, show
+from .kernel import Kernel, jitable
 from .params import Param
 from .plugins import PluginError, import_target
+
+
+@jitable
+def lti_affine(M, v, N, w, w0, c, out):
+    """out = M v + N (w - w0) + c, entry by entry (the same bits in Python and numba)."""
+    for i in range(out.shape[0]):
+        s = c[i]
+        for j in range(v.shape[0]):
+            s += M[i, j] * v[j]
+        for j in range(w.shape[0]):
+            s += N[i, j] * (w[j] - w0[j])
+        out[i] = s
+    return 0
+
+
+@jitable
+def lti_output(t, x, u, P, y):
+    """Kernel of ``LTI`` (single ports): y = C x + D (u - u0) + y0. P = (A, B, C, D, u0, y0, zeros)."""
+    return lti_affine(P[2], x, P[3], u, P[4], P[5], y)
+
+
+@jitable
+def lti_derivatives(t, x, u, P, dx):
+    """dx/dt = A x + B (u - u0)."""
+    return lti_affine(P[0], x, P[1], u, P[4], P[6], dx)
+
+
+@jitable
+def lti_update(t, x, u, P, x_next):
+    """x[k+1] = A x + B (u - u0)."""
+    return lti_affine(P[0], x, P[1], u, P[4], P[6], x_next)
 
 
 def _ports(spec: Any, default: str, n: int, unit: str, where: str, what: str) -> list[tuple[str, int, str]]:
@@ -67,8 +101,8 @@ class LTI(Block):
         Param("den", "vector", None, "SISO transfer-function denominator", unit="mixed"),
         Param("dt", "float", 0.0, "sample time of A, B, C, D or num/den (0: continuous)", unit="s", low=0.0),
         Param("x0", "vector", None, "initial state (default zeros)", unit="mixed"),
-        Param("u0", "vector", None, "input offset: the system sees u - u0 (default zeros)", unit="{unit_in}"),
-        Param("y0", "vector", None, "output offset added to y (default zeros)", unit="{unit_out}"),
+        Param("u0", "vector", None, "input offset: the system sees u - u0 (default zeros)", unit="mixed"),
+        Param("y0", "vector", None, "output offset added to y (default zeros)", unit="mixed"),
         Param("unit_in", "str", "1", "unit of u (single input port)"),
         Param("unit_out", "str", "1", "unit of y (single output port)"),
         Param("inputs", "any", None, "named input ports {name: [size, unit]} splitting u, in order"),
@@ -106,6 +140,11 @@ class LTI(Block):
             self._out_sizes.append(size)
         if n:
             self.declare_state(x0, sample_time=float(dt) if dt else None)
+        self._P = None
+        if self._nl is None and p.inputs is None and p.outputs is None:
+            c = np.ascontiguousarray
+            self._P = (c(self._A), c(self._B), c(self._C), c(self._D), c(self._u0, dtype=float),
+                       c(self._y0, dtype=float), np.zeros(n))
 
     def _system(self, p, where: str) -> Any:
         """The system as a StateSpace (None for a NonlinearIOSystem, kept in ``self._nl``)."""
@@ -131,6 +170,8 @@ class LTI(Block):
                 return control.ss(control.tf(list(p.num), list(p.den), dt))
             if p.D is not None and p.A is None and p.B is None and p.C is None:
                 return control.ss([], [], [], p.D, dt)  # a static gain
+            if not given:
+                return control.ss([], [], [], [[1.0]], dt)  # nothing given: y = u
             if p.A is None or p.B is None or p.C is None:
                 raise ParamError(f"{where}: give 'system', or A, B and C (D optional), or D alone (a gain), or num and den")
             n, m, q = p.A.shape[0], p.B.shape[1], p.C.shape[0]
@@ -159,7 +200,18 @@ class LTI(Block):
             k += max(1, s)
         return tuple(out)
 
+    def kernel(self) -> Kernel | None:
+        if self._P is None:
+            return None
+        if self.is_discrete:
+            return Kernel(self._P, output=lti_output, update=lti_update)
+        return Kernel(self._P, output=lti_output, derivatives=lti_derivatives if self._A.shape[0] else None)
+
     def output(self, t, x, u, p):
+        if self._P is not None:
+            y = np.empty(self._D.shape[0])
+            lti_output(t, x, np.asarray(u[0], dtype=float), self._P, y)
+            return (y,)
         du = self._u(u)
         if self._nl is not None:
             f = self._nl.outfcn
@@ -175,6 +227,10 @@ class LTI(Block):
         return self._step(t, x, u)
 
     def _step(self, t, x, u) -> np.ndarray:
+        if self._P is not None:
+            out = np.empty(x.shape[0])
+            lti_derivatives(t, x, np.asarray(u[0], dtype=float), self._P, out)
+            return out
         du = self._u(u)
         if self._nl is not None:
             return np.asarray(self._nl.updfcn(t, x, du, self._nlp), dtype=float).reshape(-1)
