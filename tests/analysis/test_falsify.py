@@ -1,0 +1,84 @@
+"""Falsification (``quadform falsify``): the worst case of a small sweep, written out and replayed.
+
+``tests/data/falsify/near_leader.yaml``: f1 starts in a box whose corner lies within r_a = 2 m of
+the leader's start [20, 0, 9], so part of the box is unsafe at t = 0. The replay must give the
+search's margin to the bit: worst.yaml sets the same float64 values (repr round-trips), the run is
+deterministic (same engine, same step, no wall-clock dependence), and the MCAP stores float64.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import quadform
+from quadform.analysis.falsify import falsify
+from quadform.mcaplog import load_mcap
+from quadform_blocks.margins import safety_margins
+from tests.support.cli import one_error_line
+from tests.support.cli import quadform as cli
+from tests.support.paths import DATA, SCENARIOS
+
+SWEEP = DATA / "falsify" / "near_leader.yaml"
+LEADER0, R_A = np.array([20.0, 0.0, 9.0]), 2.0
+BUDGET = ["--maxiter", "3", "--popsize", "3", "--seed", "1"]
+
+
+@pytest.fixture(scope="module")
+def found(tmp_path_factory):
+    out = tmp_path_factory.mktemp("falsify")
+    proc = cli(["falsify", SWEEP, "--out", out, *BUDGET], timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return out, proc, json.loads((out / "falsify.json").read_text())
+
+
+def test_finds_the_unsafe_corner(found):
+    out, proc, doc = found
+    assert doc["margin"] < 0 and doc["margins"]["R1"] == doc["margin"]
+    p0 = next(o for o in doc["overrides"] if o.startswith("f1.plant.p0="))
+    p0 = np.array(json.loads(p0.partition("=")[2]))
+    l0 = float(np.linalg.norm(p0 - LEADER0))
+    assert l0 < R_A  # inside the known unsafe region
+    assert doc["margin"] <= l0 - R_A + 1e-12  # l(0) is a logged sample
+    assert doc["nfev"] == (1 + 3) * 3 * 2 + 1  # (1 + maxiter) x popsize x searched values, + the final run
+    assert "worst margin -" in proc.stdout and "worst.mcap" in proc.stdout
+
+
+def test_worst_case_replays_to_the_same_margin(found):
+    out, _, doc = found
+    res = quadform.run(out / "worst.yaml")
+    replayed = safety_margins(quadform.load_scenario(out / "worst.yaml"), res)
+    assert replayed == doc["margins"]  # bit for bit (JSON floats round-trip)
+    assert doc["replay"]["same"] is True
+    sc = quadform.load_scenario(out / "worst.yaml")
+    assert safety_margins(sc, load_mcap(out / "worst.mcap")) == doc["margins"]
+
+
+def test_same_seed_same_worst_case_in_python(found):
+    _, _, doc = found
+    res = falsify(SWEEP, margin=safety_margins, maxiter=3, popsize=3, seed=1)
+    assert res.x == doc["x"] and res.margin == doc["margin"] and res.nfev == doc["nfev"]
+
+
+@pytest.mark.parametrize("body, words", [
+    ("random: {n: 2, f1.plant.m: {normal: [1.0, 0.1]}}", ["f1.plant.m", "normal is not supported"]),
+    ("grid: {f1.ctrl.k_att: [1, 2]}\nrandom: {n: 2, f1.plant.p0: {uniform: [[16, 0, 5], [20, 0, 9]]}}",
+     ["grid: f1.ctrl.k_att", "random: draws only"]),
+    ("random: {n: 2, f1.plant.p0: {uniform: [[16, 0, 5], [16, 0, 5]]}}", ["at least one uniform or factor draw"]),
+])
+def test_bad_sweeps_are_one_error_line(tmp_path, body, words):
+    f = tmp_path / "bad.yaml"
+    f.write_text(f"scenario: {SCENARIOS / 'paper_iv_a_rbsmc.yaml'}\n{body}\n")
+    proc = cli(["falsify", f, "--out", tmp_path / "out"])
+    assert proc.returncode == 2
+    line = one_error_line(proc)
+    assert all(w in line for w in words), line
+    assert not (tmp_path / "out").exists()
+
+
+def test_out_is_a_file(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    proc = cli(["falsify", SWEEP, "--out", f, *BUDGET])
+    assert proc.returncode == 2 and "is a file" in one_error_line(proc)
