@@ -79,8 +79,9 @@ def draw_case(sweep: Sweep, k: int, seed: int, det: list[str] | None = None) -> 
     if det is None:
         det = _deterministic(sweep, k, seed)[1]
     rng = np.random.default_rng(seed)
-    for _ in range(sweep.max_tries):
-        drawn = {d.key: _draw(d, rng, sweep, det) for d in sweep.draws}
+    for i in range(sweep.max_tries):
+        source = _design_row(sweep, k, det) if i == 0 and getattr(sweep, "design", "pseudo") != "pseudo" else rng
+        drawn = {d.key: _draw(d, source, sweep, det) for d in sweep.draws}
         if not sweep.constraints:
             return drawn
         sc = _load_or_none(sweep.scenario, tuple(det + [f"{key}={format_value(v)}" for key, v in drawn.items()]))
@@ -90,6 +91,16 @@ def draw_case(sweep: Sweep, k: int, seed: int, det: list[str] | None = None) -> 
             return drawn
     failing = next(c for c in sweep.constraints if not _satisfied(c, sc, sweep))
     raise SweepError(f"case {k}: no draw in {sweep.max_tries} tries satisfied the constraint {failing.text}", sweep.file, failing.line)
+
+
+def _design_row(sweep: Sweep, k: int, det: list[str]) -> Any:
+    """Row ``k mod n`` of the sweep's quasi-random design, in place of a generator (``design.py``)."""
+    from .design import DesignRow, _Counter, design
+
+    counter = _Counter()
+    for d in sweep.draws:
+        _draw(d, counter, sweep, det)  # type: ignore[arg-type]
+    return DesignRow(design(sweep.design, sweep.seed, sweep.n_random, counter.n)[k % sweep.n_random])
 
 
 def _require(sweep: Sweep, det: list[str], k: int) -> None:

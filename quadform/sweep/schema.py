@@ -60,7 +60,10 @@ def sweep_schema() -> dict[str, Any]:
                                                             'minimum': 1,
                                                             'default': 1000,
                                                             'description': 'redraws per case to satisfy the '
-                                                                           'constraints'}},
+                                                                           'constraints'},
+                                              'design': {'enum': ['pseudo', 'sobol', 'lhs'],
+                                                         'default': 'pseudo',
+                                                         'description': 'quasi-random design of the n draws'}},
                                'patternProperties': {'\\.': {'$ref': '#/$defs/distribution'}},
                                'additionalProperties': False},
                     'seed_keys': {'description': 'keys set to the case seed (mod 2**31), e.g. the seed of a '

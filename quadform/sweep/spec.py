@@ -17,6 +17,7 @@ what varies. Every case is the base scenario with a list of ``--set``-style over
     random:                            # n draws, each from its case's own seed
       n: 1000
       max_tries: 1000                  # redraws per case to satisfy the constraints
+      design: sobol                    # pseudo (default) | sobol | lhs: quasi-random rows (sweep/design.py)
       f1.plant.p0: {uniform_ball: {center: leader.p, radius: 15}}
       f1.plant.q0: {uniform: [[-0.1, -0.1, 0], [0.1, 0.1, 0]]}
       f*.d.amplitude: {uniform: [0.5, 1.5], size: 3}
@@ -76,7 +77,7 @@ from .errors import SweepError
 from .values import _one_line, _plain, format_value
 
 TOP_KEYS = ("scenario", "name", "description", "seed", "set", "grid", "zip", "random", "constraints", "seed_keys")
-RANDOM_KEYS = ("n", "seed", "max_tries")
+RANDOM_KEYS = ("n", "seed", "max_tries", "design")
 DISTRIBUTIONS = ("uniform", "normal", "choice", "uniform_ball", "factor")
 CONSTRAINTS = ("distance", "value")
 #: at most this many cases per sweep (grid x zip x random.n), checked before any case is drawn.
@@ -124,6 +125,7 @@ class Sweep:
     constraints: list[Constraint]
     seed_keys: list[str]
     lines: dict[str, int] = field(default_factory=dict)
+    design: str = "pseudo"  # or sobol | lhs: the random cases are the rows of one design (sweep/design.py)
 
     @property
     def varied_keys(self) -> list[str]:
@@ -372,6 +374,20 @@ def _random(doc: dict, loc: _Loc, sweep: Sweep) -> None:
         raise loc.err(f"random: 'max_tries' must be an integer >= 1, got {tries!r}", r, "max_tries")
     sweep.n_random, sweep.max_tries = n, tries
     sweep.draws = [_dist(k, v, r, loc) for k, v in r.items() if k not in RANDOM_KEYS]
+    sweep.design = _design(r, loc, sweep.draws)
+
+
+def _design(r: dict, loc: _Loc, draws: list[Dist]) -> str:
+    from .design import DESIGNS
+
+    kind = r.get("design", "pseudo")
+    if kind not in DESIGNS:
+        raise loc.err(f"random: 'design' must be one of {', '.join(DESIGNS)}, got {kind!r}", r, "design")
+    ball = next((d for d in draws if d.kind == "uniform_ball"), None)
+    if kind != "pseudo" and ball is not None:
+        raise loc.err(f"random: design {kind} does not apply to uniform_ball ({ball.key}); use uniform draws or "
+                      "design: pseudo", r, "design")
+    return kind
 
 
 def _dist(key: Any, spec: Any, parent: Any, loc: _Loc) -> Dist:
