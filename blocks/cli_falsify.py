@@ -29,15 +29,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--maxiter", type=_positive_int, default=10, metavar="N", help="generations (default 10)")
     p.add_argument("--popsize", type=_positive_int, default=5, metavar="N", help="population per searched value (default 5)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="optimiser seed (default 0)")
+    p.add_argument("--sensitivity", type=_positive_int, metavar="N", help="also the Sobol' indices of the margin "
+                   "from N x (d + 2) runs (N a power of 2): DIR/sensitivity.json")
     p.add_argument("--workers", type=_positive_int, default=1, metavar="N", help="processes (default 1; same result)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from quadform.analysis.falsify import falsify, write_worst
-    from quadform.outputs import check_dir
+    import json
+
+    from quadform.analysis.falsify import falsify, sensitivity, write_worst
+    from quadform.errors import QuadformError
+    from quadform.outputs import check_dir, write_text
 
     from .margins import safety_margins
 
+    n = args.sensitivity
+    if n is not None and (n < 2 or n & (n - 1)):
+        raise QuadformError(f"--sensitivity {n}: expected a power of 2 >= 2 (Sobol' indices), e.g. 16 or 64")
     out = check_dir(args.out, "--out")
     res = falsify(args.sweep, margin=safety_margins, maxiter=args.maxiter, popsize=args.popsize, seed=args.seed,
                   workers=args.workers)
@@ -48,4 +56,10 @@ def run(args: argparse.Namespace) -> int:
     print("worst case: " + " ".join(o for o in res.overrides))
     print(f"wrote {out / 'worst.yaml'}, {out / 'worst.mcap'} (replayed margin {res.replay['margin']:.6g} m), "
           f"{out / 'falsify.json'}")
+    if args.sensitivity:
+        sens = sensitivity(args.sweep, margin=safety_margins, n=args.sensitivity, seed=args.seed)
+        write_text(out / "sensitivity.json", json.dumps(sens, indent=2) + "\n", "the sensitivity")
+        print(f"sensitivity of the margin ({sens['runs']} runs, {sens['wall_s']:.1f} s; Sobol' indices, sampled):")
+        for name, ix in sens["indices"].items():
+            print(f"  {name}: first order {ix['first_order']:.3g}, total {ix['total']:.3g}")
     return 0

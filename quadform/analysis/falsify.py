@@ -226,3 +226,44 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, list):
         return [_plain(v) for v in obj]
     return obj
+
+
+def sensitivity(sweep_file: str | os.PathLike[str], *, margin: Margin, n: int = 16, seed: int = 0) -> dict[str, Any]:
+    """Variance-based (Sobol') sensitivity of the margin to each searched value.
+
+    ``scipy.stats.sobol_indices`` (Saltelli 2010 first-order, Jansen total-order estimators) over
+    the same box as ``falsify``, with the values uniform in it: n (a power of 2) x (d + 2) runs.
+    ``first_order`` is the share of the margin's variance that the value explains alone,
+    ``total`` with its interactions. The estimates are sampled (their error shrinks as
+    1/sqrt(n)); failed runs enter with their margin (``evaluate``), a sweep with constraints is
+    refused (an excluded point has no margin to average).
+    """
+    import inspect
+
+    from scipy.stats import sobol_indices, uniform
+
+    from ..sweep import load_sweep
+
+    if not isinstance(n, int) or n < 2 or n & (n - 1):
+        raise QuadformError(f"sensitivity: n must be a power of 2 >= 2, got {n!r}")
+    sweep = load_sweep(sweep_file)
+    if sweep.constraints:
+        raise SweepError("constraints: the sensitivity needs every point of the box; remove the constraints",
+                         sweep.file, sweep.lines.get("constraints"))
+    det, dims = search_space(sweep)
+    names = [f"{dim.key}[{i}]" if dim.shape else dim.key for dim in dims for i in np.flatnonzero(dim.free)]
+    bounds = [(float(a), float(b)) for dim in dims for a, b, f in zip(dim.lo, dim.hi, dim.free) if f]
+    objective = _Objective(sweep, det, dims, margin)
+    runs = [0]
+
+    def func(x: np.ndarray) -> np.ndarray:
+        runs[0] += x.shape[1]
+        return np.array([objective(x[:, j]) for j in range(x.shape[1])])
+
+    key = "rng" if "rng" in inspect.signature(sobol_indices).parameters else "random_state"
+    t0 = time.perf_counter()
+    res = sobol_indices(func=func, n=n, dists=[uniform(loc=a, scale=b - a) for a, b in bounds],
+                        **{key: np.random.default_rng(seed)})
+    return {"runs": runs[0], "wall_s": round(time.perf_counter() - t0, 3), "n": n,
+            "indices": {name: {"first_order": float(s1), "total": float(st)}
+                        for name, s1, st in zip(names, res.first_order, res.total_order)}}

@@ -82,3 +82,20 @@ def test_out_is_a_file(tmp_path):
     f.write_text("x")
     proc = cli(["falsify", SWEEP, "--out", f, *BUDGET])
     assert proc.returncode == 2 and "is a file" in one_error_line(proc)
+
+
+def test_sensitivity_of_an_idle_value_is_zero(tmp_path):
+    proc = cli(["falsify", DATA / "falsify" / "with_idle.yaml", "--out", tmp_path, "--maxiter", "1", "--popsize", "2",
+                "--sensitivity", "16"], timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    sens = json.loads((tmp_path / "sensitivity.json").read_text())
+    assert sens["runs"] == 16 * (3 + 2)
+    idle, x = sens["indices"]["summary.t_ss"], sens["indices"]["f1.plant.p0[0]"]
+    assert idle == {"first_order": 0.0, "total": 0.0}  # t_ss does not enter l(t): identical margins
+    assert x["total"] > 0.1 and "summary.t_ss: first order 0, total 0" in proc.stdout
+
+
+def test_sensitivity_needs_a_power_of_two(tmp_path):
+    proc = cli(["falsify", SWEEP, "--out", tmp_path / "out", "--sensitivity", "12"])
+    assert proc.returncode == 2 and "--sensitivity 12: expected a power of 2" in one_error_line(proc)
+    assert not (tmp_path / "out").exists()
