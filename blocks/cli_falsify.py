@@ -6,21 +6,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from quadform.cli.args import positive_int as _positive_int
+
 NAME = "falsify"
 HELP = "search a sweep's random space for the smallest safety margin"
 DESCRIPTION = ("Search the box of a sweep file's uniform/factor random: draws with differential evolution for the "
                "smallest safety margin min over t of (l - r_a, r_c - l) over the followers; write DIR/worst.yaml "
                "(a scenario layer), DIR/worst.mcap (its run) and DIR/falsify.json.")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {n}")
-    return n
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -5,21 +5,13 @@ import argparse
 import sys
 from pathlib import Path
 
+from .args import positive_int as _positive_int
+
 NAME = "sweep"
 HELP = "run a parameter sweep or Monte Carlo study"
 DESCRIPTION = ("Run every case of a sweep file (grid / zip / random draws over a base scenario) and write a table of "
                "summary metrics per case (and per entity that the scenario's sections report). Exit 0 when the sweep "
                "ran (failed cases are in the table), 2 on bad input, 1 if the sweep could not run.")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {n}")
-    return n
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
