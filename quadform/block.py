@@ -172,6 +172,13 @@ class Block:
         """
         return None
 
+    def jacobian(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple[np.ndarray, ...] | None:
+        """Exact local Jacobians (A, B, C, D) of (derivatives, outputs) with respect to (x, the
+        inputs flattened in declaration order) at (t, x, u), or None (the default): then
+        ``quadform.analysis.linearize`` takes central differences. A Model Exchange FMU that
+        provides directional derivatives gives them here (``quadform.fmu.jacobian``)."""
+        return None
+
     # -- lifecycle (for blocks wrapping external resources, e.g. FMUs) ---------------------
     def start(self, t0: float) -> None:
         """Called once before the run (allocate, instantiate)."""

@@ -168,8 +168,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
     INSTANCE("fmi2GetDirectionalDerivative", ALL_MODES);
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    return unsupported(c, "fmi2GetDirectionalDerivative");
+    if (!c->info->directional) return unsupported(c, "fmi2GetDirectionalDerivative");
+    return (fmi2Status)qf_directional(c, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown);
 }
 
 /* -- Model Exchange ---------------------------------------------------------------------- */

@@ -265,16 +265,22 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     return fmi3OK;
 }
 
-/* -- not provided ------------------------------------------------------------------------ */
+/* -- derivatives ------------------------------------------------------------------------- */
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     INSTANCE("fmi3GetDirectionalDerivative", ALL_MODES);
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
-    (void)sensitivity; (void)nSensitivity;
-    return unsupported(c, "fmi3GetDirectionalDerivative");
+    if (!c->info->directional) return unsupported(c, "fmi3GetDirectionalDerivative");
+    if (nSeed != nKnowns || nSensitivity != nUnknowns) { /* every variable of the model is a scalar */
+        qf_log(c, QF_ERROR, "logStatusError", "fmi3GetDirectionalDerivative: nSeed = %u and nSensitivity = %u must equal "
+               "nKnowns = %u and nUnknowns = %u (scalar variables)", (unsigned)nSeed, (unsigned)nSensitivity,
+               (unsigned)nKnowns, (unsigned)nUnknowns);
+        return fmi3Error;
+    }
+    return (fmi3Status)qf_directional(c, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity);
 }
 
+/* -- not provided ------------------------------------------------------------------------ */
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {

@@ -355,3 +355,62 @@ void *qf_state_deserialize(QfInstance *c, const char *buf, size_t size) {
     }
     return s;
 }
+
+/* Directional derivative (ModelInfo.directional): seeds of states go into x_seed, of inputs into
+ * v_seed; an unknown is a derivative (from the model's forward mode) or a state (its own seed). */
+static int state_index(const ModelInfo *m, const unsigned *table, unsigned vr) {
+    unsigned i;
+    for (i = 0; i < m->nx; i++)
+        if (table[i] == vr) return (int)i;
+    return -1;
+}
+
+int qf_directional(QfInstance *c, const unsigned unknown[], size_t n_unknown, const unsigned known[],
+                   size_t n_known, const double seed[], double out[]) {
+    const ModelInfo *m = c->info;
+    size_t nx = m->nx ? m->nx : 1, i;
+    double *x_seed = (double *)calloc(nx, sizeof(double));
+    double *dx_dot = (double *)calloc(nx, sizeof(double));
+    double *v_seed = (double *)calloc(m->nv, sizeof(double));
+    const char *err = NULL;
+    int status = QF_OK, k;
+    if (!x_seed || !dx_dot || !v_seed) {
+        qf_log(c, QF_ERROR, "logStatusError", "getDirectionalDerivative: out of memory");
+        status = QF_ERROR;
+        goto done;
+    }
+    for (i = 0; i < n_known; i++) {
+        if (known[i] < m->nv && (k = state_index(m, m->states, known[i])) >= 0) x_seed[k] += seed[i];
+        else if (known[i] < m->nv && c->settable[known[i]] == QF_SET_INPUT) v_seed[known[i]] += seed[i];
+        else {
+            qf_log(c, QF_ERROR, "logStatusError", "getDirectionalDerivative: known value reference %u is not a "
+                   "continuous state or an input", known[i]);
+            status = QF_ERROR;
+            goto done;
+        }
+    }
+    for (i = 0; i < n_unknown; i++) {
+        if (unknown[i] >= m->nv || (state_index(m, m->derivatives, unknown[i]) < 0 && state_index(m, m->states, unknown[i]) < 0)) {
+            qf_log(c, QF_ERROR, "logStatusError", "getDirectionalDerivative: unknown value reference %u is not a "
+                   "state derivative or a state output", unknown[i]);
+            status = QF_ERROR;
+            goto done;
+        }
+    }
+    initialize_if_pending(c);
+    for (i = 0; i < m->nx; i++) c->x[i] = c->v[m->states[i]];
+    err = m->directional(c->v, c->v[0], c->x, x_seed, v_seed, dx_dot);
+    if (err) {
+        status = fail(c, "%s (t = %.17g)", err, c->v[0]);
+        goto done;
+    }
+    for (i = 0; i < n_unknown; i++) {
+        k = state_index(m, m->derivatives, unknown[i]);
+        out[i] = k >= 0 ? dx_dot[k] : x_seed[state_index(m, m->states, unknown[i])];
+    }
+done:
+    free(x_seed);
+    free(dx_dot);
+    free(v_seed);
+    return status;
+}

@@ -58,6 +58,11 @@ int qf_get_nominals(QfInstance *c, double x[], size_t n);
 
 int qf_do_step(QfInstance *c, double t, double h);
 
+/* d(unknown)/d(known) . seed for unknowns = derivatives or states, knowns = states or inputs
+ * (ModelInfo.directional; the caller checks that the model provides it). */
+int qf_directional(QfInstance *c, const unsigned unknown[], size_t n_unknown, const unsigned known[],
+                   size_t n_known, const double seed[], double out[]);
+
 void *qf_state_get(QfInstance *c);
 int qf_state_set(QfInstance *c, const void *s);
 void qf_state_free(void *s);

@@ -40,6 +40,12 @@ typedef struct {
     const unsigned *states;      /* vr of continuous state i */
     const unsigned *derivatives; /* vr of the derivative of state i */
     unsigned cs_step_vr;     /* vr of the parameter giving the internal RK4 step of Co-Simulation */
+    /* Optional (NULL: not provided): the directional derivative of dx = f(t, x, v) in forward mode,
+     * dx_dot = df/dx x_seed + df/dv v_seed (v_seed indexed by vr, nonzero for inputs only).
+     * Given, the FMU provides fmi2/fmi3GetDirectionalDerivative for derivatives and state
+     * outputs with respect to states and inputs. Returns NULL or a message, as model_derivatives. */
+    const char *(*directional)(const double *v, double t, const double *x, const double *x_seed,
+                               const double *v_seed, double *dx_dot);
 } ModelInfo;
 
 /* The model's table (also read by quadform.fmu.build through ctypes). */

@@ -77,10 +77,13 @@ static const unsigned DERIVATIVES[QUADROTOR_NX] = {
     VR_DER + 0, VR_DER + 1, VR_DER + 2, VR_DER + 3, VR_DER + 4, VR_DER + 5,
     VR_DER + 6, VR_DER + 7, VR_DER + 8, VR_DER + 9, VR_DER + 10, VR_DER + 11};
 
+static const char *quadrotor_directional(const double *v, double t, const double *x, const double *x_seed,
+                                         const double *v_seed, double *dx_dot);
+
 static const ModelInfo INFO = {
     "quadrotor", TOKEN,
     "Quadrotor airframe (1)-(2) with thrust saturation (3); input F is the commanded thrust",
-    "flat", QUADROTOR_NV, QUADROTOR_NX, VARS, STATES, DERIVATIVES, VR_CS_STEP};
+    "flat", QUADROTOR_NV, QUADROTOR_NX, VARS, STATES, DERIVATIVES, VR_CS_STEP, quadrotor_directional};
 
 const ModelInfo *qfModelInfo(void) { return &INFO; }
 
@@ -134,4 +137,39 @@ const char *model_derivatives(const double *v, double t, const double *x, double
 void model_outputs(double *v, double t, const double *x, const double *dx) {
     /* the outputs are the states themselves */
     (void)v; (void)t; (void)x; (void)dx;
+}
+
+/* Forward-mode derivative of quadrotor_rhs, written out by hand (ModelInfo.directional):
+ * dx_dot = df/dx x_seed + df/dv v_seed for the inputs F, tau, d, tau_d. The saturation (3) passes
+ * the seed of F where F_min <= F <= F_max (its slope there; at a bound the slope from inside)
+ * and blocks it outside. Checked against central differences in tests/analysis. */
+static const char *quadrotor_directional(const double *v, double t, const double *x, const double *x_seed,
+                                         const double *v_seed, double *dx_dot) {
+    const double m = v[VR_M], J0 = v[VR_JX], J1 = v[VR_JY], J2 = v[VR_JZ];
+    const double F = v[VR_F], u = quadrotor_saturate(F, v[VR_F_MIN], v[VR_F_MAX]);
+    const double du = (F >= v[VR_F_MIN] && F <= v[VR_F_MAX]) ? v_seed[VR_F] : 0.0;
+    const double sph = sin(x[6]), cph = cos(x[6]);
+    const double sth = sin(x[7]), cth = cos(x[7]);
+    const double sps = sin(x[8]), cps = cos(x[8]);
+    const double dphi = x[9], dth = x[10], dpsi = x[11];
+    const double a = x_seed[6], b = x_seed[7], c = x_seed[8]; /* seeds of phi, theta, psi */
+    const double r0 = sps * sph + cps * sth * cph;
+    const double r1 = sps * sth * cph - cps * sph;
+    const double r2 = cth * cph;
+    const double dr0 = cps * sph * c + sps * cph * a - sps * sth * cph * c + cps * cth * cph * b - cps * sth * sph * a;
+    const double dr1 = cps * sth * cph * c + sps * cth * cph * b - sps * sth * sph * a + sps * sph * c - cps * cph * a;
+    const double dr2 = -sth * cph * b - cth * sph * a;
+    int i;
+    (void)t;
+    for (i = 0; i < 3; i++) {
+        dx_dot[i] = x_seed[3 + i];
+        dx_dot[6 + i] = x_seed[9 + i];
+    }
+    dx_dot[3] = (dr0 * u + r0 * du + v_seed[VR_D + 0]) / m;
+    dx_dot[4] = (dr1 * u + r1 * du + v_seed[VR_D + 1]) / m;
+    dx_dot[5] = (dr2 * u + r2 * du + v_seed[VR_D + 2]) / m;
+    dx_dot[9] = ((J1 - J2) * (x_seed[10] * dpsi + dth * x_seed[11]) + v_seed[VR_TAU + 0] + v_seed[VR_TAU_D + 0]) / J0;
+    dx_dot[10] = ((J2 - J0) * (x_seed[9] * dpsi + dphi * x_seed[11]) + v_seed[VR_TAU + 1] + v_seed[VR_TAU_D + 1]) / J1;
+    dx_dot[11] = ((J0 - J1) * (x_seed[9] * dth + dphi * x_seed[10]) + v_seed[VR_TAU + 2] + v_seed[VR_TAU_D + 2]) / J2;
+    return NULL;
 }

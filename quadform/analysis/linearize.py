@@ -35,6 +35,8 @@ from ..ports import Port
 from .differences import STEP, Kink, central_jacobian
 
 _EXT = "__linearize_inputs"
+#: how the Jacobians are taken (``Cut.jacobians``)
+METHODS = ("auto", "differences", "blockwise")
 
 
 
@@ -139,6 +141,9 @@ class Cut:
         self.output_names = [n for ref in self.outputs for n in element_names(ref, offsets[built.aliases.get(ref, ref)][1])]
         self.u_sizes = [q.size for q in ports]
         self.kinks: list[str] = []
+        #: after ``jacobians``: the method used, and per block where its Jacobian came from
+        self.method = ""
+        self.sources: dict[str, str] = {}
 
     @property
     def nx(self) -> int:
@@ -173,8 +178,24 @@ class Cut:
         y = np.concatenate([self.sim.S[sl] for sl in self.out_slices]) if self.out_slices else np.zeros(0)
         return dx, y.copy()
 
-    def jacobians(self, op: OperatingPoint, step: float = STEP) -> tuple[np.ndarray, ...]:
-        """A, B, C, D at ``op`` by central differences (module docstring)."""
+    def jacobians(self, op: OperatingPoint, step: float = STEP, method: str = "auto") -> tuple[np.ndarray, ...]:
+        """A, B, C, D at ``op``: ``differences`` of the whole cut diagram (module docstring), or
+        ``blockwise`` (``quadform.analysis.blockwise``: each block's exact Jacobian where it gives
+        one, e.g. an FMU's directional derivatives, else its own central differences, composed
+        through the wiring). ``auto``: blockwise if some block can give an exact Jacobian."""
+        if method not in METHODS:
+            raise ParamError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        if method == "auto":
+            method = "blockwise" if any(type(b).jacobian is not Block.jacobian for _, b in self.diagram.blocks) else "differences"
+        self.method = method
+        if method == "blockwise":
+            from .blockwise import blockwise_jacobians
+
+            with self.started():
+                A, B, C, D, self.sources, kinks = blockwise_jacobians(self, op, step)
+            self.kinks = kinks
+            return A, B, C, D
+        self.sources = {p: "central differences" for p, _ in self.diagram.blocks if p != _EXT}
         nx, nu = self.nx, self.nu
         z0 = np.concatenate([op.x, op.u]).astype(float)
 
@@ -195,11 +216,11 @@ class Cut:
         C, D = Jac[nx:, :nx].reshape(ny, nx), Jac[nx:, nx:].reshape(ny, nu)
         return A, B, C, D
 
-    def state_space(self, op: OperatingPoint, step: float = STEP) -> Any:
+    def state_space(self, op: OperatingPoint, step: float = STEP, method: str = "auto") -> Any:
         """The python-control ``StateSpace`` at ``op``, named after the diagram's paths."""
         import control
 
-        A, B, C, D = self.jacobians(op, step)
+        A, B, C, D = self.jacobians(op, step, method)
         for k in self.kinks:
             warnings.warn(k, stacklevel=2)
         if self.nx == 0:
@@ -283,13 +304,14 @@ def _started(sim: Any, t0: float) -> Iterator[None]:
 
 def linearize(target: Any, at: float | None = None, *, inputs: Iterable[str] = (), outputs: Iterable[str] = (),
               block: str | None = None, op: OperatingPoint | None = None, overrides: Iterable[str] = (),
-              step: float = STEP) -> Any:
+              step: float = STEP, method: str = "auto") -> Any:
     """Linearize a scenario (file, shipped name, YAML text, dict, Scenario) or a BuiltDiagram.
 
     ``inputs``: input ports cut open as u (``"plant.u"``); ``outputs``: output ports read as y;
     ``block``: one block alone (all its inputs and outputs). The operating point is the state at
     time ``at`` (default: the start, after initialisation) with the cut inputs at their drivers'
-    values there, or ``op`` (e.g. ``trim(...).op``). Returns ``control.StateSpace``.
+    values there, or ``op`` (e.g. ``trim(...).op``). ``method``: ``Cut.jacobians``. Returns
+    ``control.StateSpace``.
     """
     built, options = load(target, overrides)
     cut = Cut(built, inputs, outputs, block)
@@ -297,7 +319,7 @@ def linearize(target: Any, at: float | None = None, *, inputs: Iterable[str] = (
         op = operating_point(cut, options, at)
     elif op.state_names != cut.state_names or op.input_names != cut.input_names:
         raise ParamError("op: its states and inputs are not those of this cut (inputs/outputs/block differ)")
-    return cut.state_space(op, step)
+    return cut.state_space(op, step, method)
 
 
 def _listing(names: Iterable[str], n: int = 12) -> str:

@@ -34,6 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--outputs", type=_names, default=[], metavar="C.Y,...", help="output ports read as the outputs y")
     p.add_argument("--at", type=float, metavar="T", help="operating point: the state after running to T s (default: the start)")
     p.add_argument("--trim", metavar="SPEC.yaml", help="operating point: the trim of this spec (free, fix, guess, derivatives)")
+    p.add_argument("--method", choices=("auto", "differences", "blockwise"), default="auto",
+                   help="central differences of the whole diagram, or block by block (exact Jacobians where a block "
+                        "gives them: FMU directional derivatives); auto: blockwise if a block can (default)")
     p.add_argument("--set", action="append", metavar="K=V", help="override a scenario value (repeatable)")
     p.add_argument("--json", action="store_true", help="print the matrices, names and operating point as JSON")
     p.add_argument("--out", metavar="SYS.npz", help="write A, B, C, D and the names to a numpy .npz file")
@@ -68,11 +71,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         cut = Cut(built, args.inputs, args.outputs, args.block)
         op = operating_point(cut, options, args.at)
-    A, B, C, D = cut.jacobians(op)
+    A, B, C, D = cut.jacobians(op, method=args.method)
     for k in cut.kinks:
         print(f"warning: {k}", file=sys.stderr)
     doc = {"name": built.name, "t": op.t, "states": cut.state_names, "inputs": cut.input_names, "outputs": cut.output_names,
-           "A": A.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist(), "operating_point": op.as_dict(), "kinks": cut.kinks}
+           "A": A.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist(), "operating_point": op.as_dict(), "kinks": cut.kinks,
+           "method": cut.method, "jacobians": cut.sources}
     if trim_info is not None:
         doc["trim"] = trim_info
     if args.out:
@@ -130,7 +134,9 @@ def format_system(doc: dict[str, Any]) -> str:
         head += f" (trimmed, residual {doc['trim']['residual']:.2g}; free: {', '.join(doc['trim']['free'])})"
     op = doc["operating_point"]
     u0 = ", ".join(f"{k} = {v:.6g}" for k, v in op["u"].items())
-    parts = [head, f"inputs at the operating point: {u0 or '(none)'}",
+    exact = [b for b, how in doc.get("jacobians", {}).items() if how.startswith("exact")]
+    how = (f"method: {doc['method']}" + (f" (exact Jacobians from {', '.join(exact)})" if exact else "")) if doc.get("method") else ""
+    parts = [head + (f"\n{how}" if how else ""), f"inputs at the operating point: {u0 or '(none)'}",
              _matrix("A", doc["A"], doc["states"], doc["states"]), _matrix("B", doc["B"], doc["states"], doc["inputs"]),
              _matrix("C", doc["C"], doc["outputs"], doc["states"]), _matrix("D", doc["D"], doc["outputs"], doc["inputs"])]
     return "\n\n".join(parts)

@@ -754,6 +754,13 @@ class FmuBlock(FmuMeEvents, Block):
             raise self._failure(self._name_dx, status, t)
         return self._dxbuf[:self._nx]
 
+    def jacobian(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple[np.ndarray, ...] | None:
+        """The FMU's own directional derivatives as (A, B, C, D), if it provides them
+        (``quadform.fmu.jacobian``); None otherwise."""
+        from .jacobian import directional_jacobian
+
+        return directional_jacobian(self, t, x, u)
+
     def kernel(self) -> Kernel | None:
         """The compiled-path kernel: the same FMI calls from numba (``quadform.fmu.kernel``)."""
         ins = tuple(s.size if s.vector else 0 for s in self._in_specs)

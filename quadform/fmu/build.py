@@ -79,7 +79,8 @@ class _CInfo(ctypes.Structure):
     _fields_ = [("model_name", ctypes.c_char_p), ("token", ctypes.c_char_p), ("description", ctypes.c_char_p),
                 ("naming", ctypes.c_char_p), ("nv", ctypes.c_uint), ("nx", ctypes.c_uint),
                 ("vars", ctypes.POINTER(_CVar)), ("states", ctypes.POINTER(ctypes.c_uint)),
-                ("derivatives", ctypes.POINTER(ctypes.c_uint)), ("cs_step_vr", ctypes.c_uint)]
+                ("derivatives", ctypes.POINTER(ctypes.c_uint)), ("cs_step_vr", ctypes.c_uint),
+                ("directional", ctypes.c_void_p)]
 
 
 @dataclass(frozen=True)
@@ -111,6 +112,8 @@ class ModelTable:
     states: tuple[int, ...]
     derivatives: tuple[int, ...]
     cs_step_vr: int
+    #: the model gives directional derivatives (``ModelInfo.directional`` in model_api.h)
+    directional: bool = False
 
 
 def read_model_table(library: Path) -> ModelTable:
@@ -130,7 +133,8 @@ def read_model_table(library: Path) -> ModelTable:
             for i, v in ((i, info.vars[i]) for i in range(info.nv)))
         table = ModelTable(s(info.model_name), s(info.token), s(info.description), s(info.naming), variables,
                            tuple(info.states[i] for i in range(info.nx)),
-                           tuple(info.derivatives[i] for i in range(info.nx)), int(info.cs_step_vr))
+                           tuple(info.derivatives[i] for i in range(info.nx)), int(info.cs_step_vr),
+                           bool(info.directional))
     finally:
         import _ctypes
 
@@ -190,6 +194,8 @@ def model_description(t: ModelTable, fmi: int, sources: Sequence[str]) -> str:
     """modelDescription.xml of the table ``t`` for FMI 2 or 3, offering ME and CS."""
     step = _num(t.variables[t.cs_step_vr].start)
     common = dict(canGetAndSetFMUstate="true", canSerializeFMUstate="true", canNotUseMemoryManagementFunctions="true")
+    if t.directional:
+        common["providesDirectionalDerivative"] = "true"
     outputs = [v for v in t.variables if v.causality == "output"]
     by_name = {v.name: v for v in t.variables}
     lines = ['<?xml version="1.0" encoding="UTF-8"?>']
@@ -219,6 +225,8 @@ def model_description(t: ModelTable, fmi: int, sources: Sequence[str]) -> str:
                   "    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>"]
     else:
         common3 = dict(canGetAndSetFMUState="true", canSerializeFMUState="true")
+        if t.directional:
+            common3["providesDirectionalDerivatives"] = "true"
         lines.append(f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=t.name, instantiationToken=t.token, description=t.description, generationTool=GENERATION_TOOL, variableNamingConvention=t.naming)}>")
         lines.append(f"  <ModelExchange{_attrs(modelIdentifier=t.name, needsCompletedIntegratorStep='false', **common3)}/>")
         lines.append(f"  <CoSimulation{_attrs(modelIdentifier=t.name, canHandleVariableCommunicationStepSize='true', hasEventMode='false', **common3)}/>")

@@ -36,6 +36,19 @@ class FmuFile:
     def interface(self, kind: str) -> Any:
         return self.md.modelExchange if kind == "me" else self.md.coSimulation
 
+    def provides_directional(self, kind: str) -> bool:
+        """Whether the ``kind`` interface declares directional derivatives. fmpy 0.3 reads FMI 2's
+        ``providesDirectionalDerivative`` but not FMI 3's ``providesDirectionalDerivatives``
+        (a different name), so FMI 3 reads it from modelDescription.xml."""
+        if self.fmi == 2:
+            return bool(getattr(self.interface(kind), "providesDirectionalDerivative", False))
+        import xml.etree.ElementTree as ET
+
+        with zipfile.ZipFile(self.path) as zf:
+            root = ET.fromstring(zf.read("modelDescription.xml"))
+        el = root.find("ModelExchange" if kind == "me" else "CoSimulation")
+        return el is not None and el.get("providesDirectionalDerivatives") in ("true", "1")
+
     def platform_dir(self) -> str:
         import fmpy
 
