@@ -75,3 +75,36 @@ def __getattr__(name: str) -> Any:
 
         return control.ss([], [], [], -design().K)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def gain_layer(base: str = "hover_lqr.yaml") -> dict[str, Any]:
+    """A scenario layer on ``base`` with the designed gain written out: the controller as the
+    ``lti`` static gain ``D = -K`` (numbers, no Python reference), offsets x_trim and u_trim."""
+    d = design()
+    return {"name": "hover_lqr_gain", "description": "hover_lqr with the LQR gain K written into the file",
+            "extends": base,
+            "blocks": {"ctrl": {"params": {"system": "", "D": (-d.K).tolist(),
+                                           "u0": d.x_trim.tolist(), "y0": d.u_trim.tolist()}}}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m quadform_blocks.lqr_hover OUT.yaml [--base hover_lqr.yaml]``: design K, write the layer."""
+    import argparse
+
+    import yaml
+
+    ap = argparse.ArgumentParser(prog="python -m quadform_blocks.lqr_hover", description=main.__doc__)
+    ap.add_argument("out", help="the layer to write (YAML)")
+    ap.add_argument("--base", default="hover_lqr.yaml", help="the scenario it extends (default: hover_lqr.yaml)")
+    args = ap.parse_args(argv)
+    d = design()
+    text = yaml.safe_dump(gain_layer(args.base), sort_keys=False, default_flow_style=None, width=120)
+    with open(args.out, "w") as f:
+        f.write(f"# written by python -m quadform_blocks.lqr_hover: K = control.lqr of the plant trimmed at p_ref\n"
+                f"# closed-loop poles: {', '.join(f'{p:.4g}' for p in d.poles)}\n" + text)
+    print(f"wrote {args.out}: K ({d.K.shape[0]} x {d.K.shape[1]}), slowest closed-loop pole {max(d.poles.real):.4g}/s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

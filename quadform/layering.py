@@ -174,7 +174,9 @@ def merge(base: Any, layer: Any, path: str, base_node: Any = None, base_key: Any
         out = LDict()
         src = base if isinstance(base, LDict) else LDict(base or {})
         out.line, out.file = (layer.line, layer.file) if isinstance(layer, LDict) else (src.line, src.file)
-        out.deleted = set(getattr(src, "deleted", ()))  # keys removed by a layer (see prune_wires)
+        # keys removed by a layer (see prune_wires), also those a merged layer (a file with its own
+        # ``extends:``) removed from its bases: their wires are still in its connections
+        out.deleted = set(getattr(src, "deleted", ())) | set(getattr(layer, "deleted", ()))
         for k, v in src.items():
             out[k] = v
             out.set_origin(k, *origin(src, k))
@@ -344,7 +346,7 @@ def prune_wires(spec: Any) -> None:
     (``{$delete: true}``); a wire to a block that never existed stays, to be reported."""
     if not isinstance(spec, dict) or not isinstance(spec.get("connections"), LList) or not isinstance(spec.get("blocks"), dict):
         return
-    gone = set(getattr(spec["blocks"], "deleted", ()))
+    gone = set(getattr(spec["blocks"], "deleted", ())) - set(spec["blocks"])
     if gone:
         remove_wire(spec["connections"], "", lambda ref: ref.split(".", 1)[0] not in gone)
 

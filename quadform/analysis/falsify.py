@@ -9,8 +9,13 @@ the same points and result for any number of ``workers``). The engine knows no a
 the run's margin is the smallest. Rules:
 
 * ``set:`` overrides and ``seed_keys`` (set to case 0's seed) are applied to every point;
-  ``grid:``/``zip:`` and other distributions (normal, choice, uniform_ball) are refused, naming
-  the key; a component whose range is a single value is fixed, not searched.
+  ``grid:``/``zip:`` and other distributions (normal, choice) are refused, naming the key; a
+  component whose range is a single value is fixed, not searched.
+* a ``uniform_ball`` of dimension 2 or 3 is searched in the box of its spherical coordinates
+  (``ball_point``): rho = r^n in [r_min^n, r_max^n], then the azimuth in [0, 2 pi) (and for n = 3
+  cos(polar) in [-1, 1]) -- a map onto the ball (shell) under which uniform coordinates are
+  uniform by volume, the sweep's own distribution, so ``sensitivity`` stays variance-based under
+  it. Dimension 1 (an interval) is a uniform range; other dimensions are refused.
 * a point that violates one of the sweep's ``constraints`` is outside the space: value
   ``OUTSIDE`` (1e9), never the worst; it is not run.
 * a run that fails while running (``SimulationError``) did not stay safe: its margin is
@@ -48,6 +53,14 @@ class Dim:
     hi: np.ndarray
     shape: tuple[int, ...]
     factor: np.ndarray | None = None  # the base value, for ``factor`` draws
+    center: np.ndarray | None = None  # a ``uniform_ball``: its centre (the box holds its coordinates)
+
+    @property
+    def coordinates(self) -> list[str]:
+        """Names of the box coordinates (``sensitivity``)."""
+        if self.center is None:
+            return [f"{self.key}[{i}]" if self.shape else self.key for i in range(self.lo.size)]
+        return [f"{self.key}:{c}" for c in (("r^2", "azimuth") if self.center.size == 2 else ("r^3", "cos_polar", "azimuth"))]
 
     @property
     def free(self) -> np.ndarray:
@@ -89,18 +102,53 @@ def search_space(sweep: Any) -> tuple[list[str], list[Dim]]:
     det = _deterministic(sweep, 0, _case0_seed(sweep))[1]
     dims = []
     for d in sweep.draws:
+        if d.kind == "uniform_ball":
+            dims.append(_ball_dim(sweep, det, d))
+            continue
         if d.kind not in ("uniform", "factor"):
-            raise SweepError(f"random: {d.key}: falsify searches boxes; {d.kind} is not supported (use uniform or factor)",
-                             sweep.file, d.line)
+            raise SweepError(f"random: {d.key}: falsify searches boxes; {d.kind} is not supported (use uniform, factor "
+                             "or uniform_ball)", sweep.file, d.line)
         a, b = (np.asarray(v, dtype=float) for v in d.args)
         nominal = _nominal(sweep, det, d) if d.kind == "factor" else None
         shape = (d.size,) if d.size else np.broadcast_shapes(a.shape, b.shape, () if nominal is None else nominal.shape)
         lo, hi = (np.broadcast_to(v, shape).reshape(-1).astype(float) for v in (a, b))
         dims.append(Dim(d.key, lo, hi, tuple(shape), None if nominal is None else np.broadcast_to(nominal, shape).reshape(-1)))
     if not any(dim.free.any() for dim in dims):
-        raise SweepError("random: falsify needs at least one uniform or factor draw with a range (low < high)", sweep.file,
+        raise SweepError("random: falsify needs at least one uniform, factor or uniform_ball draw with a range (low < high)", sweep.file,
                          sweep.lines.get("random"))
     return det, dims
+
+
+def _ball_dim(sweep: Any, det: list[str], d: Any) -> Dim:
+    """The box of a ``uniform_ball``'s spherical coordinates (module docstring)."""
+    from ..sweep.draws import _base, _ref_value
+
+    center_ref, (r0, r1) = d.args
+    center = _ref_value(_base(sweep, det), center_ref, sweep, d.line) if isinstance(center_ref, str) else center_ref
+    center = np.atleast_1d(np.asarray(center, dtype=float)).reshape(-1)
+    n = center.size
+    if n == 1:
+        if r0 > 0:
+            raise SweepError(f"random: {d.key}: a 1-d shell (two intervals) cannot be searched as a box; use uniform",
+                             sweep.file, d.line)
+        return Dim(d.key, center - r1, center + r1, (1,))
+    if n not in (2, 3):
+        raise SweepError(f"random: {d.key}: falsify searches balls of dimension 2 or 3, this one has {n}", sweep.file, d.line)
+    lo = [r0**n, 0.0] if n == 2 else [r0**n, -1.0, 0.0]
+    hi = [r1**n, 2 * math.pi] if n == 2 else [r1**n, 1.0, 2 * math.pi]
+    return Dim(d.key, np.array(lo), np.array(hi), (n,), center=center)
+
+
+def ball_point(center: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """The point of a ball of ``center`` at spherical coordinates (rho = r^n, [cos(polar),] azimuth)."""
+    n = center.size
+    r = max(float(coords[0]), 0.0) ** (1.0 / n)
+    az = float(coords[-1])
+    if n == 2:
+        return center + r * np.array([math.cos(az), math.sin(az)])
+    c = min(max(float(coords[1]), -1.0), 1.0)
+    s = math.sqrt(1.0 - c * c)
+    return center + r * np.array([s * math.cos(az), s * math.sin(az), c])
 
 
 def _case0_seed(sweep: Any) -> int:
@@ -121,6 +169,8 @@ def overrides_at(x: np.ndarray, det: list[str], dims: list[Dim]) -> list[str]:
         i += n
         if dim.factor is not None:
             v = dim.factor * v
+        if dim.center is not None:
+            v = ball_point(dim.center, v)
         value = _tolist(v.reshape(dim.shape)) if dim.shape else float(v[0])
         out.append(f"{dim.key}={format_value(value)}")
     return out
@@ -251,7 +301,7 @@ def sensitivity(sweep_file: str | os.PathLike[str], *, margin: Margin, n: int = 
         raise SweepError("constraints: the sensitivity needs every point of the box; remove the constraints",
                          sweep.file, sweep.lines.get("constraints"))
     det, dims = search_space(sweep)
-    names = [f"{dim.key}[{i}]" if dim.shape else dim.key for dim in dims for i in np.flatnonzero(dim.free)]
+    names = [dim.coordinates[i] for dim in dims for i in np.flatnonzero(dim.free)]
     bounds = [(float(a), float(b)) for dim in dims for a, b, f in zip(dim.lo, dim.hi, dim.free) if f]
     objective = _Objective(sweep, det, dims, margin)
     runs = [0]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import quadform
-from quadform.analysis.falsify import falsify
+from quadform.analysis.falsify import ball_point, falsify
 from quadform.mcaplog import load_mcap
 from quadform_blocks.margins import safety_margins
 from tests.support.cli import one_error_line
@@ -65,7 +65,7 @@ def test_same_seed_same_worst_case_in_python(found):
     ("random: {n: 2, f1.plant.m: {normal: [1.0, 0.1]}}", ["f1.plant.m", "normal is not supported"]),
     ("grid: {f1.ctrl.k_att: [1, 2]}\nrandom: {n: 2, f1.plant.p0: {uniform: [[16, 0, 5], [20, 0, 9]]}}",
      ["grid: f1.ctrl.k_att", "random: draws only"]),
-    ("random: {n: 2, f1.plant.p0: {uniform: [[16, 0, 5], [16, 0, 5]]}}", ["at least one uniform or factor draw"]),
+    ("random: {n: 2, f1.plant.p0: {uniform: [[16, 0, 5], [16, 0, 5]]}}", ["at least one uniform, factor or uniform_ball draw"]),
 ])
 def test_bad_sweeps_are_one_error_line(tmp_path, body, words):
     f = tmp_path / "bad.yaml"
@@ -99,3 +99,30 @@ def test_sensitivity_needs_a_power_of_two(tmp_path):
     proc = cli(["falsify", SWEEP, "--out", tmp_path / "out", "--sensitivity", "12"])
     assert proc.returncode == 2 and "--sensitivity 12: expected a power of 2" in one_error_line(proc)
     assert not (tmp_path / "out").exists()
+
+
+def test_ball_coordinates_are_uniform_by_volume():
+    """Uniform (rho = r^3, cos polar, azimuth) give points uniform in the ball: the fraction
+    within half the radius is 1/8 (20000 points: sd 0.0023, tolerance 4 sd); all on the shell."""
+    rng = np.random.default_rng(3)
+    c = np.array([1.0, -2.0, 3.0])
+    coords = np.column_stack([rng.uniform(1.0, 27.0, 20000), rng.uniform(-1, 1, 20000), rng.uniform(0, 2 * np.pi, 20000)])
+    r = np.array([np.linalg.norm(ball_point(c, q) - c) for q in coords])
+    assert r.min() >= 1.0 - 1e-12 and r.max() <= 3.0 + 1e-12
+    inner = np.mean(r <= 2.0)  # shell 1..3: (8 - 1) / (27 - 1)
+    assert abs(inner - 7 / 26) < 4 * np.sqrt(7 / 26 * 19 / 26 / 20000)
+    pts = np.array([ball_point(c, q) for q in coords]) - c
+    assert np.abs(pts.mean(axis=0)).max() < 0.05  # no preferred direction
+    np.testing.assert_allclose(ball_point(c, np.array([8.0, 1.0, 0.3])), c + [0, 0, 2.0], atol=1e-15)
+
+
+def test_finds_the_unsafe_part_of_a_ball_and_replays_it(tmp_path):
+    proc = cli(["falsify", DATA / "falsify" / "ball_near_leader.yaml", "--out", tmp_path, *BUDGET], timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / "falsify.json").read_text())
+    p0 = np.array(json.loads(next(o for o in doc["overrides"] if o.startswith("f1.plant.p0=")).partition("=")[2]))
+    l0 = float(np.linalg.norm(p0 - LEADER0))
+    # a start on the shell, unsafe (the worst need not start inside r_a: it may close in later)
+    assert 1.0 - 1e-9 <= l0 <= 3.0 + 1e-9 and doc["margin"] < 0 and doc["margins"]["R1"] == doc["margin"]
+    assert len(doc["bounds"]) == 3 and doc["bounds"][0] == [1.0, 27.0]  # rho = r^3, cos polar, azimuth
+    assert doc["replay"]["same"] is True

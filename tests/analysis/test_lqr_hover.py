@@ -88,3 +88,27 @@ def test_cli_runs_the_shipped_scenario(tmp_path):
     out = quadform_cli(["run", "hover_lqr", "--set", "time.stop=2", "--summary", tmp_path / "s.json"])
     assert out.returncode == 0, out.stderr
     assert "hover_lqr" in out.stdout and (tmp_path / "s.json").exists()
+
+
+def test_gain_written_into_yaml_runs_like_the_python_reference(tmp_path):
+    """``python -m quadform_blocks.lqr_hover K.yaml`` writes K as numbers (an ``lti`` static gain
+    D = -K): the layer runs bit for bit like hover_lqr.yaml, which takes K by Python reference
+    (the same matrix, repr round-trips float64, the same block arithmetic)."""
+    import subprocess
+    import sys
+
+    import yaml
+
+    out = tmp_path / "K.yaml"
+    proc = subprocess.run([sys.executable, "-m", "quadform_blocks.lqr_hover", str(out)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "wrote" in proc.stdout and "slowest closed-loop pole -1.026/s" in proc.stdout
+    doc = yaml.safe_load(out.read_text())
+    D = np.array(doc["blocks"]["ctrl"]["params"]["D"])
+    assert D.shape == (4, 12) and "quadform_blocks" not in out.read_text().replace("# written by python -m quadform_blocks", "")
+    np.testing.assert_array_equal(D, -lqr_hover.design().K)
+    a = quadform.run(quadform.load_scenario(str(out), ["time.stop=2"]))
+    b = quadform.run(quadform.load_scenario("hover_lqr", ["time.stop=2"]))
+    np.testing.assert_array_equal(a["plant.p"], b["plant.p"])
+    np.testing.assert_array_equal(a["ctrl.F"], b["ctrl.F"])

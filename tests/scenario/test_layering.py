@@ -81,6 +81,25 @@ def test_replace_delete_and_append(tmp_path, base):
     assert np.allclose(res["k3.y"], 7.0) and np.allclose(res["k.y"], -1.0)
 
 
+def test_a_deleted_block_stays_deleted_with_its_wires_under_another_layer(tmp_path, base):
+    """A layer on a layer that deleted a block (hover_lqr.yaml on hover_pd.yaml, then a file on
+    hover_lqr.yaml): the block's wires, still in the connections of the lowest file, go with it."""
+    write(tmp_path, "mid.yaml", "extends: base.yaml\nblocks:\n  k2: {$delete: true}\n")
+    top = write(tmp_path, "top.yaml", "extends: mid.yaml\nblocks:\n  k: {params: {k: 4.0}}\n")
+    sc = load_scenario(top)
+    assert [p for p, _ in sc.built.blocks] == ["src", "k"] and sc.built.block("k").p.k == 4.0
+    again = write(tmp_path, "again.yaml", """\
+        extends: mid.yaml
+        blocks:
+          k2: {type: gain, params: {k: 6.0, size: 1, unit_in: "1", unit_out: "1"}}
+        """)
+    res = quadform.run(load_scenario(again))  # re-added by a higher layer: its wires in the base are back
+    assert np.allclose(res["k2.y"], 6.0)
+    assert load_scenario("hover_lqr").name == "hover_lqr"
+    lay = write(tmp_path, "on_lqr.yaml", "extends: hover_lqr.yaml\n")
+    assert "ref" not in [p for p, _ in load_scenario(lay).built.blocks]
+
+
 def test_deleting_one_wire_of_a_fan_out(tmp_path, base):
     top = write(tmp_path, "top.yaml", """\
         extends: base.yaml
