@@ -245,7 +245,10 @@ def worst_layer(res: FalsifyResult, folder: str | os.PathLike[str]) -> dict:
         key, value = parse_override(item)
         one = _override_layer(key, value, doc)
         doc, layer = merge(doc, one, ""), merge(layer, one, "")
-    base = os.path.relpath(Path(res.scenario).resolve(), Path(folder).resolve())
+    scenario = Path(res.scenario).resolve()
+    shipped = find_scenario(scenario.name)
+    # a shipped base by its name (found wherever the package is installed), else a relative path
+    base = scenario.name if shipped is not None and shipped.resolve() == scenario else os.path.relpath(scenario, Path(folder).resolve())
     return {"name": "worst", "description": f"falsify {Path(res.sweep).name}: margin {res.margin!r}",
             "extends": base, **_plain(layer)}
 

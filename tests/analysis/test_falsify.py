@@ -126,3 +126,4 @@ def test_finds_the_unsafe_part_of_a_ball_and_replays_it(tmp_path):
     assert 1.0 - 1e-9 <= l0 <= 3.0 + 1e-9 and doc["margin"] < 0 and doc["margins"]["R1"] == doc["margin"]
     assert len(doc["bounds"]) == 3 and doc["bounds"][0] == [1.0, 27.0]  # rho = r^3, cos polar, azimuth
     assert doc["replay"]["same"] is True
+    assert "\nextends: paper_iv_a_rbsmc.yaml\n" in (tmp_path / "worst.yaml").read_text()  # a shipped base by name
