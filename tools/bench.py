@@ -11,7 +11,12 @@
 4. Peers: the same closed loop (quadrotor (1)-(3) under the hover PD controller, the paper's
    disturbances, 1 ms, 10 s) in quadform (compiled and Python), python-control
    (``interconnect`` + ``input_output_response``), bdsim and PathSim, timed in one run.
-   Peers are imported lazily ("not installed" otherwise; ``pip install bdsim pathsim``).
+   Peers are imported lazily ("not installed" otherwise; ``pip install -e '.[bench]'``).
+   The C++ anchor: Drake (pydrake) with its own C++ ``QuadrotorPlant`` and
+   ``StabilizingLQRController`` (hover at [0, 0, 1] m, from 5.2 m away), fixed-step RK3 at 1 ms
+   (Drake has no classic RK4; its RK3 takes 3 derivative evaluations per step, RK4 4), compared
+   per step and per derivative evaluation: a different airframe and controller, the same loop
+   shape (plant + state feedback, 12 states), all in C++ but the ``AdvanceTo`` call.
 5. The FMU plant: Section IV-A with the exported airframe FMU (Model Exchange, compiled path:
    FMI calls by address from the generated loop) against the native plant, warm runs of the two
    interleaved; the FMU's Python path (fmpy) for reference.
@@ -277,6 +282,37 @@ def peer_pathsim(T: float):
     return run, "one ODE block (its ports are scalars), fixed-step RK4 1 ms"
 
 
+def peer_drake(T: float, repeats: int) -> tuple[float, int, int]:
+    """(median wall s, steps, derivative evaluations) of Drake's C++ quadrotor + LQR over T s."""
+    from pydrake.examples import QuadrotorPlant, StabilizingLQRController
+    from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(QuadrotorPlant())
+    ctrl = builder.AddSystem(StabilizingLQRController(plant, [0.0, 0.0, 1.0]))
+    builder.Connect(plant.get_output_port(0), ctrl.get_input_port(0))
+    builder.Connect(ctrl.get_output_port(0), plant.get_input_port(0))
+    diagram = builder.Build()
+    out = []
+    for _ in range(repeats):
+        sim = Simulator(diagram)
+        ctx = sim.get_mutable_context()
+        x0 = np.zeros(12)
+        x0[:3] = [1.0, -1.0, 5.0]
+        ctx.SetContinuousState(x0)
+        integ = ResetIntegratorFromFlags(sim, "runge_kutta3", 1e-3)
+        integ.set_fixed_step_mode(True)
+        sim.Initialize()
+        t0 = time.perf_counter()
+        sim.AdvanceTo(T)
+        out.append(time.perf_counter() - t0)
+        x = ctx.get_continuous_state_vector().CopyToVector()
+        if np.abs(x[:3] - [0.0, 0.0, 1.0]).max() > 1e-3:
+            raise RuntimeError(f"Drake's LQR did not reach hover: p(T) = {x[:3]}")
+    return statistics.median(out), integ.get_num_steps_taken(), integ.get_num_derivative_evaluations()
+
+
 def bench_peers(repeats: int) -> None:
     T = 10.0
     print("\n## Peers: quadrotor (1)-(3) + hover PD + disturbances, 1 ms, 10 s")
@@ -303,6 +339,16 @@ def bench_peers(repeats: int) -> None:
             continue
         dx = float(np.abs(np.asarray(x_end, dtype=float).ravel()[:12] - x_ref).max())
         row(name, f"{t:.2f} s", f"{t / base:.0f}x quadform compiled; {how}; max |x(10 s) - quadform's| = {dx:.1e}")
+    try:
+        t, steps, evals = peer_drake(T, repeats)
+    except ImportError:
+        row("Drake (C++ QuadrotorPlant + StabilizingLQRController)", "not installed", "pip install drake")
+        return
+    n = int(round(T / 1e-3))
+    row("Drake (C++ QuadrotorPlant + StabilizingLQRController)", f"{t * 1e3:.1f} ms",
+        f"{t / base:.2f}x quadform compiled; RK3 fixed 1 ms: {steps} steps, {evals} derivative evaluations; "
+        f"per step {t / steps * 1e6:.2f} us vs quadform {base / n * 1e6:.2f} us (RK4, 4 evaluations + 100 Hz log); "
+        f"per evaluation {t / evals * 1e6:.2f} vs {base / (4 * n) * 1e6:.2f} us")
 
 
 # -- 5. FMU --------------------------------------------------------------------------------------
