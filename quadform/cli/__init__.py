@@ -21,7 +21,7 @@ from .. import plugins
 from ..errors import QuadformError, SimulationError
 
 #: the engine's verbs, each the module ``quadform.cli.<name>``, in the order of ``--help``
-ENGINE_VERBS = ("run", "validate", "graph", "blocks", "schema", "scenarios", "fmu", "replay", "sweep", "linearize")
+ENGINE_VERBS = ("run", "validate", "graph", "blocks", "schema", "scenarios", "fmu", "replay", "sweep", "linearize", "ssp")
 _VERB_ATTRS = ("NAME", "HELP", "add_arguments", "run")
 
 

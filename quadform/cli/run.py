@@ -30,7 +30,7 @@ def _port(text: str) -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("scenario", help="scenario YAML file (or an SSP archive, SYSTEM.ssp)")
     p.add_argument("--out", metavar="RUN.mcap", help="write an MCAP log of the run (Foxglove, quadform replay)")
     p.add_argument("--summary", metavar="SUMMARY.json", help="write the summary metrics as JSON")
     p.add_argument("--set", action="append", metavar="K=V", help="override a value, e.g. f1.ctrl.k1_bar=5 or time.stop=5 (repeatable)")
@@ -45,7 +45,12 @@ def run(args: argparse.Namespace) -> int:
     from ..scenario import load_scenario
     from ..scenario import run as run_scenario
 
-    sc = load_scenario(args.scenario, args.set or ())
+    if args.scenario.lower().endswith(".ssp"):  # an SSP archive: imported, then the same loader
+        from ..ssp import load as load_ssp
+
+        sc = load_ssp(args.scenario, args.set or ())
+    else:
+        sc = load_scenario(args.scenario, args.set or ())
     # the outputs are checked once the scenario is known good and before anything runs
     if args.out:
         check_file(args.out, "--out")

@@ -1,0 +1,436 @@
+"""SSP import: an archive's SystemStructure.ssd (+ .ssv, .ssm, FMUs) as a scenario document.
+
+Components become ``fmu`` blocks whose port map comes from their connectors (one scalar port
+per connector, or quadform's own port map where an export wrote it in an annotation); nested
+systems become subsystems; connections with a ``LinearTransformation`` or a unit conversion get
+a ``ssp_linear`` block (``quadform.ssp.blocks``); parameter sets and mappings bound to a
+component or a system become the FMU blocks' ``parameters``; ``DefaultExperiment`` the ``time``.
+Whatever SSP element this does not carry over is refused at its file and line (``unsupported``).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import QuadformError, ScenarioError
+from ..fmu.loader import open_fmu, port_name, port_unit, variable_unit
+from .archive import ANNOTATION, NS, QF_NS, SSD, Archive, qname
+from .blocks import TYPE as LINEAR
+
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+SSV_TYPE = "application/x-ssp-parameter-set"
+SSM_TYPE = "application/x-ssp-parameter-mapping"
+DEFAULT_STOP = 1.0  # s, when the DefaultExperiment gives no stopTime (as fmpy's simulate_ssp)
+DEFAULT_STEP = 1e-3  # s, when no quadform annotation gives one (SSP 1.0 has no step)
+
+
+def _f(el: Any, key: str, default: float) -> float:
+    v = el.get(key)
+    return default if v is None else float(v)
+
+
+def _bool(v: str | None) -> bool:
+    return (v or "false").strip() in ("true", "1")
+
+
+def _annotation(el: Any) -> dict:
+    """quadform's annotation of ``el`` (JSON in ``<qf:data>``), or {}."""
+    for a in el.findall("ssd:Annotations/ssc:Annotation", NS) + el.findall("ssc:Annotations/ssc:Annotation", NS):
+        if a.get("type") == ANNOTATION:
+            d = a.find(f"{{{QF_NS}}}data")
+            if d is not None and d.text:
+                return json.loads(d.text)
+    return {}
+
+
+@dataclass
+class _Comp:
+    """A component as a block: its FMU, its connectors -> (port, index), its parameters."""
+
+    name: str  # the block name (an identifier)
+    el: Any
+    fmu: Any  # quadform.fmu.loader.FmuFile
+    path: str  # the FMU path as the scenario gives it
+    conn: dict[str, tuple[str, int | None]] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)  # connector -> its SSP unit
+    port_units: dict[str, str] = field(default_factory=dict)  # port -> quadform unit
+    port_sizes: dict[str, int] = field(default_factory=dict)
+    params: dict[str, Any] = field(default_factory=dict)
+    block: dict = field(default_factory=dict)
+
+
+@dataclass
+class _Sys:
+    name: str
+    el: Any
+    template: str = ""
+    conns: dict[str, tuple[str, str]] = field(default_factory=dict)  # connector -> (kind, unit)
+    children: dict[str, Any] = field(default_factory=dict)  # SSP element name -> _Comp | _Sys
+
+
+class Importer:
+    """Reads an archive into a scenario document (``doc``); the FMUs go to ``fmu_dir``."""
+
+    def __init__(self, ssp: str | Path, fmu_dir: Path, rel_to: Path) -> None:
+        self.a = Archive(ssp)
+        self.fmu_dir, self.rel_to = fmu_dir, rel_to
+        self.root = self.a.xml(SSD, "ssd")
+        self.units = self._units(self.root)
+        self.templates: dict[str, dict] = {}
+
+    # -- helpers -----------------------------------------------------------------------------
+    def err(self, el: Any, msg: str, name: str = SSD) -> ScenarioError:
+        return self.a.error(name, el, msg)
+
+    def unsupported(self, el: Any, what: str, name: str = SSD) -> ScenarioError:
+        return self.err(el, f"unsupported SSP element {qname(el)}{f' ({what})' if what else ''}: quadform imports "
+                            "components (FMUs), nested systems, connections with linear transformations and unit "
+                            "conversions, parameter sets (.ssv) and mappings (.ssm)", name)
+
+    def _units(self, root: Any) -> dict[str, tuple[tuple[int, ...], float, float]]:
+        out = {}
+        for u in root.findall("ssd:Units/ssc:Unit", NS):
+            b = u.find("ssc:BaseUnit", NS)
+            dims = tuple(int(b.get(k, 0)) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
+            out[u.get("name")] = (dims, _f(b, "factor", 1.0), _f(b, "offset", 0.0))
+        return out
+
+    def convert(self, el: Any, src: str, dst: str) -> tuple[float, float]:
+        """(factor, offset) taking a value in unit ``src`` to unit ``dst`` (SSP Units)."""
+        if src == dst or not src or not dst:
+            return 1.0, 0.0
+        a, b = self.units.get(src), self.units.get(dst)
+        if a is None or b is None:
+            missing = src if a is None else dst
+            raise self.err(el, f"{qname(el)}: cannot convert unit {src!r} to {dst!r}: {missing!r} is not defined in the "
+                               "SSD's <ssd:Units> (define it, or set suppressUnitConversion=\"true\")")
+        if a[0] != b[0]:
+            raise self.err(el, f"{qname(el)}: cannot convert unit {src!r} to {dst!r}: they measure different "
+                               "quantities (base units differ); set suppressUnitConversion=\"true\" to pass the value as is")
+        return a[1] / b[1], (a[2] - b[2]) / b[1]
+
+    def check_unsupported(self) -> None:
+        for el in self.root.iter():
+            if not isinstance(el.tag, str):
+                continue
+            q = qname(el)
+            if q in ("ssd:SignalDictionaries", "ssd:SignalDictionaryReference"):
+                raise self.unsupported(el, "signal dictionaries")
+            if q.endswith("MappingTransformation") and qname(el.getparent()) == "ssd:Connection":
+                raise self.unsupported(el, "a mapping transformation on a connection")
+            if q == "ssd:Component" and (el.get("type") or FMU_TYPE) != FMU_TYPE:
+                raise self.unsupported(el, f"a component of type {el.get('type')!r}; only FMUs ({FMU_TYPE})")
+            if q == "ssd:Connector" and el.get("kind") == "inout":
+                raise self.unsupported(el, f"connector {el.get('name')!r} of kind 'inout'")
+            if q == "ssd:ParameterBinding":
+                if (el.get("type") or SSV_TYPE) != SSV_TYPE:
+                    raise self.unsupported(el, f"a parameter binding of type {el.get('type')!r}")
+                if el.get("sourceBase") == "component":
+                    raise self.unsupported(el, "a parameter binding with sourceBase='component'")
+            if q == "ssd:ParameterMapping" and (el.get("type") or SSM_TYPE) != SSM_TYPE:
+                raise self.unsupported(el, f"a parameter mapping of type {el.get('type')!r}")
+
+    # -- the document ------------------------------------------------------------------------
+    def doc(self) -> dict:
+        self.check_unsupported()
+        sys_el = self.root.find("ssd:System", NS)
+        top = _Sys(sys_el.get("name"), sys_el)
+        spec = self.system(top, root=True)
+        self.bind_parameters(sys_el, top, [])
+        self.finish_blocks(top)
+        doc: dict[str, Any] = {"name": port_name(self.root.get("name") or "ssp", set()),
+                               "description": f"imported from {self.a.path.name} (SSP {self.root.get('version')})"}
+        doc["time"] = self.time()
+        ann = _annotation(self.root)
+        for key in ("solver", "log"):
+            if key in ann:
+                doc[key] = ann[key]
+        if self.templates:
+            doc["subsystems"] = self.templates
+        doc["blocks"], doc["connections"] = spec["blocks"], spec["connections"]
+        if not doc["connections"]:
+            del doc["connections"]
+        return doc
+
+    def time(self) -> dict:
+        de = self.root.find("ssd:DefaultExperiment", NS)
+        start = _f(de, "startTime", 0.0) if de is not None else 0.0
+        stop = _f(de, "stopTime", start + DEFAULT_STOP) if de is not None else start + DEFAULT_STOP
+        step = _annotation(self.root).get("time", {}).get("step", DEFAULT_STEP)
+        out = {"start": start, "stop": stop, "step": step} if start else {"stop": stop, "step": step}
+        return out
+
+    def system(self, s: _Sys, root: bool = False) -> dict:
+        """The blocks and connections of system ``s`` (and, nested, its inputs/outputs)."""
+        el = s.el
+        for c in el.findall("ssd:Connectors/ssd:Connector", NS):
+            t = c.find("ssc:Real", NS)
+            s.conns[c.get("name")] = (c.get("kind"), t.get("unit", "") if t is not None else "")
+        blocks: dict[str, Any] = {}
+        taken: set[str] = set()
+        for child in el.findall("ssd:Elements/*", NS):
+            name = port_name(child.get("name"), taken)
+            taken.add(name)
+            if qname(child) == "ssd:Component":
+                comp = self.component(child, name)
+                s.children[child.get("name")] = comp
+                blocks[name] = comp.block
+            else:  # a nested system
+                sub = _Sys(name, child)
+                sub.template = port_name(f"{s.template + '_' if s.template else ''}{name}", set(self.templates))
+                self.templates[sub.template] = {}  # reserve the name (nested systems below add theirs)
+                self.templates[sub.template] = self.system(sub)
+                s.children[child.get("name")] = sub
+                blocks[name] = {"type": sub.template}
+        spec: dict[str, Any] = {"blocks": blocks, "connections": []}
+        self.connections(s, spec, taken, root)
+        return spec
+
+    def component(self, el: Any, name: str) -> _Comp:
+        src = el.get("source")
+        if src not in self.a.names:
+            raise self.err(el, f"component {el.get('name')!r}: source {src!r} is not in the archive")
+        dest = self.a.extract(src, self.fmu_dir / src)
+        try:
+            fmu = open_fmu(dest)
+        except QuadformError as e:
+            raise self.err(el, f"component {el.get('name')!r} ({src}): {e}") from None
+        path = str(Path(dest).resolve().relative_to(self.rel_to.resolve())) if _inside(dest, self.rel_to) else str(dest.resolve())
+        comp = _Comp(name, el, fmu, path)
+        ann = _annotation(el)
+        variables = {v.name: v for v in fmu.md.modelVariables}
+        port_map: dict[str, dict] = {"inputs": {}, "outputs": {}}
+        taken: set[str] = set()
+        for c in el.findall("ssd:Connectors/ssd:Connector", NS):
+            cname, kind = c.get("name"), c.get("kind")
+            if cname not in variables:
+                raise self.err(c, f"component {el.get('name')!r}: connector {cname!r} is not a variable of {Path(src).name}")
+            t = c.find("ssc:Real", NS)
+            comp.units[cname] = (t.get("unit") if t is not None else None) or variable_unit(variables[cname])
+            if kind in ("input", "output") and "port_map" not in ann:
+                port = port_name(cname, taken)
+                taken.add(port)
+                port_map["inputs" if kind == "input" else "outputs"][port] = cname
+                comp.conn[cname] = (port, None)
+        if "port_map" in ann:
+            port_map = ann["port_map"]
+            for section in ("inputs", "outputs"):
+                for port, names in (port_map.get(section) or {}).items():
+                    for i, n in enumerate(names if isinstance(names, list) else [names]):
+                        comp.conn[n] = (port, i if isinstance(names, list) else None)
+        for section in ("inputs", "outputs"):
+            for port, names in (port_map.get(section) or {}).items():
+                first = names[0] if isinstance(names, list) else names
+                if first in variables:
+                    comp.port_units[port] = port_unit(variable_unit(variables[first]))
+                comp.port_sizes[port] = len(names) if isinstance(names, list) else 0
+        params: dict[str, Any] = {"path": comp.path}
+        impl = el.get("implementation") or "any"
+        if impl != "any":
+            params["kind"] = "me" if impl == "ModelExchange" else "cs"
+        params["port_map"] = port_map
+        if "step" in ann:
+            params["step"] = ann["step"]
+        comp.block = {"type": "fmu", "params": params}
+        return comp
+
+    def finish_blocks(self, s: _Sys) -> None:
+        for child in s.children.values():
+            if isinstance(child, _Comp):
+                if child.params:
+                    child.block["params"]["parameters"] = child.params
+            else:
+                self.finish_blocks(child)
+
+    # -- connections ---------------------------------------------------------------------------
+    def endpoint(self, s: _Sys, c: Any, which: str) -> tuple[Any, str, str]:
+        """(element or None for the system itself, connector, unit) of a connection's end."""
+        elem, conn = c.get(f"{which}Element"), c.get(f"{which}Connector")
+        if elem is None:
+            if conn not in s.conns:
+                raise self.err(c, f"connection: system {s.el.get('name')!r} has no connector {conn!r}")
+            return None, conn, s.conns[conn][1]
+        child = s.children.get(elem)
+        if child is None:
+            raise self.err(c, f"connection: system {s.el.get('name')!r} has no element {elem!r}")
+        if isinstance(child, _Comp):
+            if conn not in child.conn:
+                raise self.err(c, f"connection: component {elem!r} has no input/output connector {conn!r}")
+            return child, conn, child.units.get(conn, "")
+        if conn not in child.conns:
+            raise self.err(c, f"connection: system {elem!r} has no connector {conn!r}")
+        return child, conn, child.conns[conn][1]
+
+    def connections(self, s: _Sys, spec: dict, taken: set[str], root: bool) -> None:
+        # destination (ref, port size) -> list of (dest index, source ref, source index, factor, offset, el, name)
+        groups: dict[str, list] = {}
+        inputs: dict[str, list[str]] = {}
+        outputs: dict[str, str] = {}
+        src_units: dict[str, str] = {}
+        for c in s.el.findall("ssd:Connections/ssd:Connection", NS):
+            (se, sc, su), (de, dc, du) = self.endpoint(s, c, "start"), self.endpoint(s, c, "end")
+            f, o = 1.0, 0.0
+            suppress = _bool(c.get("suppressUnitConversion"))
+            if not suppress:
+                f, o = self.convert(c, su, du)
+            lt = c.find("ssc:LinearTransformation", NS)
+            if lt is not None:
+                F, O = _f(lt, "factor", 1.0), _f(lt, "offset", 0.0)
+                f, o = F * f, F * o + O
+            if se is None:  # from the system's own input connector
+                if root:
+                    raise self.err(c, f"connection from the top system's connector {sc!r}: quadform runs closed systems "
+                                      "(no external inputs); drive it from a component")
+                src, sidx, sunit = f"<in>{sc}", None, port_unit(su)
+            elif isinstance(se, _Comp):
+                port, sidx = se.conn[sc]
+                src, sunit = f"{se.name}.{port}", se.port_units.get(port, port_unit(su))
+            else:
+                src, sidx, sunit = f"{se.name}.{sc}", None, port_unit(su)
+            src_units[src] = sunit
+            if de is None:
+                if root:
+                    continue  # the top system's outputs: every port is logged anyway
+                dst, didx, dunit, dsize = f"<out>{dc}", None, port_unit(du), 0
+            elif isinstance(de, _Comp):
+                port, didx = de.conn[dc]
+                dst, dunit, dsize = f"{de.name}.{port}", de.port_units.get(port, port_unit(du)), de.port_sizes.get(port, 0)
+            else:
+                dst, didx, dunit, dsize = f"{de.name}.{dc}", None, port_unit(du), 0
+            name = _annotation(c).get("block")
+            changed = (f, o) != (1.0, 0.0) or (suppress and sunit != dunit)
+            groups.setdefault(dst, []).append((didx, src, sidx, f, o, changed, c, name, sunit, dunit, dsize))
+        for dst, items in groups.items():
+            c0 = items[0][6]
+            srcs = {(it[1]) for it in items}
+            size = items[0][10]
+            if len(srcs) > 1 or any(it[0] != it[2] for it in items) or (size and len(items) != size):
+                raise self.err(c0, f"connections into {dst.replace('<out>', '')}: a vector port must be driven entry "
+                                   "by entry from one source port, in order")
+            src = items[0][1]
+            if any(it[5] for it in items):
+                items.sort(key=lambda it: it[0] or 0)
+                lname = items[0][7] or port_name(f"{dst.replace('<out>', '').replace('.', '_')}_lt", taken)
+                taken.add(lname)
+                params: dict[str, Any] = {"factor": items[0][3] if not size else [it[3] for it in items],
+                                          "offset": items[0][4] if not size else [it[4] for it in items],
+                                          "unit_in": items[0][8], "unit_out": items[0][9]}
+                if size:
+                    params["size"] = size
+                spec["blocks"][lname] = {"type": LINEAR, "params": params}
+                self._wire(spec, src, f"{lname}.u", inputs, outputs)
+                src = f"{lname}.y"
+            self._wire(spec, src, dst, inputs, outputs)
+        if not root:
+            spec["inputs"] = inputs
+            spec["outputs"] = outputs
+
+    @staticmethod
+    def _wire(spec: dict, src: str, dst: str, inputs: dict, outputs: dict) -> None:
+        if src.startswith("<in>"):
+            inputs.setdefault(src[4:], []).append(dst)
+        elif dst.startswith("<out>"):
+            outputs[dst[5:]] = src
+        else:
+            spec["connections"].append(f"{src} -> {dst}")
+
+    # -- parameters ----------------------------------------------------------------------------
+    def bind_parameters(self, el: Any, s: _Sys | _Comp, prefix: list[str]) -> None:
+        """Apply the parameter bindings of ``el`` (and of its children) to the components."""
+        for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            values = self.parameter_values(b)
+            mapping = self.parameter_mapping(b)
+            for name, (value, vtype, unit, at) in values.items():
+                full = (b.get("prefix") or "") + name
+                targets = mapping.get(full, [(full, None)])
+                for target, transform in targets:
+                    v = transform(value) if transform else value
+                    self.assign(s, target, v, vtype, unit, at)
+        if isinstance(s, _Sys):
+            for child in s.children.values():
+                self.bind_parameters(child.el, child, prefix + [s.name])
+
+    def parameter_values(self, b: Any) -> dict[str, tuple[Any, str, str, tuple[str, Any]]]:
+        src = b.get("source")
+        if src is not None:
+            name, root = src, self.a.xml(src, "ssv", at=(SSD, b))
+            pset = root
+        else:
+            name = SSD
+            pv = b.find("ssd:ParameterValues", NS)
+            pset = pv.find("ssv:ParameterSet", NS) if pv is not None else None
+            if pset is None:
+                return {}
+            from .archive import schema
+
+            sch = schema("ssv")
+            if not sch.validate(pset):
+                e = sch.error_log.last_error
+                raise self.err(pset, f"inline parameter set does not conform to the SSP 1.0 schema: {e.message}")
+        out = {}
+        for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+            t = p[0]
+            kind = qname(t).split(":")[1]
+            raw = t.get("value")
+            if kind == "Binary":
+                raise self.unsupported(t, f"a Binary parameter value ({p.get('name')!r})", name)
+            value: Any = {"Real": float, "Integer": int, "Boolean": _bool, "String": str, "Enumeration": str}[kind](raw)
+            out[p.get("name")] = (value, kind, t.get("unit") or "", (name, t))
+        return out
+
+    def parameter_mapping(self, b: Any) -> dict[str, list[tuple[str, Any]]]:
+        m = b.find("ssd:ParameterMapping", NS)
+        if m is None:
+            return {}
+        src = m.get("source")
+        if src is not None:
+            root, name = self.a.xml(src, "ssm", at=(SSD, m)), src
+        else:
+            root, name = m.find("ssm:ParameterMapping", NS), SSD
+            if root is None:
+                return {}
+        out: dict[str, list[tuple[str, Any]]] = {}
+        for e in root.findall("ssm:MappingEntry", NS):
+            out.setdefault(e.get("source"), []).append((e.get("target"), self._transform(e, name)))
+        return out
+
+    def _transform(self, e: Any, name: str) -> Any:
+        lt = e.find("ssc:LinearTransformation", NS)
+        if lt is not None:
+            F, O = _f(lt, "factor", 1.0), _f(lt, "offset", 0.0)
+            return lambda v: F * v + O
+        for kind in ("Boolean", "Integer", "Enumeration"):
+            mt = e.find(f"ssc:{kind}MappingTransformation", NS)
+            if mt is not None:
+                conv = {"Boolean": _bool, "Integer": int, "Enumeration": str}[kind]
+                table = {conv(me.get("source")): conv(me.get("target")) for me in mt.findall("ssc:MapEntry", NS)}
+                return lambda v: table.get(v, v)
+        return None
+
+    def assign(self, s: _Sys | _Comp, target: str, value: Any, vtype: str, unit: str, at: tuple[str, Any]) -> None:
+        """Set parameter ``target`` (a variable of a component, or ``element.rest`` in a system)."""
+        if isinstance(s, _Sys):
+            head, _, rest = target.partition(".")
+            child = s.children.get(head)
+            if child is None or not rest:
+                names = ", ".join(s.children)
+                raise self.err(at[1], f"parameter {target!r}: system {s.el.get('name')!r} has no element {head!r} "
+                                      f"(expected 'element.parameter'; elements: {names})", at[0])
+            return self.assign(child, rest, value, vtype, unit, at)
+        v = next((x for x in s.fmu.md.modelVariables if x.name == target), None)
+        if v is None:
+            raise self.err(at[1], f"parameter {target!r}: component {s.el.get('name')!r} ({s.fmu.path.name}) has no such variable", at[0])
+        if vtype == "Real" and unit and unit != variable_unit(v):
+            f, o = self.convert(at[1], unit, variable_unit(v))
+            value = f * value + o if (f, o) != (1.0, 0.0) else value
+        s.params[target] = value
+
+
+def _inside(p: Path, folder: Path) -> bool:
+    try:
+        Path(p).resolve().relative_to(folder.resolve())
+        return True
+    except ValueError:
+        return False
