@@ -1,0 +1,90 @@
+"""SSP export and import: import(export(x)) runs bit-identically to x (ME and CS components, a
+linear transformation, every parameter type); the exported files conform to the SSP schemas."""
+from __future__ import annotations
+
+import zipfile
+
+import numpy as np
+import pytest
+import yaml
+from lxml import etree
+
+import quadform
+from quadform.ssp import export_ssp, import_ssp, load
+from quadform.ssp.archive import schema
+from tests.support.cli import quadform as cli
+
+from .conftest import DATA
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> tuple:
+    tmp = tmp_path_factory.mktemp("rt")
+    ssp = export_ssp(DATA / "fmu_system.yaml", tmp / "sys.ssp")
+    yml = import_ssp(ssp, tmp / "imported" / "sys.yaml")
+    return ssp, yml
+
+
+def _same_run(a, b) -> None:
+    assert sorted(a.paths()) == sorted(b.paths())
+    assert np.array_equal(a.t, b.t)
+    for p in a.paths():
+        assert np.array_equal(a[p], b[p]), p
+
+
+def test_archive_holds_ssd_ssv_and_fmus_valid_against_the_schemas(exported):
+    ssp, _ = exported
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        assert names == {"SystemStructure.ssd", "resources/parameters.ssv", "resources/tunable_fmi2.fmu",
+                         "resources/quadrotor_fmi2.fmu", "resources/stair_fmi2.fmu", "resources/typesdemo_fmi2.fmu"}
+        assert schema("ssd").validate(etree.fromstring(z.read("SystemStructure.ssd")))
+        assert schema("ssv").validate(etree.fromstring(z.read("resources/parameters.ssv")))
+        ssd = z.read("SystemStructure.ssd").decode()
+    assert '<ssc:LinearTransformation factor="42.0" offset="0.5"/>' in ssd
+    assert 'implementation="ModelExchange"' in ssd and 'implementation="CoSimulation"' in ssd
+
+
+def test_imported_scenario_restores_blocks_ports_and_parameters(exported):
+    _, yml = exported
+    doc = yaml.safe_load(yml.read_text())
+    assert doc["time"] == {"stop": 2.0, "step": 0.001} and doc["log"] == {"every": 0.01}
+    assert doc["blocks"]["air"]["params"]["port_map"]["outputs"]["p"] == ["x", "y", "z"]
+    assert doc["blocks"]["demo"]["params"]["parameters"] == {"bool_in": True, "enum_in": "Fast", "label": "hello"}
+    assert doc["blocks"]["thrust"] == {"type": "quadform.ssp.blocks:Linear",
+                                       "params": {"factor": 42.0, "offset": 0.5, "unit_in": "1", "unit_out": "N"}}
+    assert "src.y -> thrust.u" in doc["connections"] and "thrust.y -> air.u" in doc["connections"]
+
+
+def test_import_of_export_runs_bit_identically(exported):
+    ssp, yml = exported
+    a = quadform.run(DATA / "fmu_system.yaml")
+    assert a.meta["engine"] == "compiled"
+    b = quadform.run(yml)
+    _same_run(a, b)
+    c = quadform.run(load(ssp))  # what `quadform run SYSTEM.ssp` runs
+    assert c.meta["engine"] == "compiled"
+    _same_run(a, c)
+    assert a["demo.int_out"][-1] == 6.0 and a["thrust.y"][0] == 42.0 * a["src.y"][0] + 0.5
+
+
+def test_all_cosimulation_round_trip_is_bit_identical(tmp_path):
+    sets = ["air.kind=cs", "demo.kind=cs"]
+    ssp = export_ssp(DATA / "fmu_system.yaml", tmp_path / "cs.ssp", sets)
+    assert b'implementation="ModelExchange"' not in zipfile.ZipFile(ssp).read("SystemStructure.ssd")
+    _same_run(quadform.run(DATA / "fmu_system.yaml", sets), quadform.run(load(ssp)))
+
+
+def test_cli_export_import_run(tmp_path):
+    ssp = tmp_path / "sys.ssp"
+    p = cli(["ssp", "export", DATA / "fmu_system.yaml", "-o", ssp])
+    assert p.returncode == 0, p.stderr
+    assert ssp.is_file()
+    p = cli(["ssp", "import", ssp, "-o", tmp_path / "out" / "sys.yaml"])
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "out" / "sys_fmus" / "resources" / "quadrotor_fmi2.fmu").is_file()
+    p = cli(["run", ssp, "--set", "time.stop=0.5", "--summary", tmp_path / "s.json"])
+    assert p.returncode == 0, p.stderr
+    assert "scenario fmu_system: t_end = 0.5 s" in p.stdout and "engine: compiled" in p.stdout
+    p = cli(["validate", ssp])
+    assert p.returncode == 0 and "ok (5 blocks" in p.stdout, p.stderr
