@@ -67,6 +67,8 @@ class _Sys:
     el: Any
     template: str = ""
     conns: dict[str, tuple[str, str]] = field(default_factory=dict)  # connector -> (kind, unit)
+    in_units: dict[str, str] = field(default_factory=dict)  # input connector -> unit of the inner port it drives
+    out_units: dict[str, str] = field(default_factory=dict)  # output connector -> unit of the inner port behind it
     children: dict[str, Any] = field(default_factory=dict)  # SSP element name -> _Comp | _Sys
 
 
@@ -268,7 +270,6 @@ class Importer:
         groups: dict[str, list] = {}
         inputs: dict[str, list[str]] = {}
         outputs: dict[str, str] = {}
-        src_units: dict[str, str] = {}
         for c in s.el.findall("ssd:Connections/ssd:Connection", NS):
             (se, sc, su), (de, dc, du) = self.endpoint(s, c, "start"), self.endpoint(s, c, "end")
             f, o = 1.0, 0.0
@@ -288,8 +289,7 @@ class Importer:
                 port, sidx = se.conn[sc]
                 src, sunit = f"{se.name}.{port}", se.port_units.get(port, port_unit(su))
             else:
-                src, sidx, sunit = f"{se.name}.{sc}", None, port_unit(su)
-            src_units[src] = sunit
+                src, sidx, sunit = f"{se.name}.{sc}", None, se.out_units.get(sc, port_unit(su))
             if de is None:
                 if root:
                     continue  # the top system's outputs: every port is logged anyway
@@ -298,10 +298,25 @@ class Importer:
                 port, didx = de.conn[dc]
                 dst, dunit, dsize = f"{de.name}.{port}", de.port_units.get(port, port_unit(du)), de.port_sizes.get(port, 0)
             else:
-                dst, didx, dunit, dsize = f"{de.name}.{dc}", None, port_unit(du), 0
+                dst, didx, dunit, dsize = f"{de.name}.{dc}", None, de.in_units.get(dc, port_unit(du)), 0
+            if src.startswith("<in>"):
+                sunit = dunit  # the system's input takes the unit of what it drives (converted outside)
+            if dst.startswith("<out>"):
+                dunit = sunit
             name = _annotation(c).get("block")
             changed = (f, o) != (1.0, 0.0) or (suppress and sunit != dunit)
             groups.setdefault(dst, []).append((didx, src, sidx, f, o, changed, c, name, sunit, dunit, dsize))
+        for dst, items in groups.items():
+            if dst.startswith("<out>"):
+                s.out_units[dst[5:]] = items[0][8]
+            for it in items:
+                if it[1].startswith("<in>"):
+                    s.in_units.setdefault(it[1][4:], it[9])
+        for child in s.children.values():  # an input connector that nothing drives keeps its start value
+            if isinstance(child, _Comp):
+                ins = child.block["params"]["port_map"].get("inputs") or {}
+                for port in [p for p in ins if f"{child.name}.{p}" not in groups]:
+                    del ins[port]
         for dst, items in groups.items():
             c0 = items[0][6]
             srcs = {(it[1]) for it in items}
