@@ -81,8 +81,13 @@ class Archive:
 
     def extract(self, name: str, dest: Path) -> Path:
         """Copy the archive's file ``name`` to ``dest`` (unchanged bytes); returns ``dest``."""
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        data = self.zip.read(name)
-        if not dest.exists() or dest.read_bytes() != data:
-            dest.write_bytes(data)
+        from ..outputs import WriteError
+
+        try:
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            data = self.zip.read(name)
+            if not dest.exists() or dest.read_bytes() != data:
+                dest.write_bytes(data)
+        except OSError as e:
+            raise WriteError(f"cannot write {e.filename or dest}: {e.strerror or e}") from None
         return dest

@@ -99,7 +99,7 @@ class Importer:
             out[u.get("name")] = (dims, _f(b, "factor", 1.0), _f(b, "offset", 0.0))
         return out
 
-    def convert(self, el: Any, src: str, dst: str) -> tuple[float, float]:
+    def convert(self, el: Any, src: str, dst: str, name: str = SSD) -> tuple[float, float]:
         """(factor, offset) taking a value in unit ``src`` to unit ``dst`` (SSP Units)."""
         if src == dst or not src or not dst:
             return 1.0, 0.0
@@ -107,10 +107,10 @@ class Importer:
         if a is None or b is None:
             missing = src if a is None else dst
             raise self.err(el, f"{qname(el)}: cannot convert unit {src!r} to {dst!r}: {missing!r} is not defined in the "
-                               "SSD's <ssd:Units> (define it, or set suppressUnitConversion=\"true\")")
+                               "SSD's <ssd:Units> (define it, or set suppressUnitConversion=\"true\")", name)
         if a[0] != b[0]:
             raise self.err(el, f"{qname(el)}: cannot convert unit {src!r} to {dst!r}: they measure different "
-                               "quantities (base units differ); set suppressUnitConversion=\"true\" to pass the value as is")
+                               "quantities (base units differ); set suppressUnitConversion=\"true\" to pass the value as is", name)
         return a[1] / b[1], (a[2] - b[2]) / b[1]
 
     def check_unsupported(self) -> None:
@@ -192,6 +192,8 @@ class Importer:
 
     def component(self, el: Any, name: str) -> _Comp:
         src = el.get("source")
+        if Path(src).is_absolute() or ".." in Path(src).parts:
+            raise self.err(el, f"component {el.get('name')!r}: source {src!r} must be a path inside the archive")
         if src not in self.a.names:
             raise self.err(el, f"component {el.get('name')!r}: source {src!r} is not in the archive")
         dest = self.a.extract(src, self.fmu_dir / src)
@@ -258,6 +260,10 @@ class Importer:
         if child is None:
             raise self.err(c, f"connection: system {s.el.get('name')!r} has no element {elem!r}")
         if isinstance(child, _Comp):
+            kinds = {c.get("name"): (c.get("kind"), c) for c in child.el.findall("ssd:Connectors/ssd:Connector", NS)}
+            if conn in kinds and kinds[conn][0] in ("parameter", "calculatedParameter"):
+                raise self.unsupported(c, f"a connection of the {kinds[conn][0]} connector {elem}.{conn}; "
+                                          "set parameters with a parameter set (.ssv)")
             if conn not in child.conn:
                 raise self.err(c, f"connection: component {elem!r} has no input/output connector {conn!r}")
             return child, conn, child.units.get(conn, "")
@@ -438,7 +444,7 @@ class Importer:
         if v is None:
             raise self.err(at[1], f"parameter {target!r}: component {s.el.get('name')!r} ({s.fmu.path.name}) has no such variable", at[0])
         if vtype == "Real" and unit and unit != variable_unit(v):
-            f, o = self.convert(at[1], unit, variable_unit(v))
+            f, o = self.convert(at[1], unit, variable_unit(v), at[0])
             value = f * value + o if (f, o) != (1.0, 0.0) else value
         s.params[target] = value
 

@@ -12,6 +12,7 @@ from lxml import etree
 import quadform
 from quadform.ssp import export_ssp, import_ssp, load
 from quadform.ssp.archive import schema
+from tests.support.cli import one_error_line
 from tests.support.cli import quadform as cli
 
 from .conftest import DATA
@@ -88,3 +89,39 @@ def test_cli_export_import_run(tmp_path):
     assert "scenario fmu_system: t_end = 0.5 s" in p.stdout and "engine: compiled" in p.stdout
     p = cli(["validate", ssp])
     assert p.returncode == 0 and "ok (5 blocks" in p.stdout, p.stderr
+
+
+def test_export_refuses_a_block_that_is_not_an_fmu(tmp_path, root):
+    out = tmp_path / "iva.ssp"
+    p = cli(["ssp", "export", root / "scenarios" / "paper_iv_a_fmu.yaml", "-o", out])
+    assert p.returncode == 2
+    msg = one_error_line(p)
+    assert msg.startswith(f"error: {root / 'scenarios' / 'paper_iv_a.yaml'}:"), msg
+    assert "block 'leader' (leader_iv_a) cannot be exported to SSP: it is not an FMU" in msg
+    assert not out.exists()
+
+
+def test_export_refuses_an_array_port_and_a_folder_as_output(tmp_path):
+    sc = tmp_path / "arrays.yaml"
+    sc.write_text("time: {stop: 0.1, step: 0.01}\nblocks:\n  a: {type: fmu, params: {path: '@arrays_fmi3.fmu', "
+                  "port_map: {inputs: {}, outputs: {y: y}}}}\n")
+    p = cli(["ssp", "export", sc, "-o", tmp_path / "a.ssp"])
+    assert p.returncode == 2
+    assert one_error_line(p).startswith(f"error: {sc}:3: block 'a' (fmu) cannot be exported to SSP: port 'y' is an "
+                                        "FMI 3 array; SSP 1.0 connectors are scalars")
+    p = cli(["ssp", "export", DATA / "fmu_system.yaml", "-o", tmp_path])
+    assert p.returncode == 2 and "-o" in one_error_line(p) and str(tmp_path) in p.stderr
+
+
+def test_nested_scenario_exports_flat_and_runs_the_same(tmp_path):
+    sc = tmp_path / "nested.yaml"
+    sc.write_text(f"extends: {DATA / 'fmu_system.yaml'}\nsubsystems:\n  pair:\n    outputs: {{y: s.y}}\n    blocks:\n"
+                  "      s: {type: fmu, params: {path: '@tunable_fmi2.fmu', kind: cs, port_map: {inputs: {}, outputs: {y: y}},"
+                  " parameters: {k: 0.5, b: 0.2, offset: 0.1}}}\n"
+                  "blocks:\n  src: {$replace: {type: pair}}\n")
+    a = quadform.run(sc)
+    b = quadform.run(load(export_ssp(sc, tmp_path / "n.ssp")))
+    assert "src.s.y" in a.paths() and "src_s.y" in b.paths()
+    assert sorted(a.paths()) == sorted(p.replace("src_s", "src.s") for p in b.paths())
+    for p in a.paths():
+        assert np.array_equal(a[p], b[p.replace("src.s", "src_s")]), p
