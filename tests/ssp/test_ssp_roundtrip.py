@@ -69,10 +69,17 @@ def test_import_of_export_runs_bit_identically(exported):
     assert a["demo.int_out"][-1] == 6.0 and a["thrust.y"][0] == 42.0 * a["src.y"][0] + 0.5
 
 
-def test_all_cosimulation_round_trip_is_bit_identical(tmp_path):
-    sets = ["air.kind=cs", "demo.kind=cs"]
-    ssp = export_ssp(DATA / "fmu_system.yaml", tmp_path / "cs.ssp", sets)
-    assert b'implementation="ModelExchange"' not in zipfile.ZipFile(ssp).read("SystemStructure.ssd")
+FMI3 = [f'{b}.path="@{m}_fmi3.fmu"' for b, m in (("src", "tunable"), ("air", "quadrotor"), ("count", "stair"), ("demo", "typesdemo"))]
+
+
+@pytest.mark.parametrize("sets", [["air.kind=cs", "demo.kind=cs"], FMI3], ids=["all_cs", "fmi3"])
+def test_cosimulation_and_fmi3_round_trips_are_bit_identical(tmp_path, sets):
+    ssp = export_ssp(DATA / "fmu_system.yaml", tmp_path / "x.ssp", sets)
+    ssd = zipfile.ZipFile(ssp).read("SystemStructure.ssd")
+    if "fmi3" in sets[0]:
+        assert b'source="resources/quadrotor_fmi3.fmu"' in ssd
+    else:
+        assert b'implementation="ModelExchange"' not in ssd
     _same_run(quadform.run(DATA / "fmu_system.yaml", sets), quadform.run(load(ssp)))
 
 
