@@ -181,7 +181,10 @@ class Importer:
                 blocks[name] = comp.block
             else:  # a nested system
                 sub = _Sys(name, child)
-                sub.template = port_name(f"{s.template + '_' if s.template else ''}{name}", set(self.templates))
+                from ..blocktypes import known
+
+                # a subsystem's name must not hide a block type (a system called 'fmu')
+                sub.template = port_name(f"{s.template + '_' if s.template else ''}{name}", set(self.templates) | set(known()))
                 self.templates[sub.template] = {}  # reserve the name (nested systems below add theirs)
                 self.templates[sub.template] = self.system(sub)
                 s.children[child.get("name")] = sub

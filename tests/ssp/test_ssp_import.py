@@ -199,3 +199,15 @@ def test_malformed_archives_exit_2_one_line(tmp_path):
             p = cli(verb)
             assert p.returncode == 2, (verb, p.stderr)
             assert one_error_line(p).startswith(expected), (verb, p.stderr)
+
+
+def test_a_system_named_like_a_block_type_does_not_hide_it(tmp_path):
+    ssd_text = FILES["SystemStructure.ssd"].replace('"stage', '"fmu').replace("prefix=\"stage.\"", "prefix=\"fmu.\"")
+    ssp = make_ssp(tmp_path / "named.ssp", {**FILES, "SystemStructure.ssd": ssd_text.replace("resources/fmu.ssv", "resources/stage.ssv")}, FMUS)
+    p = cli(["ssp", "import", ssp, "-o", tmp_path / "n.yaml"])
+    assert p.returncode == 0, p.stderr
+    doc = yaml.safe_load((tmp_path / "n.yaml").read_text())
+    assert list(doc["subsystems"]) == ["fmu_2"] and doc["blocks"]["fmu"] == {"type": "fmu_2"}
+    assert doc["subsystems"]["fmu_2"]["blocks"]["demo"]["type"] == "fmu"
+    p = cli(["validate", ssp])
+    assert p.returncode == 0 and "ok (3 blocks" in p.stdout, p.stderr
