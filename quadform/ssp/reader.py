@@ -160,7 +160,13 @@ class Importer:
         de = self.root.find("ssd:DefaultExperiment", NS)
         start = _f(de, "startTime", 0.0) if de is not None else 0.0
         stop = _f(de, "stopTime", start + DEFAULT_STOP) if de is not None else start + DEFAULT_STOP
-        step = _annotation(self.root).get("time", {}).get("step", DEFAULT_STEP)
+        step = _annotation(self.root).get("time", {}).get("step")
+        if step is None:  # 1 ms, or the nearest shorter step that divides the experiment
+            from math import ceil
+
+            from ..formats import whole_multiple
+
+            step = DEFAULT_STEP if whole_multiple(stop - start, DEFAULT_STEP) else (stop - start) / ceil((stop - start) / DEFAULT_STEP)
         out = {"start": start, "stop": stop, "step": step} if start else {"stop": stop, "step": step}
         return out
 

@@ -88,7 +88,13 @@ def export(scenario: str | Path, out: str | Path, overrides: Iterable[str] = ())
         for s in b._in_specs + b._out_specs:
             if any(v.dimensions for v in s.variables):
                 raise _not_exportable(sc, path, b, f"port {s.name!r} is an FMI 3 array; SSP 1.0 connectors are scalars")
-    names = {path: path.replace(".", "_") for path in fmus}
+    from ..fmu.loader import port_name
+
+    taken: set[str] = set()
+    names = {}
+    for path in [*fmus, *linears]:  # element names: f1.plant -> f1_plant, kept unique
+        names[path] = port_name(path, taken)
+        taken.add(names[path])
     resources: dict[Path, str] = {}
     root = etree.Element(f"{_SSD}SystemStructureDescription", nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "qf": QF_NS},
                          version="1.0", name=sc.name, generationTool="quadform")
@@ -183,7 +189,7 @@ def _connections(sc: Any, system: Any, fmus: dict, linears: dict, names: dict) -
             if lt is not None:
                 c.set("suppressUnitConversion", "true")
                 etree.SubElement(c, f"{_SSC}LinearTransformation", factor=repr(float(lt[0][i])), offset=repr(float(lt[1][i])))
-                _annotate(c, f"{_SSD}Annotations", {"block": lt[2].replace(".", "_")})
+                _annotate(c, f"{_SSD}Annotations", {"block": names[lt[2]]})
             elif (sv.unit or "") != (dv.unit or ""):
                 c.set("suppressUnitConversion", "true")
     if not len(cons):

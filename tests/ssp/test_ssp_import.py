@@ -211,3 +211,14 @@ def test_a_system_named_like_a_block_type_does_not_hide_it(tmp_path):
     assert doc["subsystems"]["fmu_2"]["blocks"]["demo"]["type"] == "fmu"
     p = cli(["validate", ssp])
     assert p.returncode == 0 and "ok (3 blocks" in p.stdout, p.stderr
+
+
+def test_default_step_divides_the_experiment(tmp_path):
+    files = _edit(FILES, '<ssd:DefaultExperiment startTime="0" stopTime="0.5"/>',
+                  '<ssd:DefaultExperiment startTime="1" stopTime="1.0125"/>')
+    ssp = make_ssp(tmp_path / "t.ssp", files, FMUS)
+    assert cli(["ssp", "import", ssp, "-o", tmp_path / "t.yaml"]).returncode == 0
+    time = yaml.safe_load((tmp_path / "t.yaml").read_text())["time"]
+    assert time["start"] == 1.0 and time["stop"] == 1.0125 and time["step"] == pytest.approx(0.0125 / 13, rel=1e-12)
+    p = cli(["validate", ssp])
+    assert p.returncode == 0 and "13 steps of" in p.stdout, p.stderr
