@@ -264,21 +264,31 @@ class Importer:
         if elem is None:
             if conn not in s.conns:
                 raise self.err(c, f"connection: system {s.el.get('name')!r} has no connector {conn!r}")
+            self._direction(c, which, f"system {s.el.get('name')!r}", conn, s.conns[conn][0], inner=True)
             return None, conn, s.conns[conn][1]
         child = s.children.get(elem)
         if child is None:
             raise self.err(c, f"connection: system {s.el.get('name')!r} has no element {elem!r}")
         if isinstance(child, _Comp):
-            kinds = {c.get("name"): (c.get("kind"), c) for c in child.el.findall("ssd:Connectors/ssd:Connector", NS)}
-            if conn in kinds and kinds[conn][0] in ("parameter", "calculatedParameter"):
-                raise self.unsupported(c, f"a connection of the {kinds[conn][0]} connector {elem}.{conn}; "
+            kinds = {x.get("name"): x.get("kind") for x in child.el.findall("ssd:Connectors/ssd:Connector", NS)}
+            if kinds.get(conn) in ("parameter", "calculatedParameter"):
+                raise self.unsupported(c, f"a connection of the {kinds[conn]} connector {elem}.{conn}; "
                                           "set parameters with a parameter set (.ssv)")
             if conn not in child.conn:
                 raise self.err(c, f"connection: component {elem!r} has no input/output connector {conn!r}")
+            self._direction(c, which, f"component {elem!r}", conn, kinds.get(conn), inner=False)
             return child, conn, child.units.get(conn, "")
         if conn not in child.conns:
             raise self.err(c, f"connection: system {elem!r} has no connector {conn!r}")
+        self._direction(c, which, f"system {elem!r}", conn, child.conns[conn][0], inner=False)
         return child, conn, child.conns[conn][1]
+
+    def _direction(self, c: Any, which: str, owner: str, conn: str, kind: str | None, inner: bool) -> None:
+        """A connection starts at an output (inside a system: at its input) and ends at an input."""
+        want = ("input" if inner else "output") if which == "start" else ("output" if inner else "input")
+        if kind is not None and kind != want:
+            raise self.err(c, f"connection: it {which}s at {owner}'s {kind} connector {conn!r}; a connection "
+                              f"{which}s at an {want} here")
 
     def connections(self, s: _Sys, spec: dict, taken: set[str], root: bool) -> None:
         # destination (ref, port size) -> list of (dest index, source ref, source index, factor, offset, el, name)

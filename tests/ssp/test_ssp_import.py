@@ -126,7 +126,7 @@ def _line_of(text: str, needle: str) -> int:
     return next(i for i, ln in enumerate(text.splitlines(), 1) if needle in ln)
 
 
-@pytest.mark.parametrize("case", ["signal_dictionary", "map_transformation", "component_type"])
+@pytest.mark.parametrize("case", ["signal_dictionary", "map_transformation", "component_type", "inout", "parameter_link"])
 def test_unsupported_element_is_one_located_line(tmp_path, case):
     conn = '<ssd:Connection startElement="src" startConnector="y" endElement="stage" endConnector="u">'
     files = {
@@ -138,11 +138,18 @@ def test_unsupported_element_is_one_located_line(tmp_path, case):
                                     '</ssc:IntegerMappingTransformation>'),
         "component_type": _edit(FILES, '<ssd:Component name="src" source',
                                 '<ssd:Component name="src" type="application/x-ssp-package" source'),
+        "inout": _edit(FILES, '<ssd:Connector name="y" kind="output">', '<ssd:Connector name="y" kind="inout">'),
+        "parameter_link": _edit(_edit(FILES, 'startConnector="y" endElement="stage"', 'startConnector="k" endElement="stage"'),
+                                '<ssd:Connector name="y" kind="output"><ssc:Real unit="1"/></ssd:Connector>',
+                                '<ssd:Connector name="y" kind="output"><ssc:Real unit="1"/></ssd:Connector>\n'
+                                '          <ssd:Connector name="k" kind="parameter"><ssc:Real/></ssd:Connector>'),
     }[case]
     text = files["SystemStructure.ssd"]
     element, needle, below = {"signal_dictionary": ("ssd:SignalDictionaries", "<ssd:SignalDictionaries>", 0),
                               "map_transformation": ("ssc:IntegerMappingTransformation", conn, 1),
-                              "component_type": ("ssd:Component", 'name="src"', 0)}[case]
+                              "component_type": ("ssd:Component", 'name="src"', 0),
+                              "inout": ("ssd:Connector", 'kind="inout"', 0),
+                              "parameter_link": ("ssd:Connection", 'startConnector="k"', 0)}[case]
     line = _line_of(text, needle) + below
     ssp = make_ssp(tmp_path / "bad.ssp", files, FMUS)
     for verb in (["ssp", "import", ssp, "-o", tmp_path / "x.yaml"], ["run", ssp]):
@@ -163,6 +170,17 @@ def test_schema_violation_is_located(tmp_path):
     assert msg.startswith(f"error: {ssp}/SystemStructure.ssd:{line}: does not conform to the SSP 1.0 schema "
                           "SystemStructureDescription.xsd"), msg
     assert "sideways" in msg
+
+
+def test_connection_against_the_direction_is_located(tmp_path):
+    files = _edit(FILES, 'startElement="src" startConnector="y" endElement="stage" endConnector="u"',
+                  'startElement="stage" startConnector="u" endElement="src" endConnector="y"')
+    ssp = make_ssp(tmp_path / "d.ssp", files, FMUS)
+    p = cli(["ssp", "import", ssp, "-o", tmp_path / "x.yaml"])
+    assert p.returncode == 2
+    line = _line_of(files["SystemStructure.ssd"], 'startElement="stage" startConnector="u"')
+    assert one_error_line(p) == (f"error: {ssp}/SystemStructure.ssd:{line}: connection: it starts at system 'stage''s "
+                                 "input connector 'u'; a connection starts at an output here")
 
 
 def test_bad_parameter_and_unit_are_located(tmp_path):
