@@ -62,6 +62,23 @@ class _Comp:
 
 
 @dataclass
+class _Link:
+    """One SSP connection into entry ``didx`` of the port ``dst`` of a system (its key in the groups)."""
+
+    didx: int | None
+    src: str  # "block.port", or "<in>name" (the system's own input)
+    sidx: int | None
+    factor: float
+    offset: float
+    changed: bool  # a transformation or unit conversion: an ssp_linear block between
+    el: Any
+    block: str | None  # the ssp_linear block's name an export wrote
+    sunit: str
+    dunit: str
+    dsize: int  # 0 for a scalar port
+
+
+@dataclass
 class _Sys:
     name: str
     el: Any
@@ -291,8 +308,8 @@ class Importer:
                               f"{which}s at an {want} here")
 
     def connections(self, s: _Sys, spec: dict, taken: set[str], root: bool) -> None:
-        # destination (ref, port size) -> list of (dest index, source ref, source index, factor, offset, el, name)
-        groups: dict[str, list] = {}
+        # destination port -> the connections into its entries
+        groups: dict[str, list[_Link]] = {}
         inputs: dict[str, list[str]] = {}
         outputs: dict[str, str] = {}
         for c in s.el.findall("ssd:Connections/ssd:Connection", NS):
@@ -328,39 +345,43 @@ class Importer:
                 sunit = dunit  # the system's input takes the unit of what it drives (converted outside)
             if dst.startswith("<out>"):
                 dunit = sunit
-            name = _annotation(c).get("block")
             changed = (f, o) != (1.0, 0.0) or (suppress and sunit != dunit)
-            groups.setdefault(dst, []).append((didx, src, sidx, f, o, changed, c, name, sunit, dunit, dsize))
-        for dst, items in groups.items():
+            groups.setdefault(dst, []).append(_Link(didx, src, sidx, f, o, changed, c, _annotation(c).get("block"),
+                                                    sunit, dunit, dsize))
+        for dst, links in groups.items():
             if dst.startswith("<out>"):
-                s.out_units[dst[5:]] = items[0][8]
-            for it in items:
-                if it[1].startswith("<in>"):
-                    s.in_units.setdefault(it[1][4:], it[9])
+                s.out_units[dst[5:]] = links[0].sunit
+            for k in links:
+                if k.src.startswith("<in>"):
+                    s.in_units.setdefault(k.src[4:], k.dunit)
         for child in s.children.values():  # an input connector that nothing drives keeps its start value
             if isinstance(child, _Comp):
                 ins = child.block["params"]["port_map"].get("inputs") or {}
                 for port in [p for p in ins if f"{child.name}.{p}" not in groups]:
                     del ins[port]
-        for dst, items in groups.items():
-            c0 = items[0][6]
-            srcs = {(it[1]) for it in items}
-            size = items[0][10]
-            if len(srcs) > 1 or any(it[0] != it[2] for it in items) or (size and len(items) != size):
-                raise self.err(c0, f"connections into {dst.replace('<out>', '')}: a vector port must be driven entry "
-                                   "by entry from one source port, in order")
-            src = items[0][1]
-            if any(it[5] for it in items):
-                items.sort(key=lambda it: it[0] or 0)
-                lname = items[0][7] or port_name(f"{dst.replace('<out>', '').replace('.', '_')}_lt", taken)
-                taken.add(lname)
-                params: dict[str, Any] = {"factor": items[0][3] if not size else [it[3] for it in items],
-                                          "offset": items[0][4] if not size else [it[4] for it in items],
-                                          "unit_in": items[0][8], "unit_out": items[0][9]}
+        made: dict[str, tuple] = {}  # linear blocks by name -> (source, params): one block may feed several ports
+        for dst, links in groups.items():
+            size = links[0].dsize
+            if len({k.src for k in links}) > 1 or any(k.didx != k.sidx for k in links) or (size and len(links) != size):
+                raise self.err(links[0].el, f"connections into {dst.replace('<out>', '')}: a vector port must be driven "
+                                            "entry by entry from one source port, in order")
+            src = links[0].src
+            if any(k.changed for k in links):
+                links.sort(key=lambda k: k.didx or 0)
+                params: dict[str, Any] = {"factor": links[0].factor if not size else [k.factor for k in links],
+                                          "offset": links[0].offset if not size else [k.offset for k in links],
+                                          "unit_in": links[0].sunit, "unit_out": links[0].dunit}
                 if size:
                     params["size"] = size
-                spec["blocks"][lname] = {"type": LINEAR, "params": params}
-                self._wire(spec, src, f"{lname}.u", inputs, outputs)
+                lname = links[0].block
+                reuse = lname is not None and (made.get(lname) == (src, params) if lname in made else lname not in spec["blocks"])
+                if not reuse:
+                    lname = port_name(f"{dst.replace('<out>', '').replace('.', '_')}_lt", taken)
+                taken.add(lname)
+                if lname not in made:
+                    made[lname] = (src, params)
+                    spec["blocks"][lname] = {"type": LINEAR, "params": params}
+                    self._wire(spec, src, f"{lname}.u", inputs, outputs)
                 src = f"{lname}.y"
             self._wire(spec, src, dst, inputs, outputs)
         if not root:

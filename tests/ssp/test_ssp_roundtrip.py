@@ -54,7 +54,7 @@ def test_imported_scenario_restores_blocks_ports_and_parameters(exported):
     assert doc["blocks"]["demo"]["params"]["parameters"] == {"bool_in": True, "enum_in": "Fast", "label": "hello"}
     assert doc["blocks"]["thrust"] == {"type": "quadform.ssp.blocks:Linear",
                                        "params": {"factor": 42.0, "offset": 0.5, "unit_in": "1", "unit_out": "N"}}
-    assert "src.y -> thrust.u" in doc["connections"] and "thrust.y -> air.u" in doc["connections"]
+    assert {"src.y -> thrust.u", "thrust.y -> air.u", "thrust.y -> air.dz"} <= set(doc["connections"])  # one block, two ports
 
 
 def test_import_of_export_runs_bit_identically(exported):

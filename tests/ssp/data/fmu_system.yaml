@@ -3,7 +3,7 @@
 # the SSP round trip of tests/ssp runs on it. `--set 'air.kind=cs' --set 'demo.kind=cs'` makes
 # every component Co-Simulation (what fmpy's simulate_ssp runs).
 name: fmu_system
-description: "tunable -> 42 y + 0.5 [N] -> quadrotor thrust; stair counter and tunable -> typesdemo"
+description: "tunable -> 42 y + 0.5 [N] -> quadrotor thrust and vertical disturbance; stair counter and tunable -> typesdemo"
 time: {stop: 2, step: 0.001}
 log: {every: 0.01}
 blocks:
@@ -20,7 +20,7 @@ blocks:
     params:
       path: "@quadrotor_fmi2.fmu"
       kind: me
-      port_map: {inputs: {u: F}, outputs: {p: [x, y, z], v: [vx, vy, vz]}}
+      port_map: {inputs: {u: F, dz: d_3}, outputs: {p: [x, y, z], v: [vx, vy, vz]}}
       parameters: {m: 4.34, x0: 1.0, z0: 0.5}
   count:
     type: fmu
@@ -34,5 +34,5 @@ blocks:
       parameters: {bool_in: true, enum_in: Fast, label: hello}
 connections:
   - src.y -> thrust.u, demo.real_in
-  - thrust.y -> air.u
+  - thrust.y -> air.u, air.dz
   - count.counter -> demo.int_in
