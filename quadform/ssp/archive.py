@@ -73,6 +73,9 @@ class Archive:
             root = etree.fromstring(self.zip.read(name), etree.XMLParser(resolve_entities=False, no_network=True))
         except etree.XMLSyntaxError as e:
             raise ScenarioError(f"malformed XML: {e.msg}", self.where(name), e.lineno) from None
+        if etree.QName(root).namespace != NS[kind]:
+            raise ScenarioError(f"<{etree.QName(root).localname}> in namespace {etree.QName(root).namespace!r}: expected an "
+                                f"SSP 1.x file in {NS[kind]!r}", self.where(name), root.sourceline)
         sch = schema(kind)
         if not sch.validate(root):
             e = sch.error_log.last_error

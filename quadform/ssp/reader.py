@@ -108,9 +108,9 @@ class Importer:
                             "components (FMUs), nested systems, connections with linear transformations and unit "
                             "conversions, parameter sets (.ssv) and mappings (.ssm)", name)
 
-    def _units(self, root: Any) -> dict[str, tuple[tuple[int, ...], float, float]]:
+    def _units(self, root: Any, tag: str = "ssd:Units") -> dict[str, tuple[tuple[int, ...], float, float]]:
         out = {}
-        for u in root.findall("ssd:Units/ssc:Unit", NS):
+        for u in root.findall(f"{tag}/ssc:Unit", NS):
             b = u.find("ssc:BaseUnit", NS)
             dims = tuple(int(b.get(k, 0)) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
             out[u.get("name")] = (dims, _f(b, "factor", 1.0), _f(b, "offset", 0.0))
@@ -416,8 +416,8 @@ class Importer:
     def parameter_values(self, b: Any) -> dict[str, tuple[Any, str, str, tuple[str, Any]]]:
         src = b.get("source")
         if src is not None:
-            name, root = src, self.a.xml(src, "ssv", at=(SSD, b))
-            pset = root
+            name, pset = src, self.a.xml(src, "ssv", at=(SSD, b))
+            self.units.update({k: v for k, v in self._units(pset, "ssv:Units").items() if k not in self.units})
         else:
             name = SSD
             pv = b.find("ssd:ParameterValues", NS)

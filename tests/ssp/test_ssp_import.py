@@ -84,7 +84,12 @@ NESTED = ssd("""\
 FILES = {
     "SystemStructure.ssd": NESTED,
     "resources/src.ssv": SSV.format(body='    <ssv:Parameter name="gain"><ssv:Real value="1.0"/></ssv:Parameter>\n'
-                                        '    <ssv:Parameter name="offset"><ssv:Real value="0.25"/></ssv:Parameter>\n'),
+                                        '    <ssv:Parameter name="offset"><ssv:Real value="0.25"/></ssv:Parameter>\n'
+                                        '    <ssv:Parameter name="b"><ssv:Real value="12" unit="1/min"/></ssv:Parameter>\n'
+                                  ).replace("</ssv:Parameters>\n", '</ssv:Parameters>\n  <ssv:Units xmlns:ssc="http://ssp-standard.org/'
+                                            'SSP1/SystemStructureCommon">\n    <ssc:Unit name="1/min"><ssc:BaseUnit s="-1" '
+                                            'factor="0.016666666666666666"/></ssc:Unit>\n    <ssc:Unit name="1/s"><ssc:BaseUnit '
+                                            's="-1"/></ssc:Unit>\n  </ssv:Units>\n'),
     "resources/src.ssm": SSM.format(body='  <ssm:MappingEntry source="gain" target="k"><ssc:LinearTransformation factor="0.5"/>'
                                         '</ssm:MappingEntry>\n'),
     "resources/stage.ssv": SSV.format(body='    <ssv:Parameter name="demo.bool_in"><ssv:Boolean value="true"/></ssv:Parameter>\n'
@@ -103,7 +108,7 @@ def test_nested_system_conversion_and_parameters(tmp_path):
     demo = stage["blocks"]["demo"]["params"]
     assert demo["port_map"] == {"inputs": {"real_in": "real_in"}, "outputs": {"real_out": "real_out"}}  # int_in: undriven
     assert demo["parameters"] == {"bool_in": True, "enum_in": "Slow", "label": "inline"}
-    assert doc["blocks"]["src"]["params"]["parameters"] == {"k": 0.5, "offset": 0.25}
+    assert doc["blocks"]["src"]["params"]["parameters"] == {"k": 0.5, "offset": 0.25, "b": pytest.approx(0.2, rel=1e-15)}
     assert doc["blocks"]["src"]["params"]["kind"] == "cs" and "kind" not in demo
     # 1 -> % is a factor 100, then the transformation 2 x + 1
     assert doc["blocks"]["stage_u_lt"]["params"] == {"factor": 200.0, "offset": 1.0, "unit_in": "1", "unit_out": "1"}
@@ -188,6 +193,11 @@ def test_bad_parameter_and_unit_are_located(tmp_path):
     ssp = make_ssp(tmp_path / "p.ssp", files, FMUS)
     msg = one_error_line(cli(["ssp", "import", ssp, "-o", tmp_path / "x.yaml"]))
     assert msg.startswith(f"error: {ssp}/resources/src.ssv:5: parameter 'ofset': component 'src'"), msg
+    files = {**FILES, "resources/src.ssv": FILES["resources/src.ssv"].replace('unit="1/min"', 'unit="1/h"')}
+    ssp = make_ssp(tmp_path / "h.ssp", files, FMUS)
+    msg = one_error_line(cli(["ssp", "import", ssp, "-o", tmp_path / "x.yaml"]))
+    assert msg.startswith(f"error: {ssp}/resources/src.ssv:6: ssv:Real: cannot convert unit '1/h' to '1/s': '1/h' is "
+                          "not defined"), msg
     files = _edit(FILES, '<ssc:Unit name="%"><ssc:BaseUnit factor="0.01"/>', '<ssc:Unit name="%"><ssc:BaseUnit m="1"/>')
     ssp = make_ssp(tmp_path / "u.ssp", files, FMUS)
     p = cli(["ssp", "import", ssp, "-o", tmp_path / "x.yaml"])
