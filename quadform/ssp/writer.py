@@ -5,7 +5,7 @@ of its ports, a connection per entry of each wired port; an ``ssp_linear`` block
 FMUs becomes that connection's ``LinearTransformation``), ``resources/parameters.ssv`` (every
 block's ``parameters``, bound at the top system as ``component.variable``) and the FMUs under
 ``resources/``. What SSP 1.0 cannot say -- the engine step, solver and logging, each block's port
-map and CS step -- goes into ``ssc:Annotation type="org.quadform"``, which other tools ignore
+map and CS communication step (``step`` or ``sample_time``) -- goes into ``ssc:Annotation type="org.quadform"``, which other tools ignore
 and ``quadform ssp import`` reads back, so that import(export(x)) runs as x does, bit for bit.
 Subsystems are flattened (element names ``f1_plant`` for ``f1.plant``).
 """
@@ -81,6 +81,9 @@ def export(scenario: str | Path, out: str | Path, overrides: Iterable[str] = ())
             fmus[path] = b
         elif isinstance(b, Linear):
             linears[path] = b
+        elif isinstance(getattr(b, "inner", None), FmuBlock):
+            raise _not_exportable(sc, path, b, "a sampled FMU (sample_time) has no SSP 1.0 form; drop its sample_time "
+                                               "(a Co-Simulation FMU's 'step' sets its communication step)")
         else:
             raise _not_exportable(sc, path, b, "it is not an FMU (SSP export takes scenarios whose blocks are all "
                                                "'type: fmu', with ssp_linear blocks between them)")
@@ -128,8 +131,8 @@ def export(scenario: str | Path, out: str | Path, overrides: Iterable[str] = ())
         if not len(conns):
             comp.remove(conns)
         ann: dict[str, Any] = {"port_map": port_map}
-        if b.p.step is not None:
-            ann["step"] = b.p.step
+        if b.kind == "cs" and b.sample_time is not None:  # its 'step', or a sample_time (the same for CS)
+            ann["step"] = b.sample_time
         _annotate(comp, f"{_SSD}Annotations", ann)
         variables = {v.name: v for v in b.fmu_file.md.modelVariables}
         for var, value in (b.p.parameters or {}).items():

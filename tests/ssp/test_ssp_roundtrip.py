@@ -132,3 +132,20 @@ def test_nested_scenario_exports_flat_and_runs_the_same(tmp_path):
     assert sorted(a.paths()) == sorted(p.replace("src_s", "src.s") for p in b.paths())
     for p in a.paths():
         assert np.array_equal(a[p], b[p.replace("src.s", "src_s")]), p
+
+
+def test_communication_steps_round_trip_and_a_sampled_me_fmu_is_refused(tmp_path):
+    sc = tmp_path / "steps.yaml"
+    sc.write_text(f"extends: {DATA / 'fmu_system.yaml'}\nblocks:\n  count: {{sample_time: 0.01}}\n"
+                  "  src: {params: {step: 0.002}}\n")
+    b = load(export_ssp(sc, tmp_path / "s.ssp"))
+    assert b.doc["blocks"]["count"]["params"]["step"] == 0.01 and b.doc["blocks"]["src"]["params"]["step"] == 0.002
+    a = quadform.run(sc)
+    assert not np.array_equal(a["demo.x"], quadform.run(DATA / "fmu_system.yaml")["demo.x"])  # the steps matter
+    _same_run(a, quadform.run(b))
+    sc.write_text(sc.read_text() + "  air: {sample_time: 0.01}\n")
+    p = cli(["ssp", "export", sc, "-o", tmp_path / "x.ssp"])
+    assert p.returncode == 2
+    assert one_error_line(p) == (f"error: {sc}:5: block 'air' (fmu) cannot be exported to SSP: a sampled FMU "
+                                 "(sample_time) has no SSP 1.0 form; drop its sample_time (a Co-Simulation FMU's "
+                                 "'step' sets its communication step)")
