@@ -177,6 +177,8 @@ class Importer:
         de = self.root.find("ssd:DefaultExperiment", NS)
         start = _f(de, "startTime", 0.0) if de is not None else 0.0
         stop = _f(de, "stopTime", start + DEFAULT_STOP) if de is not None else start + DEFAULT_STOP
+        if not stop > start:
+            raise self.err(de, f"ssd:DefaultExperiment: stopTime ({stop}) must be after startTime ({start})")
         step = _annotation(self.root).get("time", {}).get("step")
         if step is None:  # 1 ms, or the nearest shorter step that divides the experiment
             from math import ceil
@@ -237,8 +239,13 @@ class Importer:
             cname, kind = c.get("name"), c.get("kind")
             if cname not in variables:
                 raise self.err(c, f"component {el.get('name')!r}: connector {cname!r} is not a variable of {Path(src).name}")
+            v = variables[cname]
+            fits = {"input": ("input",) + (("parameter",) if v.variability == "tunable" else ()), "output": ("output", "local")}
+            if kind in fits and v.causality not in fits[kind]:
+                raise self.err(c, f"component {el.get('name')!r}: connector {cname!r} is an {kind}, but {Path(src).name} "
+                                  f"declares {cname!r} with causality {v.causality!r}")
             t = c.find("ssc:Real", NS)
-            comp.units[cname] = (t.get("unit") if t is not None else None) or variable_unit(variables[cname])
+            comp.units[cname] = (t.get("unit") if t is not None else None) or variable_unit(v)
             if kind in ("input", "output") and "port_map" not in ann:
                 port = port_name(cname, taken)
                 taken.add(port)

@@ -188,6 +188,20 @@ def test_connection_against_the_direction_is_located(tmp_path):
                                  "input connector 'u'; a connection starts at an output here")
 
 
+@pytest.mark.parametrize("old, new, needle, message", [
+    ('<ssd:Connector name="real_out" kind="output">', '<ssd:Connector name="real_out" kind="input">', 'name="real_out" kind',
+     "component 'demo': connector 'real_out' is an input, but typesdemo.fmu declares 'real_out' with causality 'output'"),
+    ('stopTime="0.5"', 'stopTime="-1"', "<ssd:DefaultExperiment",
+     "ssd:DefaultExperiment: stopTime (-1.0) must be after startTime (0.0)"),
+], ids=["causality", "experiment"])
+def test_connector_causality_and_experiment_are_checked(tmp_path, old, new, needle, message):
+    files = _edit(FILES, old, new)
+    ssp = make_ssp(tmp_path / "c.ssp", files, FMUS)
+    p = cli(["ssp", "import", ssp, "-o", tmp_path / "x.yaml"])
+    assert p.returncode == 2
+    assert one_error_line(p) == f"error: {ssp}/SystemStructure.ssd:{_line_of(files['SystemStructure.ssd'], needle)}: {message}"
+
+
 def test_bad_parameter_and_unit_are_located(tmp_path):
     files = {**FILES, "resources/src.ssv": FILES["resources/src.ssv"].replace('name="offset"', 'name="ofset"')}
     ssp = make_ssp(tmp_path / "p.ssp", files, FMUS)
