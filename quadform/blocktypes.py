@@ -13,6 +13,7 @@ BUILTIN: dict[str, str] = {
     "state_space": "quadform.stdblocks:StateSpace",
     "convert": "quadform.stdblocks:Convert",
     "lti": "quadform.lti:LTI",
+    "ssp_linear": "quadform.ssp.blocks:Linear",
 }
 
 

@@ -106,10 +106,16 @@ def load_scenario(source: str | Path | dict, overrides: Iterable[str] | dict = (
     newline) or a dict, with all its layers (``extends:``, ``use:``; see ``quadform.layering``).
 
     ``overrides`` are ``"path=value"`` strings as given to ``--set`` (or a dict path -> value):
-    each is one more layer on top.
+    each is one more layer on top. An SSP archive (``SYSTEM.ssp``) is imported first
+    (``quadform.ssp.load``) and then loaded the same way.
     """
     from .shipped import find_scenario
+    from .ssp import is_ssp
 
+    if is_ssp(source):
+        from .ssp import load as load_ssp
+
+        return load_ssp(source, overrides)  # type: ignore[arg-type]
     if isinstance(source, dict):
         file = "<dict>"
         top = load_yaml(yaml.safe_dump(_plain(source), sort_keys=False), file)  # located like a file

@@ -45,12 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from ..scenario import load_scenario
     from ..scenario import run as run_scenario
 
-    if args.scenario.lower().endswith(".ssp"):  # an SSP archive: imported, then the same loader
-        from ..ssp import load as load_ssp
-
-        sc = load_ssp(args.scenario, args.set or ())
-    else:
-        sc = load_scenario(args.scenario, args.set or ())
+    sc = load_scenario(args.scenario, args.set or ())  # a YAML file, a shipped name or an SSP archive
     # the outputs are checked once the scenario is known good and before anything runs
     if args.out:
         check_file(args.out, "--out")

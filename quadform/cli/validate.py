@@ -18,12 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..scenario import load_scenario
 
-    if args.scenario.lower().endswith(".ssp"):  # an SSP archive: imported, then the same loader
-        from ..ssp import load as load_ssp
-
-        sc = load_ssp(args.scenario, args.set or ())
-    else:
-        sc = load_scenario(args.scenario, args.set or ())
+    sc = load_scenario(args.scenario, args.set or ())  # a YAML file, a shipped name or an SSP archive
     if args.resolved:
         from ..layering import format_resolved
 

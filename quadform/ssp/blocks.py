@@ -1,4 +1,4 @@
-"""``ssp_linear`` (``quadform.ssp.blocks:Linear``): y = factor * u + offset, entry by entry.
+"""``ssp_linear`` (a built-in type, ``quadform.ssp.blocks:Linear``): y = factor * u + offset, entry by entry.
 
 The block an SSP connection with a ``LinearTransformation`` or a unit conversion becomes on
 import (and that export writes back as the connection's transformation). Its input and output
@@ -12,7 +12,7 @@ from quadform.errors import ParamError, show
 from quadform.kernel import Kernel, jitable
 
 #: the type name scenarios use for this block
-TYPE = "quadform.ssp.blocks:Linear"
+TYPE = "ssp_linear"
 
 
 @jitable

@@ -52,7 +52,7 @@ def test_imported_scenario_restores_blocks_ports_and_parameters(exported):
     assert doc["time"] == {"stop": 2.0, "step": 0.001} and doc["log"] == {"every": 0.01}
     assert doc["blocks"]["air"]["params"]["port_map"]["outputs"]["p"] == ["x", "y", "z"]
     assert doc["blocks"]["demo"]["params"]["parameters"] == {"bool_in": True, "enum_in": "Fast", "label": "hello"}
-    assert doc["blocks"]["thrust"] == {"type": "quadform.ssp.blocks:Linear",
+    assert doc["blocks"]["thrust"] == {"type": "ssp_linear",
                                        "params": {"factor": 42.0, "offset": 0.5, "unit_in": "1", "unit_out": "N"}}
     assert {"src.y -> thrust.u", "thrust.y -> air.u", "thrust.y -> air.dz"} <= set(doc["connections"])  # one block, two ports
 
@@ -66,6 +66,7 @@ def test_import_of_export_runs_bit_identically(exported):
     c = quadform.run(load(ssp))  # what `quadform run SYSTEM.ssp` runs
     assert c.meta["engine"] == "compiled"
     _same_run(a, c)
+    _same_run(a, quadform.run(str(ssp)))  # the one loader front-end takes the archive itself
     assert a["demo.int_out"][-1] == 6.0 and a["thrust.y"][0] == 42.0 * a["src.y"][0] + 0.5
 
 

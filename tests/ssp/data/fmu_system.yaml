@@ -14,7 +14,7 @@ blocks:
       kind: cs
       port_map: {inputs: {}, outputs: {y: y}}
       parameters: {k: 0.5, b: 0.2, offset: 0.1}
-  thrust: {type: "quadform.ssp.blocks:Linear", params: {factor: 42.0, offset: 0.5, unit_in: "1", unit_out: N}}
+  thrust: {type: "ssp_linear", params: {factor: 42.0, offset: 0.5, unit_in: "1", unit_out: N}}
   air:
     type: fmu
     params:
