@@ -1,0 +1,170 @@
+"""``quadform fmu export``: one compiled block of a scenario as a native FMU (no Python where it runs).
+
+The block's kernel functions are compiled by numba as C-callable functions (``native.py``), emitted
+as one position-independent object by llvmlite, and linked with a generated ``model.c``
+(``cmodel.py``: the variable table and the calls) and the C FMI wrappers of ``fmus/common``
+(``fmi2.c`` / ``fmi3.c``, ``instance.c``; ``native_rt.c`` answers the object's references to
+CPython and numba's runtime). ``modelDescription.xml`` is written from the library's own table,
+as for the quadrotor FMU. One file offers Model Exchange and Co-Simulation (fixed-step RK4 inside
+doStep, sub-steps of at most ``cs_step``, default the scenario's ``time.step``).
+
+What the FMU holds: the kernel's float parameters (fixed), the initial states as parameters
+``x0.<state>`` (the block's state after the scenario's initialisation at t0, so blocks that
+initialise from their inputs start where the native run starts), the inputs (start values: the
+scenario's inputs at t0), outputs, states and derivatives. Zero-crossing functions are not
+exported: a kernel status (e.g. outside the block's domain) fails the FMI call (fmi2Error).
+"""
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+import subprocess
+import tempfile
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...errors import QuadformError
+from .. import build as fb
+from .cmodel import build_table, identifier, model_c
+from .native import compile_kernel, params_layout
+
+#: files of fmus/common linked into every exported FMU (besides fmi<N>.c)
+COMMON = ("model_api.h", "instance.h", "instance.c", "native_rt.c")
+#: linker flags: every symbol must resolve (libm and libc only)
+LDFLAGS = ("-Wl,-z,defs",)
+
+
+class ExportError(QuadformError):
+    """A block that cannot be exported, or an export that failed (exit 2)."""
+
+
+def _describe(block: Any, path: str) -> str:
+    return f"block {path!r} ({getattr(block, 'type_name', '') or type(block).__name__})"
+
+
+def exportable(block: Any, path: str) -> Any:
+    """The block's kernel, or ExportError saying why ``block`` cannot be exported."""
+    where = _describe(block, path)
+    if type(block).__module__.startswith("quadform.fmu"):
+        raise ExportError(f"{where} is an FMU already: use its .fmu file")
+    k = block.kernel()
+    if k is None:
+        raise ExportError(f"{where} has no kernel (it runs as Python only); only blocks with a kernel "
+                          "(quadform.kernel.Kernel) can be exported")
+    if block.is_discrete or k.update is not None or k.do_step is not None:
+        raise ExportError(f"{where} is sampled or co-simulated (update/do_step kernel); only continuous-time "
+                          "kernels (output, derivatives) can be exported")
+    if k.output is None:
+        raise ExportError(f"{where} has a kernel without an output function")
+    if block.n_states and not k.fused and k.derivatives is None:
+        raise ExportError(f"{where} has states but its kernel has no derivatives")
+    return k
+
+
+def _initial_point(sc: Any, path: str) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The block's state and inputs after the scenario's initialisation at t0."""
+    sim = sc.simulator()
+    blocks = [b for _, b in sc.built.blocks]
+    started = []
+    try:
+        for b in blocks:
+            b.start(sc.options.t_start)
+            started.append(b)
+        X = sim.X0.copy()
+        sim.initialize(X)
+        slot = next(s for s in sim.slots if s.path == path)
+        x0 = np.array(X[slot.xs], dtype=float) if slot.kind == "continuous" else np.zeros(0)
+        return x0, [np.array(u, dtype=float) for u in slot.u]
+    finally:
+        for b in reversed(started):
+            b.stop()
+
+
+def _token(*parts: bytes) -> str:
+    return "{" + str(uuid.UUID(hashlib.sha256(b"\0".join(parts)).hexdigest()[:32])) + "}"
+
+
+def _fix_description(xml: str) -> str:
+    """Infinite start values as XML Schema doubles (INF, -INF); no empty <SourceFiles>."""
+    xml = re.sub(r'="(-?)inf"', lambda m: f'="{m.group(1)}INF"', xml).replace('="nan"', '="NaN"')
+    return re.sub(r"\n\s*<SourceFiles>\s*</SourceFiles>", "", xml)
+
+
+def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: float | None = None) -> Path:
+    """Export block ``path`` of the loaded ``scenario`` as an FMI ``fmi`` FMU at ``out``; returns ``out``."""
+    if fmi not in (2, 3):
+        raise ExportError(f"--fmi must be 2 or 3, got {fmi!r}")
+    blocks = dict(scenario.built.blocks)
+    if path not in blocks:
+        near = [p for p in blocks if p.split(".")[-1] == path.split(".")[-1]] or list(blocks)[:8]
+        raise ExportError(f"{scenario.file}: no block {path!r}; blocks are e.g. {', '.join(near)}")
+    block = blocks[path]
+    where = _describe(block, path)
+    kernel = exportable(block, path)
+    layout = params_layout(kernel.params, where)
+    x0, u0 = _initial_point(scenario, path)
+    step = float(cs_step if cs_step is not None else scenario.options.dt)
+    table = build_table(block, layout, x0, u0, step)
+    native = compile_kernel(block, kernel, layout, where)
+    name = identifier(out.stem)
+    token = _token(native.object_code, repr([(v.name, v.start) for v in table.vars]).encode(), str(fmi).encode())
+    text = (f"{where} of scenario {scenario.name}, exported by quadform fmu export (native code, no Python); "
+            f"Co-Simulation: RK4 with steps of at most cs_step")
+    if block.n_indicators:
+        text += "; its zero-crossing functions are not exported (a kernel status fails the call instead)"
+    source = model_c(table, layout, native.entries, kernel.fused, name, token, text, path, block)
+    cc = fb.find_compiler()
+    plat, ext = fb._platform_dir(fmi)
+    with tempfile.TemporaryDirectory(prefix="quadform-export-") as tmp:
+        src = Path(tmp) / "sources"
+        src.mkdir()
+        files = [*COMMON, f"fmi{fmi}.c"]
+        for f in files:
+            shutil.copyfile(fb.FMUS_DIR / "common" / f, src / f)
+        (src / "model.c").write_text(source, encoding="utf-8")
+        (src / "kernel.o").write_bytes(native.object_code)
+        lib = Path(tmp) / f"{name}{ext}"
+        cmd = [cc, *fb.CFLAGS, f"-I{src}", f"-I{fb.fmi_headers()}", *[str(src / f) for f in [*files, "model.c"] if f.endswith(".c")],
+               str(src / "kernel.o"), "-o", str(lib), *LDFLAGS, "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            missing = sorted(set(re.findall(r"undefined reference to `([^']+)'", proc.stderr)))
+            if missing:
+                raise ExportError(f"{where}: its native kernel needs {', '.join(missing)}, which an exported FMU "
+                                  "does not provide (fmus/common/native_rt.c)")
+            first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:200])
+            raise ExportError(f"{where}: linking the FMU failed: {first}")
+        mt = fb.read_model_table(lib)
+        xml = _fix_description(fb.model_description(mt, fmi, [])).replace(fb.GENERATION_TOOL, "quadform fmu export")
+        entries = {"modelDescription.xml": xml.encode(), f"binaries/{plat}/{name}{ext}": lib.read_bytes(),
+                   "documentation/model.c": source.encode()}
+        out.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            fb._zip(out, entries)
+        except OSError as e:
+            raise QuadformError(f"cannot write {out}: {e.strerror or e}") from None
+    return out
+
+
+def port_map(block: Any) -> dict:
+    """The ``port_map`` of an ``fmu`` block that runs an exported ``block`` with the block's own ports."""
+    def names(q: Any) -> Any:
+        return q.name if q.shape == () else [f"{q.name}[{','.join(map(str, ix))}]" for ix in np.ndindex(*q.shape)]
+
+    return {"inputs": {q.name: names(q) for q in block.inputs}, "outputs": {q.name: names(q) for q in block.outputs}}
+
+
+def undefined_symbols(library: Path) -> list[str]:
+    """Undefined dynamic symbols of a shared library (``nm -D --undefined-only``)."""
+    nm = shutil.which("nm")
+    if nm is None:
+        raise QuadformError("nm not found (binutils)")
+    proc = subprocess.run([nm, "-D", "--undefined-only", str(library)], capture_output=True, text=True, check=True)
+    return [ln.split()[-1] for ln in proc.stdout.splitlines() if ln.strip()]
+
+
+__all__ = ["ExportError", "export_block", "exportable", "port_map", "undefined_symbols"]
