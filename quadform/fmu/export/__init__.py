@@ -88,14 +88,24 @@ def _token(*parts: bytes) -> str:
     return "{" + str(uuid.UUID(hashlib.sha256(b"\0".join(parts)).hexdigest()[:32])) + "}"
 
 
-def _fix_description(xml: str) -> str:
-    """Infinite start values as XML Schema doubles (INF, -INF); no empty <SourceFiles>."""
+def _fix_description(xml: str, kind: str) -> str:
+    """Infinite start values as XML Schema doubles (INF, -INF); no empty lists (FMI 2); only the
+    interfaces of ``kind``."""
     xml = re.sub(r'="(-?)inf"', lambda m: f'="{m.group(1)}INF"', xml).replace('="nan"', '="NaN"')
-    return re.sub(r"\n\s*<SourceFiles>\s*</SourceFiles>", "", xml)
+    xml = re.sub(r"\n\s*<(SourceFiles|Outputs|Derivatives|InitialUnknowns)>\s*</\1>", "", xml)
+    for tag, keep in (("ModelExchange", "me"), ("CoSimulation", "cs")):
+        if kind not in (keep, "both"):
+            xml = re.sub(rf"\n\s*<{tag}\b[^>]*?(/>|>.*?</{tag}>)", "", xml, flags=re.S)
+    return xml
 
 
-def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: float | None = None) -> Path:
-    """Export block ``path`` of the loaded ``scenario`` as an FMI ``fmi`` FMU at ``out``; returns ``out``."""
+def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: float | None = None,
+                 kind: str = "both") -> Path:
+    """Export block ``path`` of the loaded ``scenario`` as an FMI ``fmi`` FMU at ``out``; returns ``out``.
+
+    ``kind``: the interfaces the FMU declares (``me``, ``cs`` or ``both``)."""
+    if kind not in ("me", "cs", "both"):
+        raise ExportError(f"--kind must be me, cs or both, got {kind!r}")
     if fmi not in (2, 3):
         raise ExportError(f"--fmi must be 2 or 3, got {fmi!r}")
     blocks = dict(scenario.built.blocks)
@@ -139,7 +149,7 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
             first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:200])
             raise ExportError(f"{where}: linking the FMU failed: {first}")
         mt = fb.read_model_table(lib)
-        xml = _fix_description(fb.model_description(mt, fmi, [])).replace(fb.GENERATION_TOOL, "quadform fmu export")
+        xml = _fix_description(fb.model_description(mt, fmi, []), kind).replace(fb.GENERATION_TOOL, "quadform fmu export")
         entries = {"modelDescription.xml": xml.encode(), f"binaries/{plat}/{name}{ext}": lib.read_bytes(),
                    "documentation/model.c": source.encode()}
         out.parent.mkdir(parents=True, exist_ok=True)

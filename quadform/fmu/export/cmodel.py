@@ -30,6 +30,7 @@ class Var:
     start: float
     description: str
     derivative_of: int = -1
+    depends: str | None = None  # outputs: the inputs and states they depend on (space-separated)
 
 
 @dataclass
@@ -104,10 +105,13 @@ def build_table(block: Any, layout: Layout, x0: np.ndarray, u0: list[np.ndarray]
         t.inputs.append(len(t.vars))
         for el, v in zip(_element_names(q.name, tuple(q.shape)), np.ravel(val)):
             t.add(Var(el, "input", "continuous", fmi_unit(q.unit), float(v), q.description or f"input {q.name}"))
+    by_port = {q.name: _element_names(q.name, tuple(q.shape)) for q in block.inputs}
     for q in block.outputs:
         t.outputs.append(len(t.vars))
+        deps = " ".join([*(el for d in block.depends_on(q.name) for el in by_port[d]), *state_names])
         for el in _element_names(q.name, tuple(q.shape)):
-            t.add(Var(el, "output", "continuous", fmi_unit(q.unit), 0.0, q.description or f"output {q.name}"))
+            t.add(Var(el, "output", "continuous", fmi_unit(q.unit), 0.0, q.description or f"output {q.name}",
+                      depends=deps))
     for n in state_names:
         t.states.append(t.add(Var(n, "local", "continuous", "", 0.0, f"continuous state {n}")))
     for n, s in zip(state_names, t.states):
@@ -137,7 +141,7 @@ def model_c(t: Table, layout: Layout, entries: dict[str, str], fused: bool, mode
            "void qf_rt_clear(void);", "const char *qf_rt_error(void);", ""]
     rows = []
     for v in t.vars:
-        depends = "NULL"
+        depends = "NULL" if v.depends is None else _c_string(v.depends)
         rows.append(f"    {{{_c_string(v.name)}, {_c_string(v.causality)}, {_c_string(v.variability)}, {_c_string(v.unit)}, "
                     f"{_c_double(v.start)}, {v.derivative_of}, {depends}, {_c_string(v.description)}}},")
     out += [f"static const ModelVariable VARS[{len(t.vars)}] = {{", *rows, "};"]

@@ -70,7 +70,8 @@ def entry_source(name: str, fn_name: str, block: Any, layout: Layout, what: str,
         args.append(f"pa_{i}")
         values[i] = f"carray(pa_{i}, {tuple(v.shape)})"
     values.update({i: repr(c) for i, c in layout.constants})
-    body.append(f"    P = _P({', '.join(values[i] for i in range(len(values)))})")
+    items = ", ".join(values[i] for i in range(len(values)))
+    body.append(f"    P = _P({items})" if layout.fields else f"    P = ({items}{',' if len(values) == 1 else ''})")
     call = ["t", "x", *ins, "P"]
     if what == "output":
         for a, q in zip(outs, block.outputs):
