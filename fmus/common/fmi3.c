@@ -129,16 +129,57 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 }
 
 /* -- values ------------------------------------------------------------------------------ */
+/* The table entries of FMI 3 variables vr[0..n) when the model declares arrays (ModelInfo.n_fmi3),
+ * into *idx (malloc'ed; the caller frees it). */
+static int expand(QfInstance *c, const fmi3ValueReference vr[], size_t n, size_t nValues, unsigned **idx) {
+    const ModelInfo *m = c->info;
+    size_t i, k = 0, total = 0;
+    unsigned j;
+    for (i = 0; i < n; i++) {
+        if (vr[i] >= m->n_fmi3) {
+            qf_log(c, QF_ERROR, "logStatusError", "unknown value reference %u", vr[i]);
+            return QF_ERROR;
+        }
+        total += m->fmi3_count[vr[i]];
+    }
+    if (total != nValues) {
+        qf_log(c, QF_ERROR, "logStatusError", "nValues is %u, the variables have %u values", (unsigned)nValues,
+               (unsigned)total);
+        return QF_ERROR;
+    }
+    *idx = (unsigned *)malloc((total ? total : 1) * sizeof(unsigned));
+    if (!*idx) return QF_ERROR;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < m->fmi3_count[vr[i]]; j++) (*idx)[k++] = m->fmi3_first[vr[i]] + j;
+    return QF_OK;
+}
+
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Float64 values[], size_t nValues) {
+    unsigned *idx;
+    int status;
     INSTANCE("fmi3GetFloat64", ALL_MODES);
+    if (c->info->n_fmi3) {
+        if (expand(c, valueReferences, nValueReferences, nValues, &idx) != QF_OK) return fmi3Error;
+        status = qf_get(c, idx, nValues, values);
+        free(idx);
+        return (fmi3Status)status;
+    }
     if (nValues != nValueReferences) return unsupported(c, "fmi3GetFloat64 with nValues != nValueReferences (no arrays)");
     return (fmi3Status)qf_get(c, valueReferences, nValueReferences, values);
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           const fmi3Float64 values[], size_t nValues) {
+    unsigned *idx;
+    int status;
     INSTANCE("fmi3SetFloat64", RUNNING);
+    if (c->info->n_fmi3) {
+        if (expand(c, valueReferences, nValueReferences, nValues, &idx) != QF_OK) return fmi3Error;
+        status = qf_set(c, idx, nValues, values);
+        free(idx);
+        return (fmi3Status)status;
+    }
     if (nValues != nValueReferences) return unsupported(c, "fmi3SetFloat64 with nValues != nValueReferences (no arrays)");
     return (fmi3Status)qf_set(c, valueReferences, nValueReferences, values);
 }

@@ -40,6 +40,12 @@ typedef struct {
     const unsigned *states;      /* vr of continuous state i */
     const unsigned *derivatives; /* vr of the derivative of state i */
     unsigned cs_step_vr;     /* vr of the parameter giving the internal RK4 step of Co-Simulation */
+    /* Optional (zero in a table that leaves them out: every FMI 3 variable is one table entry).
+     * FMI 3 arrays: FMI 3 value reference r names the fmi3_count[r] table entries from fmi3_first[r]
+     * on (row-major); FMI 2 ignores these fields. Used by the FMUs of quadform fmu export. */
+    unsigned n_fmi3;            /* number of FMI 3 variables */
+    const unsigned *fmi3_first; /* table index of the first element of FMI 3 variable r */
+    const unsigned *fmi3_count; /* its number of elements */
 } ModelInfo;
 
 /* The model's table (also read by quadform.fmu.build through ctypes). */

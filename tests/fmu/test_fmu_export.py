@@ -103,6 +103,38 @@ def test_variables_ports_units_parameters(ctrl2):
     assert md.modelExchange is not None and md.coSimulation is not None
 
 
+def test_fmi3_vector_ports_are_arrays(ctrl3):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(ctrl3))
+    v = {x.name: x for x in md.modelVariables}
+    assert [int(d.start) for d in v["tau"].dimensions] == [3] and v["tau"].causality == "output" and v["tau"].unit == "N*m"
+    assert [int(d.start) for d in v["v_leader"].dimensions] == [3] and v["v_leader"].causality == "input"
+    assert v["Lambda1"].causality == "parameter" and str(v["Lambda1"].start).split() == ["1.5"] * 3
+    assert v["F"].dimensions == [] and "tau[0]" not in v
+    assert md.numberOfContinuousStates == 38
+
+
+def test_fmi3_arrays_get_and_set(ctrl3, tmp_path):
+    """fmi3GetFloat64 / fmi3SetFloat64 with one value reference per array (nValues > nValueReferences)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Model
+
+    md = read_model_description(str(ctrl3))
+    vr = {x.name: x.valueReference for x in md.modelVariables}
+    fmu = FMU3Model(guid=md.guid, unzipDirectory=extract(str(ctrl3), str(tmp_path / "x")), modelIdentifier="ctrl",
+                    instanceName="c")
+    fmu.instantiate()
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.setFloat64([vr["v"]], [0.1, 0.2, 0.3])
+    assert fmu.getFloat64([vr["v"], vr["l"]], nValues=4)[:3] == [0.1, 0.2, 0.3]
+    fmu.exitInitializationMode()
+    tau = fmu.getFloat64([vr["tau"]], nValues=3)
+    assert len(tau) == 3 and all(np.isfinite(tau))
+    fmu.terminate()
+    fmu.freeInstance()
+
+
 def test_kind_declares_one_interface(tmp_path):
     from fmpy import read_model_description
 
@@ -240,18 +272,18 @@ def native_run():
     return run("paper_iv_a")
 
 
-def fmu_run(fmu: Path, kind: str, tmp: Path):
+def fmu_run(fmu: Path, kind: str, tmp: Path, fmi: int = 2):
     from quadform.fmu.export import port_map
     from quadform.scenario import run
 
     _, block = native_block()
-    spec = {"type": "fmu", "params": {"path": str(fmu), "kind": kind, "port_map": port_map(block)}}
+    spec = {"type": "fmu", "params": {"path": str(fmu), "kind": kind, "port_map": port_map(block, fmi)}}
     return run(str(layer(tmp)), ["f1.ctrl=" + json.dumps(spec)])
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_model_exchange_reproduces_section_iv_a(native_run, ctrl2, ctrl3, fmi, tmp_path):
-    r = fmu_run(ctrl2 if fmi == 2 else ctrl3, "me", tmp_path)
+    r = fmu_run(ctrl2 if fmi == 2 else ctrl3, "me", tmp_path, fmi)
     assert r.meta["engine"] == "compiled" and r.t[-1] == pytest.approx(20.0)
     for path in ("f1.plant.p", "f1.plant.q", "f1.ctrl.F", "f1.ctrl.tau", "f1.ctrl.e1", "f2.plant.p"):
         np.testing.assert_allclose(r[path], native_run[path], rtol=0, atol=1e-9, err_msg=path)

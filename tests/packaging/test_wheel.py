@@ -48,6 +48,7 @@ def test_the_wheel_carries_scenarios_fmu_sources_and_the_layout(wheel):
     assert "quadform/fmu/sources/quadrotor/model.c" in names and "quadform/fmu/sources/common/fmi3.c" in names
     assert {"quadform/fmu/sources/testmodels/common/tm_core.c", "quadform/fmu/sources/testmodels/bouncingball/model.c",
             "quadform/fmu/sources/testmodels/arrays/fmi3/modelDescription.xml"} <= set(names)  # hand-written descriptions too
+    assert {"quadform/fmu/export/__init__.py", "quadform/fmu/sources/common/native_rt.c"} <= set(names)  # fmu export
     assert any(n.endswith("foxglove_layout.json") for n in names)
     assert not any(n.startswith("tests/") for n in names)  # no test helpers in the package
 
@@ -73,6 +74,10 @@ def test_from_an_empty_folder(venv, tmp_path):
     built = quadform(venv, tmp_path, "fmu", "build")
     assert built.returncode == 0, built.stderr
     assert list((tmp_path / ".cache" / "fmus").glob("quadrotor_fmi2.fmu"))
+
+    exported = quadform(venv, tmp_path, "fmu", "export", "hover_pd", "--block", "ctrl", "-o", "ctrl.fmu")
+    assert exported.returncode == 0, exported.stderr  # the C wrappers and native_rt.c come from the wheel
+    assert zipfile.ZipFile(tmp_path / "ctrl.fmu").namelist()
 
     copied = quadform(venv, tmp_path, "scenarios", "--copy", "paper_iv_a_rbsmc", str(tmp_path))
     assert copied.returncode == 0, copied.stderr

@@ -30,6 +30,7 @@ import numpy as np
 from ...errors import QuadformError
 from .. import build as fb
 from .cmodel import build_table, identifier, model_c
+from .md3 import description3
 from .native import compile_kernel, params_layout
 
 #: files of fmus/common linked into every exported FMU (besides fmi<N>.c)
@@ -149,7 +150,8 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
             first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:200])
             raise ExportError(f"{where}: linking the FMU failed: {first}")
         mt = fb.read_model_table(lib)
-        xml = _fix_description(fb.model_description(mt, fmi, []), kind).replace(fb.GENERATION_TOOL, "quadform fmu export")
+        raw = fb.model_description(mt, 2, []) if fmi == 2 else description3(mt, table)
+        xml = _fix_description(raw, kind).replace(fb.GENERATION_TOOL, "quadform fmu export")
         entries = {"modelDescription.xml": xml.encode(), f"binaries/{plat}/{name}{ext}": lib.read_bytes(),
                    "documentation/model.c": source.encode()}
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -160,10 +162,13 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
     return out
 
 
-def port_map(block: Any) -> dict:
-    """The ``port_map`` of an ``fmu`` block that runs an exported ``block`` with the block's own ports."""
+def port_map(block: Any, fmi: int = 2) -> dict:
+    """The ``port_map`` of an ``fmu`` block that runs the FMI ``fmi`` export of ``block`` with the
+    block's own ports (FMI 3: each port is one variable, an array for a vector port)."""
     def names(q: Any) -> Any:
-        return q.name if q.shape == () else [f"{q.name}[{','.join(map(str, ix))}]" for ix in np.ndindex(*q.shape)]
+        if q.shape == () or fmi == 3:
+            return q.name
+        return [f"{q.name}[{','.join(map(str, ix))}]" for ix in np.ndindex(*q.shape)]
 
     return {"inputs": {q.name: names(q) for q in block.inputs}, "outputs": {q.name: names(q) for q in block.outputs}}
 

@@ -46,10 +46,18 @@ class Table:
     outputs: list[int] = field(default_factory=list)
     states: list[int] = field(default_factory=list)
     derivatives: list[int] = field(default_factory=list)
+    #: FMI 3 variables: (name, first table index, shape); vector ports and array parameters are arrays
+    groups: list[tuple[str, int, tuple[int, ...]]] = field(default_factory=lambda: [("time", 0, ())])
 
-    def add(self, v: Var) -> int:
+    def add(self, v: Var, group: tuple[str, tuple[int, ...]] | None = None) -> int:
+        """Append ``v``; it starts a new FMI 3 variable unless ``group`` continues the last one."""
         self.vars.append(v)
-        return len(self.vars) - 1
+        i = len(self.vars) - 1
+        if group is None:
+            self.groups.append((v.name, i, ()))
+        elif group[1] == () or not self.groups or self.groups[-1][0] != group[0]:
+            self.groups.append((group[0], i, group[1]))
+        return i
 
 
 def fmi_unit(unit: str | None) -> str:
@@ -92,7 +100,7 @@ def build_table(block: Any, layout: Layout, x0: np.ndarray, u0: list[np.ndarray]
         unit, doc = param_doc(name, value)
         t.arrays[i] = len(t.vars)
         for el, v in zip(_element_names(name, value.shape), value.ravel()):
-            t.add(Var(el, "parameter", "fixed", unit, float(v), doc))
+            t.add(Var(el, "parameter", "fixed", unit, float(v), doc), (name, value.shape))
     names = list(block.state_names) if block.n_states else []
     port_names = {q.name for q in [*block.inputs, *block.outputs]} | {v.name for v in t.vars}
     state_names = [n if n not in port_names else f"state.{n}" for n in names]
@@ -104,14 +112,15 @@ def build_table(block: Any, layout: Layout, x0: np.ndarray, u0: list[np.ndarray]
     for q, val in zip(block.inputs, u0):
         t.inputs.append(len(t.vars))
         for el, v in zip(_element_names(q.name, tuple(q.shape)), np.ravel(val)):
-            t.add(Var(el, "input", "continuous", fmi_unit(q.unit), float(v), q.description or f"input {q.name}"))
+            t.add(Var(el, "input", "continuous", fmi_unit(q.unit), float(v), q.description or f"input {q.name}"),
+                  (q.name, tuple(q.shape)))
     by_port = {q.name: _element_names(q.name, tuple(q.shape)) for q in block.inputs}
     for q in block.outputs:
         t.outputs.append(len(t.vars))
         deps = " ".join([*(el for d in block.depends_on(q.name) for el in by_port[d]), *state_names])
         for el in _element_names(q.name, tuple(q.shape)):
             t.add(Var(el, "output", "continuous", fmi_unit(q.unit), 0.0, q.description or f"output {q.name}",
-                      depends=deps))
+                      depends=deps), (q.name, tuple(q.shape)))
     for n in state_names:
         t.states.append(t.add(Var(n, "local", "continuous", "", 0.0, f"continuous state {n}")))
     for n, s in zip(state_names, t.states):
@@ -147,8 +156,13 @@ def model_c(t: Table, layout: Layout, entries: dict[str, str], fused: bool, mode
     out += [f"static const ModelVariable VARS[{len(t.vars)}] = {{", *rows, "};"]
     out.append(f"static const unsigned STATES[{max(nx, 1)}] = {{{', '.join(map(str, t.states)) or '0'}}};")
     out.append(f"static const unsigned DERIVATIVES[{max(nx, 1)}] = {{{', '.join(map(str, t.derivatives)) or '0'}}};")
+    first = ", ".join(str(g[1]) for g in t.groups)
+    count = ", ".join(str(int(np.prod(g[2])) if g[2] else 1) for g in t.groups)
+    out.append(f"static const unsigned FMI3_FIRST[{len(t.groups)}] = {{{first}}};")
+    out.append(f"static const unsigned FMI3_COUNT[{len(t.groups)}] = {{{count}}};")
     out.append(f"static const ModelInfo INFO = {{{_c_string(model_name)}, {_c_string(token)}, {_c_string(description)}, "
-               f"\"structured\", {len(t.vars)}, {nx}, VARS, STATES, DERIVATIVES, {t.cs_step}}};")
+               f"\"structured\", {len(t.vars)}, {nx}, VARS, STATES, DERIVATIVES, {t.cs_step}, {len(t.groups)}, "
+               "FMI3_FIRST, FMI3_COUNT};")
     out += ["", "const ModelInfo *qfModelInfo(void) { return &INFO; }", ""]
     hidden = [(i, name, v) for i, name, v in layout.arrays if i not in t.arrays]
     for i, name, v in hidden:
