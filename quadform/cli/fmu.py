@@ -33,7 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     e = sub.add_parser(
         "export", help="export a compiled block of a scenario as a native FMU",
         description="Compile one block's kernel (numba, llvmlite) and link it with the C FMI wrappers of fmus/ into an "
-                    "FMU that needs no Python: ports -> inputs/outputs (vector ports as u[0], u[1], ...), the kernel's "
+                    "FMU that needs no Python: ports -> inputs/outputs (vector ports as u[0], u[1], ... in FMI 2, arrays in FMI 3), the kernel's "
                     "float parameters -> parameters, states -> continuous states (initial values: the scenario's at t0, "
                     "as parameters x0.<state>). Co-Simulation integrates with RK4 inside doStep (steps <= cs_step).")
     e.add_argument("scenario", metavar="SCENARIO", help="scenario file (or a shipped scenario's name)")

@@ -371,3 +371,23 @@ def test_output_must_be_a_file_name(tmp_path):
     assert proc.returncode == 2 and "is a folder" in one_error_line(proc)
     proc = quadform(["fmu", "export", "paper_iv_a", "--block", "f1.ctrl", "-o", tmp_path / "x.zip"])
     assert proc.returncode == 2 and "ending in .fmu" in one_error_line(proc)
+
+
+@pytest.fixture
+def small_fs(tmp_path):
+    """A 12 KiB tmpfs: room for the output check, not for the FMU (unmounted afterwards)."""
+    where = tmp_path / "small"
+    where.mkdir()
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=12k", "tmpfs", str(where)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({proc.stderr.strip() or 'mount failed'})")
+    yield where
+    subprocess.run(["umount", str(where)], check=True)
+
+
+def test_disk_full_while_writing_is_exit_1(small_fs):
+    proc = quadform(["fmu", "export", "hover_pd", "--block", "ctrl", "-o", small_fs / "ctrl.fmu"], timeout=600)
+    assert proc.returncode == 1
+    line = one_error_line(proc)
+    assert f"cannot write {small_fs / 'ctrl.fmu'}" in line and "No space left" in line
+    assert list(small_fs.iterdir()) == []  # no partial file left behind

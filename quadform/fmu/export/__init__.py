@@ -17,6 +17,7 @@ exported: a kernel status (e.g. outside the block's domain) fails the FMI call (
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import subprocess
@@ -154,11 +155,15 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
         xml = _fix_description(raw, kind).replace(fb.GENERATION_TOOL, "quadform fmu export")
         entries = {"modelDescription.xml": xml.encode(), f"binaries/{plat}/{name}{ext}": lib.read_bytes(),
                    "documentation/model.c": source.encode()}
-        out.parent.mkdir(parents=True, exist_ok=True)
         try:
+            out.parent.mkdir(parents=True, exist_ok=True)
             fb._zip(out, entries)
-        except OSError as e:
-            raise QuadformError(f"cannot write {out}: {e.strerror or e}") from None
+        except OSError as e:  # the disk filled up, the folder went away: exit 1, as other writes
+            from ...outputs import WriteError
+
+            out.with_name(f".{out.name}.{os.getpid()}.tmp").unlink(missing_ok=True)  # fb._zip's partial file
+
+            raise WriteError(f"cannot write {out}: {e.strerror or e}") from None
     return out
 
 

@@ -2,7 +2,7 @@
 
 The table follows ``fmus/common/model_api.h`` (one Float64 per scalar, value reference = index):
 time; the kernel's float parameters (fixed); the initial states ``x0.<state>``; the
-Co-Simulation step ``cs_step``; the inputs (vector ports as ``u[0]``, ``u[1]``, ...); the
+Co-Simulation step ``cs_step``; the inputs (vector ports as ``u[0]``, ``u[1]``, ...; FMI 3 groups them into arrays, ``md3.py``); the
 outputs; the states and their derivatives (locals). ``model_derivatives`` calls the kernel's
 ``output`` (which also writes dx when the kernel is fused) and ``derivatives``, writing the
 outputs into the table, so that every refresh of ``instance.c`` computes the outputs too and
