@@ -301,7 +301,7 @@ def test_co_simulation_closes_the_loop(native_run, ctrl2, tmp_path):
 
 
 # -- a kernel that cannot produce a value ----------------------------------------------------------
-def test_kernel_status_is_an_fmi_error(ctrl2, tmp_path, capfd):
+def test_kernel_status_is_an_fmi_error(ctrl2, tmp_path, capfd, caplog):
     from fmpy import extract, read_model_description
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Model
@@ -317,7 +317,8 @@ def test_kernel_status_is_an_fmi_error(ctrl2, tmp_path, capfd):
     with pytest.raises(FMICallException):
         fmu.exitInitializationMode()
     fmu.freeInstance()
-    logged = capfd.readouterr().out  # fmpy prints the FMU's log messages
+    # fmpy prints the FMU's log messages, or quadform's FMU host (once imported) logs them
+    logged = capfd.readouterr().out + caplog.text
     assert "block 'f1.ctrl' (proposed): the kernel returned status 1" in logged, logged
 
 
