@@ -54,14 +54,36 @@ QF_RT void *PyExc_RuntimeError, *PyExc_StopIteration, *PyExc_SystemError, *PyExc
     *PyExc_AssertionError, *PyExc_NotImplementedError, *PyExc_LookupError, *PyExc_ArithmeticError;
 QF_RT void Py_FatalError(const char *msg) { (void)msg; abort(); } /* declared noreturn */
 
-/* -- numba runtime (NRT): memory the kernel's own error paths may free -------------------------- */
+/* -- numba runtime (NRT): the arrays a kernel allocates (np.empty, ...) ---------------------------- */
 typedef struct {
     size_t refct;
     void (*dtor)(void *data, size_t size, void *info);
     void *dtor_info;
     void *data;
     size_t size;
-} QfMemInfo; /* the head of numba's NRT_MemInfo */
+    void *external_allocator;
+} QfMemInfo; /* the layout of numba's NRT_MemInfo (the kernel's code reads data at its offset) */
+
+/* One block: the MemInfo, then the data aligned to `align`; NRT_decref (in the kernel's own code)
+ * frees it through NRT_MemInfo_call_dtor when the last reference goes. NULL: the kernel raises
+ * MemoryError, which its error path records. */
+QF_RT void *NRT_MemInfo_alloc_aligned(size_t size, unsigned align) {
+    size_t a = align ? align : 1;
+    QfMemInfo *m = (QfMemInfo *)malloc(sizeof(QfMemInfo) + size + a);
+    uintptr_t p;
+    if (!m) return NULL;
+    p = (uintptr_t)(m + 1);
+    p = (p + a - 1) / a * a;
+    m->refct = 1;
+    m->dtor = NULL;
+    m->dtor_info = NULL;
+    m->data = (void *)p;
+    m->size = size;
+    m->external_allocator = NULL;
+    return m;
+}
+QF_RT void *NRT_MemInfo_alloc_safe_aligned(size_t size, unsigned align) { return NRT_MemInfo_alloc_aligned(size, align); }
+QF_RT void *NRT_Allocate(size_t size) { return malloc(size); }
 
 QF_RT void NRT_Free(void *p) { free(p); }
 QF_RT void NRT_MemInfo_call_dtor(void *mi) {

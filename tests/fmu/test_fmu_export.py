@@ -392,3 +392,31 @@ def test_disk_full_while_writing_is_exit_1(small_fs):
     line = one_error_line(proc)
     assert f"cannot write {small_fs / 'ctrl.fmu'}" in line and "No space left" in line
     assert list(small_fs.iterdir()) == []  # no partial file left behind
+
+
+def test_allocating_kernel_rbsmc_reproduces_its_run_bit_for_bit(tmp_path):
+    """The RB-SMC kernel allocates arrays (numba's NRT, answered by native_rt.c): exported, closed
+    around the native plant in Model Exchange, the run is the native one to the last bit."""
+    from quadform.fmu.export import port_map, undefined_symbols
+    from quadform.scenario import load_scenario, run
+
+    fmu = tmp_path / "rbsmc.fmu"
+    proc = quadform(["fmu", "export", "paper_iv_a_rbsmc", "--block", "f1.ctrl", "-o", fmu], timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(tmp_path / "x")
+    lib = next((tmp_path / "x" / "binaries").rglob("rbsmc.*"))
+    if shutil.which("nm"):
+        assert not [s for s in undefined_symbols(lib) if s.startswith(("Py", "numba_", "NRT_"))]
+    base = SCENARIOS / "paper_iv_a_rbsmc.yaml"
+    native = load_scenario(base, ["time.stop=5"])
+    lay = tmp_path / "layer.yaml"
+    lay.write_text(f"extends: {base}\nsubsystems:\n  follower_rbsmc:\n    params:\n"
+                   + "".join(f"      {k}: {{$delete: [ctrl.{k}]}}\n" for k in ("l_d", "alpha_d", "beta_d"))
+                   + "blocks:\n  f2: {params: {ctrl.l_d: 6, ctrl.alpha_d: -pi/3, ctrl.beta_d: -pi/3}}\n")
+    spec = {"type": "fmu", "params": {"path": str(fmu), "kind": "me", "port_map": port_map(dict(native.built.blocks)["f1.ctrl"])}}
+    a = run(native)
+    b = run(str(lay), ["time.stop=5", "f1.ctrl=" + json.dumps(spec)])
+    for path in ("f1.plant.p", "f1.plant.q", "f1.ctrl.F", "f1.ctrl.tau"):
+        assert np.array_equal(a[path], b[path]), path
+    assert np.ptp(a["f1.ctrl.F"]) > 1.0
