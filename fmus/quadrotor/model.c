@@ -83,7 +83,7 @@ static const char *quadrotor_directional(const double *v, double t, const double
 static const ModelInfo INFO = {
     "quadrotor", TOKEN,
     "Quadrotor airframe (1)-(2) with thrust saturation (3); input F is the commanded thrust",
-    "flat", QUADROTOR_NV, QUADROTOR_NX, VARS, STATES, DERIVATIVES, VR_CS_STEP, quadrotor_directional};
+    "flat", QUADROTOR_NV, QUADROTOR_NX, VARS, STATES, DERIVATIVES, VR_CS_STEP, 0, NULL, NULL, quadrotor_directional};
 
 const ModelInfo *qfModelInfo(void) { return &INFO; }
 

@@ -80,7 +80,8 @@ class _CInfo(ctypes.Structure):
                 ("naming", ctypes.c_char_p), ("nv", ctypes.c_uint), ("nx", ctypes.c_uint),
                 ("vars", ctypes.POINTER(_CVar)), ("states", ctypes.POINTER(ctypes.c_uint)),
                 ("derivatives", ctypes.POINTER(ctypes.c_uint)), ("cs_step_vr", ctypes.c_uint),
-                ("directional", ctypes.c_void_p)]
+                ("n_fmi3", ctypes.c_uint), ("fmi3_first", ctypes.POINTER(ctypes.c_uint)),
+                ("fmi3_count", ctypes.POINTER(ctypes.c_uint)), ("directional", ctypes.c_void_p)]
 
 
 @dataclass(frozen=True)
