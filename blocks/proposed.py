@@ -53,13 +53,14 @@ CHI3_DIM = 12
 RBF_RAW, RBF_SQUASHED = 0, 1
 CHI3_NO_NN, CHI3_OMIT = 0, 1
 GUARD_ZETA3, GUARD_TILT, GUARD_ACCEL, GUARD_RATE = 1, 2, 4, 8  # bits of the guard_bits output
+GUARD_GOVERNOR = 16  # the thrust governor (option thrust_governor: scale) acts
 
 #: constants passed to ``proposed_eval`` (floats, ints, arrays only)
 Consts = namedtuple("Consts", [
     "k1_bar", "k2", "k3", "gamma1", "gamma2", "Lambda1", "Gamma1", "Gamma2", "Gamma3",
     "sigma1", "sigma2", "sigma3", "N", "width", "m", "g", "l_d", "alpha_d", "beta_d", "r_a", "r_c",
     "psi_d", "rbf_input", "C1", "C2", "C3", "chi3_tau", "cross_transpose", "ff_derivative",
-    "zeta3_min", "tan_tilt_max", "accel_max", "rate_max", "work", "range_clip",
+    "zeta3_min", "tan_tilt_max", "accel_max", "rate_max", "work", "range_clip", "gov_F",
 ])
 
 #: where the engine locates the crossings of r_a and r_c (quadform.events): outside the range the
@@ -211,6 +212,25 @@ def proposed_kernel(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_l
             disc = ab * ab - aa * bb
             lam = 0.0 if (bb >= 0.0 or disc < 0.0) else (-ab + math.sqrt(disc)) / aa
             guard |= GUARD_ACCEL
+    if P.gov_F > 0.0:
+        # option thrust_governor = scale (saturation-aware, off by default): scale a_fb further so
+        # that |G + p_i'' + lam a_fb| <= F_gov/m and the thrust (24) at the current attitude,
+        # m zeta3 sqrt(1 + phi_bar^2) sqrt(1 + theta_bar^2), stays <= F_gov
+        lam0 = lam
+        am = P.gov_F / P.m
+        n2 = (b0 - lam * r0) * (b0 - lam * r0) + (b1 - lam * r1) * (b1 - lam * r1) + (b2 - lam * r2) * (b2 - lam * r2)
+        if n2 > am * am:
+            aa = r0 * r0 + r1 * r1 + r2 * r2
+            ab = -(r0 * b0 + r1 * b1 + r2 * b2)
+            bb = b0 * b0 + b1 * b1 + b2 * b2 - am * am
+            disc = ab * ab - aa * bb
+            lam = 0.0 if (bb >= 0.0 or disc < 0.0) else min(lam, (-ab + math.sqrt(disc)) / aa)
+        tp, tt = math.tan(q[0]), math.tan(q[1])
+        z3max = am / (math.sqrt(1.0 + tp * tp) * math.sqrt(1.0 + tt * tt))
+        if b2 - lam * r2 > z3max:
+            lam = 0.0 if (r2 >= 0.0 or b2 >= z3max) else min(lam, (b2 - z3max) / r2)
+        if lam != lam0:
+            guard |= GUARD_GOVERNOR
     # zeta3 first (Remark 5: third row of (26), Upsilon3 has a zero third row)
     zeta3 = b2 - lam * r2
     if zeta3 < P.zeta3_min:
@@ -417,6 +437,11 @@ class ProposedController(Block):
       (26), by scaling its feedback part), ``max_tilt_deg`` (tilt commanded by eta1) and
       ``max_rate`` (each commanded Euler rate eta2); a value <= 0 disables that guard. Which
       one acts is reported in ``guard_bits`` (1 zeta3_min, 2 tilt, 4 accel, 8 rate).
+    * ``thrust_governor`` (not the paper; default ``"off"``): ``"scale"`` is the saturation-aware
+      variant of the fair safety study (``blocks/safety.py``): the feedback part of (26) is scaled
+      (lam in [0, 1], after ``accel_max``) so that |G + p_i'' + lam a_fb| <= governor_F_max/m and
+      the thrust (24) at the current attitude stays <= governor_F_max (guard bit 16), with or
+      without ``guards``.
     """
 
     type_name = "proposed"
@@ -456,6 +481,9 @@ class ProposedController(Block):
         Param("max_tilt_deg", "float", MAX_TILT_DEFAULT, "guard: limit on the tilt arccos(cos phi cos theta) commanded by eta1 (<= 0: off)",
               unit="deg", high=89.0),
         Param("max_rate", "float", MAX_RATE_DEFAULT, "guard: limit on each commanded Euler rate eta2 of (23) (<= 0: off)", unit="rad/s"),
+        Param("thrust_governor", "str", "off", "saturation-aware option (not the paper): scale = scale the feedback part of (26) so "
+              "that the thrust (24) stays <= governor_F_max; off (default) = the paper", choices=("off", "scale")),
+        Param("governor_F_max", "float", 100.0, "thrust bound of thrust_governor = scale (F_M of (3), Section IV)", unit="N", positive=True),
         Param("m", "float", 4.34, "known mass m_j", unit="kg", positive=True),
         Param("g", "float", 9.8, "gravitational acceleration", unit="m/s^2", positive=True),
         Param("l_d", "float", 6.0, "desired distance", unit="m", positive=True),
@@ -492,7 +520,7 @@ class ProposedController(Block):
         self.add_output("eta1", 2, "1", "virtual control eta1 = [eta11, eta12] (21)-(22) (after the tilt guard)")
         self.add_output("eta2", 3, "rad/s", "virtual control eta2 (23) (after the rate guard)")
         self.add_output("guard_active", (), "1", "1 while a guard changes the command, else 0 (always 0 with guards='none')")
-        self.add_output("guard_bits", (), "1", "which guards act: 1 zeta3_min, 2 max_tilt_deg, 4 accel_max, 8 max_rate")
+        self.add_output("guard_bits", (), "1", "which guards act: 1 zeta3_min, 2 max_tilt_deg, 4 accel_max, 8 max_rate, 16 thrust_governor")
         self.add_output("k1", (), "1/s", "k1 actually used, from (28)")
         N = p.N
         self.declare_state(np.full(11 + 9 * N, 0.0), state_layout(N))
@@ -520,6 +548,7 @@ class ProposedController(Block):
             p.max_rate if (on and p.max_rate > 0) else math.inf,
             np.empty(15 + CHI1_DIM + CHI2_DIM + dim3 + 3 * p.N),
             0.0,
+            p.governor_F_max if p.thrust_governor == "scale" else 0.0,
         )
 
     def guard_settings(self) -> dict:
@@ -534,6 +563,10 @@ class ProposedController(Block):
         for n, bit in GUARD_NAMES:
             out[n] = getattr(p, n) if n in out["active"] else None
         out["guard_bits"] = {n: bit for n, bit in GUARD_NAMES}
+        if p.thrust_governor != "off":  # the saturation-aware option (absent from the paper's runs' metadata)
+            out["thrust_governor"] = p.thrust_governor
+            out["governor_F_max"] = p.governor_F_max
+            out["guard_bits"]["thrust_governor"] = GUARD_GOVERNOR
         out.update(singularity_rule="(28) as written (exact equality)", form=p.form, eta1_ff=p.eta1_ff,
                    rbf_input=p.rbf_input, rbf_spread=p.rbf_spread, chi3_tau=p.chi3_tau, filter_init=p.filter_init)
         return out

@@ -70,6 +70,20 @@ def _check_roles(entry: dict, node: dict, loc: Any, built: Any) -> None:
                           f"a follower's {role} must output {' and '.join(needs)} (read by the summary)", node, role)
 
 
+def _add_causes(loaded: list[dict], result: Any, scenario: Any, followers: dict) -> None:
+    """The cause record of each follower (``safety.follower_safety``; ``cause``: safe or why not)."""
+    from .safety import classify, follower_safety
+
+    err = result.error
+    for entry in loaded:
+        m = followers.get(entry["name"])
+        if m is None or not entry.get("sensor") or not entry.get("leader"):
+            continue
+        own = m.get("failed", "")
+        m.update(follower_safety(result, entry, scenario, m.get("t_violation"), own if err is not None else ""))
+        m["cause"] = classify(m)
+
+
 class FormationSection:
     """``formation:``: validated against the diagram, summarized per follower."""
 
@@ -143,6 +157,7 @@ class FormationSection:
             if failed_at and any(failed_at == b or failed_at.startswith(b + ".") for b in own):
                 out["followers"][entry["name"]]["safe"] = False
                 out["followers"][entry["name"]]["failed"] = str(err)
+        _add_causes(loaded, result, scenario, out["followers"])
         return out
 
     def summary_lines(self, summary: dict) -> list[str]:

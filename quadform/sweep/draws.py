@@ -36,6 +36,13 @@ def case_seed(sweep_seed: int, index: int) -> int:
     return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
+def seed_of(sweep: Sweep, k: int) -> int:
+    """The seed of case ``k`` of ``sweep``: ``case_seed(seed, k)``, or with ``random.same_draws``
+    that of ``k mod n`` (every grid/zip point draws the same n cases)."""
+    n = sweep.n_random
+    return case_seed(sweep.seed, k % n if (getattr(sweep, "same_draws", False) and n) else k)
+
+
 def expand(sweep: Sweep) -> list[Case]:
     """Every case of the sweep, in order."""
     return [case_at(sweep, k) for k in range(sweep.n_cases)]
@@ -45,7 +52,7 @@ def case_at(sweep: Sweep, k: int) -> Case:
     """Case ``k`` alone (the same as ``expand(sweep)[k]``)."""
     if not 0 <= k < sweep.n_cases:
         raise IndexError(f"case {k}: the sweep has {sweep.n_cases} cases")
-    seed = case_seed(sweep.seed, k)
+    seed = seed_of(sweep, k)
     varied, det = _deterministic(sweep, k, seed)
     drawn = draw_case(sweep, k, seed, det) if sweep.n_random else {}
     if sweep.constraints and not sweep.n_random:

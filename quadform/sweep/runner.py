@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import QuadformError
-from .draws import Case, _deterministic, case_at, case_seed
+from .draws import Case, _deterministic, case_at, seed_of
 from .errors import SweepError, SweepRunError
 from .executors import dask_results, local_results
 from .spec import Sweep, load_sweep
@@ -81,7 +81,8 @@ def run_sweep(
                 yield _undrawn(sw, k, e)
                 continue
             running[k] = c
-            yield (sw.scenario, c.overrides, k, c.seed, str((out / "cases" / f"case_{k:0{width}d}.mcap").resolve()) if mcap else None)
+            yield (sw.scenario, c.overrides, k, c.seed, str((out / "cases" / f"case_{k:0{width}d}.mcap").resolve()) if mcap else None,
+                   sw.solo)
 
     executor = f"dask {dask}" if dask else f"local processes x{workers or os.cpu_count() or 1}"
     results = dask_results(items(), dask, workers) if dask else local_results(items(), workers)
@@ -116,7 +117,7 @@ def run_sweep(
 
 def _undrawn(sw: Sweep, k: int, e: QuadformError) -> dict:
     """The journal entry of a case that could not be drawn: failed, with its set/grid/zip overrides."""
-    seed = case_seed(sw.seed, k)
+    seed = seed_of(sw, k)
     varied, det = _deterministic(sw, k, seed)
     reason = e.reason if isinstance(e, SweepError) else _one_line(e)
     return {"case": k, "seed": seed, "status": "failed", "error": f"{type(e).__name__}: {reason}", "tables": {}, "metrics": {},
@@ -140,7 +141,7 @@ def _previous(journal: Path, sw: Sweep, first: Case, resume: bool) -> set[int]:
         return QuadformError(f"--resume: {journal} was written by a different sweep (case {k} has other overrides); choose another --out")
 
     for k, e in entries.items():
-        if not 0 <= k < sw.n_cases or e.get("seed") != case_seed(sw.seed, k):
+        if not 0 <= k < sw.n_cases or e.get("seed") != seed_of(sw, k):
             raise differs(k)
         det = _deterministic(sw, k, e["seed"])[1]
         if e.get("overrides", [])[:len(det)] != det:

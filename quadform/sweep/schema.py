@@ -63,9 +63,16 @@ def sweep_schema() -> dict[str, Any]:
                                                                            'constraints'},
                                               'design': {'enum': ['pseudo', 'sobol', 'lhs'],
                                                          'default': 'pseudo',
-                                                         'description': 'quasi-random design of the n draws'}},
+                                                         'description': 'quasi-random design of the n draws'},
+                                              'same_draws': {'type': 'boolean',
+                                                             'default': False,
+                                                             'description': 'every grid/zip point takes the same n '
+                                                                            'draws (case k has the seed of case k mod n)'}},
                                'patternProperties': {'\\.': {'$ref': '#/$defs/distribution'}},
                                'additionalProperties': False},
+                    'solo': {'type': 'boolean', 'default': False,
+                             'description': 'run each follower of the formation: section on its own (the others '
+                                            'removed), so that one follower leaving the range does not censor the others'},
                     'seed_keys': {'description': 'keys set to the case seed (mod 2**31), e.g. the seed of a '
                                                  'random disturbance',
                                   'type': 'array',

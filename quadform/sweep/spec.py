@@ -18,11 +18,13 @@ what varies. Every case is the base scenario with a list of ``--set``-style over
       n: 1000
       max_tries: 1000                  # redraws per case to satisfy the constraints
       design: sobol                    # pseudo (default) | sobol | lhs: quasi-random rows (sweep/design.py)
+      same_draws: true                 # every grid/zip point takes the same n draws (default false)
       f1.plant.p0: {uniform_ball: {center: leader.p, radius: 15}}
       f1.plant.q0: {uniform: [[-0.1, -0.1, 0], [0.1, 0.1, 0]]}
       f*.d.amplitude: {uniform: [0.5, 1.5], size: 3}
       f1.plant.m: {factor: [0.9, 1.1]}
     seed_keys: [f1.d.seed]             # set to the case seed (mod 2**31), e.g. random disturbances
+    solo: true                         # each follower of the formation: section runs on its own (uncensored)
     constraints:                       # random draws that violate one are drawn again
       - distance: {between: [leader.p, f1.plant.p], within: [f1.sensor.r_a, f1.sensor.r_c]}
       - value: {of: f*.plant.p0, index: 2, min: 0}
@@ -76,8 +78,8 @@ from .draws import _draw, _evaluate
 from .errors import SweepError
 from .values import _one_line, _plain, format_value
 
-TOP_KEYS = ("scenario", "name", "description", "seed", "set", "grid", "zip", "random", "constraints", "seed_keys")
-RANDOM_KEYS = ("n", "seed", "max_tries", "design")
+TOP_KEYS = ("scenario", "name", "description", "seed", "set", "grid", "zip", "random", "constraints", "seed_keys", "solo")
+RANDOM_KEYS = ("n", "seed", "max_tries", "design", "same_draws")
 DISTRIBUTIONS = ("uniform", "normal", "choice", "uniform_ball", "factor")
 CONSTRAINTS = ("distance", "value")
 #: at most this many cases per sweep (grid x zip x random.n), checked before any case is drawn.
@@ -126,6 +128,8 @@ class Sweep:
     seed_keys: list[str]
     lines: dict[str, int] = field(default_factory=dict)
     design: str = "pseudo"  # or sobol | lhs: the random cases are the rows of one design (sweep/design.py)
+    same_draws: bool = False  # random.same_draws: every grid/zip point takes the same n draws (seed of case k mod n)
+    solo: bool = False  # solo: each formation follower of a case runs on its own (sweep/solo.py)
 
     @property
     def varied_keys(self) -> list[str]:
@@ -184,6 +188,7 @@ def load_sweep(path: str | Path) -> Sweep:
         constraints=_constraints(doc, loc), seed_keys=_seed_keys(doc, loc),
     )
     sweep.seed = _seed(doc, loc)
+    sweep.solo = _flag(doc, "solo", loc)
     _random(doc, loc, sweep)
     sweep.lines = _key_lines(doc)
     _check_zip(doc, loc, sweep)
@@ -375,6 +380,14 @@ def _random(doc: dict, loc: _Loc, sweep: Sweep) -> None:
     sweep.n_random, sweep.max_tries = n, tries
     sweep.draws = [_dist(k, v, r, loc) for k, v in r.items() if k not in RANDOM_KEYS]
     sweep.design = _design(r, loc, sweep.draws)
+    sweep.same_draws = _flag(r, "same_draws", loc, "random: ")
+
+
+def _flag(node: dict, key: str, loc: _Loc, where: str = "") -> bool:
+    value = node.get(key, False)
+    if not isinstance(value, bool):
+        raise loc.err(f"{where}{key!r} must be true or false, got {value!r}", node, key)
+    return value
 
 
 def _design(r: dict, loc: _Loc, draws: list[Dist]) -> str:

@@ -13,8 +13,10 @@ from .table import entity_column
 from .values import _one_line, _strict
 
 
-def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: str | None = None) -> dict:
+def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: str | None = None, solo: bool = False) -> dict:
     """Run one case; never raises. Returns a JSON-able dict (non-finite metrics as None).
+
+    ``solo``: each follower of the scenario's formation runs on its own (``solo.py``).
 
     ``{"case", "seed", "status": "ok"|"failed", "error", "wall_s", "tables": {column: {entity:
     metrics}}, "metrics": {"t_end", "samples"}, "mcap"}``: ``tables`` holds, for each section
@@ -29,7 +31,10 @@ def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: st
     sc = None
     try:
         sc = load_scenario(scenario, overrides)
-        summary = run(sc, out=mcap).summary or {}
+        if solo:
+            summary = _run_solo(scenario, overrides, sc, mcap, out)
+        else:
+            summary = run(sc, out=mcap).summary or {}
     except SimulationError as e:
         summary = getattr(getattr(e, "result", None), "summary", None) or {}
         out.update(status="failed", error=f"SimulationError: {_one_line(e)}")
@@ -46,9 +51,36 @@ def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: st
         if out["status"] == "ok":
             out.update(status="failed", error=f"table failed: {type(e).__name__}: {_one_line(e)}")
     out["metrics"] = {k: summary[k] for k in ("t_end", "samples") if k in summary}
-    out["mcap"] = mcap if mcap and Path(mcap).exists() else None
+    out["mcap"] = mcap if mcap and (Path(mcap).exists() or solo) else None
     out["wall_s"] = round(time.perf_counter() - t0, 4)
     return _strict(out)
+
+
+def _run_solo(scenario: str, overrides: list[str], full: Any, mcap: str | None, out: dict) -> dict[str, Any]:
+    """The summary of one solo run per follower, merged: ``followers`` from each follower's own run;
+    a follower's failure marks the case failed (its error prefixed with the follower's name)."""
+    from ..scenario import load_scenario, parse_override, run
+    from .solo import solo_layers
+
+    followers: dict[str, Any] = {}
+    merged: dict[str, Any] = {"followers": followers, "t_end": 0.0, "samples": 0}
+    errors = []
+    for name, layer in solo_layers(full.sections.get("formation") or [], [parse_override(o) for o in overrides]):
+        sc = load_scenario(scenario, layer)
+        path = None if not mcap else str(Path(mcap).with_name(f"{Path(mcap).stem}_{name}.mcap"))
+        try:
+            s = run(sc, out=path).summary or {}
+        except SimulationError as e:
+            s = getattr(getattr(e, "result", None), "summary", None) or {}
+            errors.append(f"{name}: SimulationError: {_one_line(e)}")
+        followers.update((s.get("followers") or {}))
+        merged["t_end"] = max(merged["t_end"], s.get("t_end") or 0.0)
+        merged["samples"] += s.get("samples") or 0
+        if "summary_error" in s:
+            merged["summary_error"] = s["summary_error"]
+    if errors:
+        out.update(status="failed", error="; ".join(errors))
+    return merged
 
 
 def tables(loaded: dict[str, Any] | None, summary: dict[str, Any]) -> dict[str, dict[str, dict]]:
@@ -62,7 +94,8 @@ def tables(loaded: dict[str, Any] | None, summary: dict[str, Any]) -> dict[str, 
 
 
 def _scalars(m: dict) -> dict:
-    return {k: v for k, v in m.items() if isinstance(v, (int, float, bool, np.number, np.bool_)) or v is None}
+    return {k: v for k, v in m.items()
+            if isinstance(v, (int, float, bool, np.number, np.bool_)) or v is None or (k == "cause" and isinstance(v, str))}
 
 
 def _failure(task: tuple, error: str) -> dict:
