@@ -212,10 +212,12 @@ def proposed_kernel(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_l
             disc = ab * ab - aa * bb
             lam = 0.0 if (bb >= 0.0 or disc < 0.0) else (-ab + math.sqrt(disc)) / aa
             guard |= GUARD_ACCEL
+    z3max = math.inf
     if P.gov_F > 0.0:
         # option thrust_governor = scale (saturation-aware, off by default): scale a_fb further so
         # that |G + p_i'' + lam a_fb| <= F_gov/m and the thrust (24) at the current attitude,
-        # m zeta3 sqrt(1 + phi_bar^2) sqrt(1 + theta_bar^2), stays <= F_gov
+        # m zeta3 sqrt(1 + phi_bar^2) sqrt(1 + theta_bar^2), stays <= F_gov (zeta3 capped at
+        # z3max where even the feedforward alone would exceed it)
         lam0 = lam
         am = P.gov_F / P.m
         n2 = (b0 - lam * r0) * (b0 - lam * r0) + (b1 - lam * r1) * (b1 - lam * r1) + (b2 - lam * r2) * (b2 - lam * r2)
@@ -226,7 +228,7 @@ def proposed_kernel(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_l
             disc = ab * ab - aa * bb
             lam = 0.0 if (bb >= 0.0 or disc < 0.0) else min(lam, (-ab + math.sqrt(disc)) / aa)
         tp, tt = math.tan(q[0]), math.tan(q[1])
-        z3max = am / (math.sqrt(1.0 + tp * tp) * math.sqrt(1.0 + tt * tt))
+        z3max = am / (math.sqrt(1.0 + tp * tp) * math.sqrt(1.0 + tt * tt)) * (1.0 - 1e-12)  # F < F_gov despite rounding
         if b2 - lam * r2 > z3max:
             lam = 0.0 if (r2 >= 0.0 or b2 >= z3max) else min(lam, (b2 - z3max) / r2)
         if lam != lam0:
@@ -236,6 +238,9 @@ def proposed_kernel(t, x, l, alpha, beta, v_leader, a_leader, psi_leader, dpsi_l
     if zeta3 < P.zeta3_min:
         zeta3 = P.zeta3_min
         guard |= GUARD_ZETA3
+    if zeta3 > z3max:  # the governor's cap wins over the zeta3 floor: F (24) <= F_gov
+        zeta3 = z3max
+        guard |= GUARD_GOVERNOR
     # then Upsilon3(zeta3) = [[z3 st sp, z3 cp, 0], [-z3 st cp, z3 sp, 0], [0, 0, 0]], then zeta1, zeta2
     phib, thb = math.tan(phi), math.tan(theta)
     st = math.sqrt(1.0 + thb * thb)
@@ -441,7 +446,8 @@ class ProposedController(Block):
       variant of the fair safety study (``blocks/safety.py``): the feedback part of (26) is scaled
       (lam in [0, 1], after ``accel_max``) so that |G + p_i'' + lam a_fb| <= governor_F_max/m and
       the thrust (24) at the current attitude stays <= governor_F_max (guard bit 16), with or
-      without ``guards``.
+      without ``guards``; where the feedforward alone exceeds it, zeta3 is capped (the cap wins over
+      ``zeta3_min``), so that F (24) <= governor_F_max always.
     """
 
     type_name = "proposed"

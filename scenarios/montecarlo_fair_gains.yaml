@@ -9,7 +9,7 @@ extends: montecarlo_fair.yaml
 name: montecarlo_fair_gains
 description: "Fair safety study: safe fraction per design-parameter setting on the same draws (guarded)"
 random:
-  n: 100
+  n: 50             # 11 settings x 50 draws (the README's run)
 grid:
   $delete: true
 zip:

@@ -6,3 +6,5 @@ description: "Fair safety study, followers at rest, l(0) in (4, 10) m"
 constraints:
   - distance: {between: [leader.p, f*.plant.p], within: [4, 10]}
   - value: {of: f*.plant.p, index: 2, min: 0}
+random:
+  n: 100            # the README's run

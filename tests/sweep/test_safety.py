@@ -1,0 +1,138 @@
+"""The fair safety study (issue 17): the forced-violation bound, the cause of an unsafe run on
+constructed cases, solo (uncensored) sweeps and the same draws across grid points."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from blocks.safety import classify, reach_margins, wilson
+from quadform.scenario import load_scenario, run
+from quadform.sweep import case_at, load_sweep
+from tests.support.cli import one_error_line, quadform
+from tests.support.paths import ROOT
+
+SCEN = ROOT / "scenarios"
+
+
+def test_reach_margins_forced_only_when_braking_cannot_save_it():
+    """Leader still at 0; follower 14.9 m away flying away at v: forced iff 14.9 + v^2/(2 a) >= 15."""
+    t = np.arange(0.0, 3.0, 0.001)
+    pl = np.zeros((t.size, 3))
+    a = 100.0 / 4.34  # horizontal bound with tilt up to 90 deg, D = 0
+    for v, forced in ((2.5, True), (1.5, False)):  # v^2 / (2a) = 0.136 m / 0.049 m against 0.1 m
+        fm, tf, cm = reach_margins(t, pl, [14.9, 0, 0], [v, 0, 0], m=4.34, g=9.8, F_max=100.0, D=0.0, r_a=2.0, r_c=15.0)
+        assert (fm > 0) is forced, (v, fm)
+        assert cm < 0
+    fm, tf, _ = reach_margins(t, pl, [14.9, 0, 0], [2.5, 0, 0], m=4.34, g=9.8, F_max=100.0, D=0.0, r_a=2.0, r_c=15.0)
+    assert fm == pytest.approx(14.9 + 2.5 ** 2 / (2 * a) - 15.0, abs=1e-4) and tf == pytest.approx(2.5 / a, abs=2e-3)
+    # falling: with no thrust at all the follower cannot hold a vertical separation against gravity
+    fm, _, _ = reach_margins(t, pl, [0, 0, 14.9], [0, 0, 0], m=4.34, g=9.8, F_max=20.0, D=0.0, r_a=2.0, r_c=15.0)
+    assert fm < 0  # downward: it falls toward the leader at 0, closer, never out of range
+    fm, _, _ = reach_margins(t, pl, [0, 0, -14.9], [0, 0, 0], m=4.34, g=9.8, F_max=20.0, D=0.0, r_a=2.0, r_c=15.0)
+    assert fm > 0  # below the leader with F_max/m < g: it falls out of range whatever it does
+
+
+def test_wilson_interval():
+    lo, hi = wilson(196, 1000)
+    assert lo == pytest.approx(0.1725, abs=1e-3) and hi == pytest.approx(0.2219, abs=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == pytest.approx(1.0)
+
+
+def test_classify_order():
+    assert classify({"safe": True, "flag_forced": True}) == "safe"
+    assert classify({"safe": False, "flag_forced": True, "flag_thrust_saturated": True}) == "forced"
+    assert classify({"safe": False, "flag_thrust_saturated": True, "flag_guard": True}) == "thrust_saturated"
+    assert classify({"safe": False}) == "law"
+
+
+def _solo_r1(p0: list[float], stop: float, *extra: str) -> dict:
+    """Follower R1 alone (f2 removed) of Section IV-A from ``p0`` at rest, for ``stop`` s."""
+    full = load_scenario(SCEN / "paper_iv_a.yaml")
+    layer = {"time.stop": stop, "f1.plant.p0": p0, "blocks.f2": {"$delete": True},
+             "formation": {"$replace": [full.sections["formation"][0]]}}
+    for o in extra:
+        k, v = o.split("=", 1)
+        layer[k] = v
+    try:
+        s = run(load_scenario(SCEN / "paper_iv_a.yaml", layer)).summary
+    except Exception as e:  # the run stops at the violation: its summary is kept
+        s = e.result.summary
+    return s["followers"]["R1"]
+
+
+@pytest.mark.parametrize("p0, stop, cause", [
+    # behind the leader (at [20, 0, 9] flying +y at 2 pi m/s), 14.9 m away, at rest: no thrust
+    # and tilt history could brake 6.3 m/s within 0.1 m -- forced
+    ([20.0, -14.9, 9.0], 1.0, "forced"),
+    # 12 m behind: braking is possible (forced_margin < 0), but the demand saturates the thrust
+    ([20.0, -12.0, 9.0], 4.0, "thrust_saturated"),
+    # the paper's own start of R1, 2 s: safe
+    ([15.0, 5.0, 0.0], 2.0, "safe"),
+])
+def test_cause_of_constructed_cases(p0, stop, cause):
+    m = _solo_r1(p0, stop)
+    assert m["cause"] == cause, {k: m.get(k) for k in ("cause", "forced_margin", "thrust_high_s", "F_peak", "safe")}
+    assert m["safe"] is (cause == "safe")
+    if cause == "forced":
+        assert m["forced_margin"] > 0 and m["t_forced"] is not None and m["t_violation"] <= m["t_forced"] + 0.01
+    else:
+        assert m["forced_margin"] < 0 and m["t_forced"] is None
+    if cause == "thrust_saturated":
+        assert m["F_peak"] > m["F_max"] == 100.0 and m["thrust_high_s"] >= 0.05
+        assert m["tilt_peak_deg"] > 0 and m["speed_peak"] > 0
+
+
+def test_same_draws_across_grid_points_and_files():
+    fair = load_sweep(SCEN / "montecarlo_fair.yaml")
+    n = fair.n_random
+    draws = [[o for o in case_at(fair, g * n + 5).overrides if ".plant.p0=" in o] for g in range(4)]
+    assert draws[0] and all(d == draws[0] for d in draws)
+    old = load_sweep(SCEN / "montecarlo_safety.yaml")  # the README's first study: the same initial conditions
+    assert [o for o in case_at(old, 5).overrides if ".plant.p0=" in o] == draws[0]
+    rb = load_sweep(SCEN / "montecarlo_fair_rbsmc.yaml")
+    assert [o for o in case_at(rb, 5).overrides if ".plant.p0=" in o] == draws[0]
+
+
+def test_solo_sweep_gives_each_follower_its_own_outcome(tmp_path):
+    """Case 1 of montecarlo_safety.yaml: R1 leaves the range at ~2.6 s, which stops a run of
+    both; solo, R2 still runs to the end (safe) and R1's row is its own."""
+    sw = tmp_path / "solo.yaml"
+    sw.write_text(f"extends: {SCEN / 'montecarlo_fair.yaml'}\nname: solo\nrandom: {{n: 2}}\n"
+                  "grid: {$delete: true}\nset: {time.stop: 4}\n")
+    proc = quadform(["sweep", sw, "--workers", "1", "--out", tmp_path / "out"], timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    entries = [json.loads(line) for line in (tmp_path / "out" / "cases.jsonl").read_text().splitlines()]
+    e = next(e for e in entries if e["case"] == 1)
+    rows = e["tables"]["follower"]
+    assert set(rows) == {"R1", "R2"}
+    assert rows["R1"]["safe"] is False and rows["R1"]["cause"] != "safe" and rows["R1"]["t_violation"] < 4
+    assert rows["R2"]["safe"] is True and rows["R2"]["cause"] == "safe" and rows["R2"]["t_end"] == pytest.approx(4.0)
+    assert e["status"] == "failed" and e["error"].startswith("R1: SimulationError")
+    csv_text = (tmp_path / "out" / "results.csv").read_text()
+    assert "cause" in csv_text.splitlines()[0]
+
+
+def test_solo_must_be_a_boolean(tmp_path):
+    sw = tmp_path / "bad.yaml"
+    sw.write_text(f"extends: {SCEN / 'montecarlo_fair.yaml'}\nsolo: 3\n")
+    proc = quadform(["sweep", sw, "--out", tmp_path / "out"])
+    assert proc.returncode == 2
+    line = one_error_line(proc)
+    assert "'solo' must be true or false, got 3" in line and "bad.yaml" in line
+
+
+def test_same_draws_must_be_a_boolean(tmp_path):
+    sw = tmp_path / "bad.yaml"
+    sw.write_text(f"extends: {SCEN / 'montecarlo_fair.yaml'}\nrandom: {{same_draws: maybe}}\n")
+    proc = quadform(["sweep", sw, "--out", tmp_path / "out"])
+    assert proc.returncode == 2
+    assert "random: 'same_draws' must be true or false, got 'maybe'" in one_error_line(proc)
+
+
+def test_wilson_brackets_the_fraction():
+    for k, n in ((3, 20), (50, 100), (199, 200)):
+        lo, hi = wilson(k, n)
+        assert lo < k / n < hi and not math.isnan(lo)
