@@ -1,7 +1,8 @@
 """Regenerate the README's safety-study tables (issue 17) from the fair Monte Carlo sweeps.
 
 Run the sweeps first (each: ``quadform sweep scenarios/<name>.yaml --out out/sweeps/<name>``,
-names below), then ``python tools/safety_study.py [--sweeps out/sweeps] [--out FILE]``. It
+names below), then ``python tools/safety_study.py [--sweeps out/sweeps] [--out FILE | --readme README.md]
+[--plot PNG]``. It
 reads each sweep's journal (``cases.jsonl``, so a sweep still running is read as far as it
 got) and prints Markdown: safe fractions per design x controller with 95 % Wilson score
 intervals, the unsafe follower runs by cause (``blocks/safety.py``) with their figures, and the
@@ -21,13 +22,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from blocks.safety import CAUSES, wilson  # noqa: E402
 
 DESIGNS = (  # (label, proposed-controller sweep, RB-SMC sweep)
+    ("rest, l(0) in (2, 15) m, 1000 draws", "montecarlo_fair_main", "montecarlo_fair_main_rbsmc"),
     ("rest, l(0) in (2, 15) m", "montecarlo_fair", "montecarlo_fair_rbsmc"),
     ("leader's velocity, l(0) in (2, 15) m", "montecarlo_fair_moving", "montecarlo_fair_moving_rbsmc"),
     ("rest, l(0) in (4, 10) m", "montecarlo_fair_interior", "montecarlo_fair_interior_rbsmc"),
     ("leader's velocity, l(0) in (4, 10) m", "montecarlo_fair_interior_moving", "montecarlo_fair_interior_moving_rbsmc"),
 )
-GAINS, GAINS_PAPER = "montecarlo_fair_gains", "montecarlo_fair_gains_paper"
+GAINS = (("montecarlo_fair_gains", "montecarlo_fair_gains_paper"), ("montecarlo_fair_lambda", "montecarlo_fair_lambda_paper"))
+#: the paper's values of the settings a gains sweep may leave out
+DEFAULTS = (1.5, 3, 3, 2, 100, 3, "off")
 FOLLOWERS = ("R1", "R2")
+BEGIN, END = "<!-- tools/safety_study.py: begin -->", "<!-- tools/safety_study.py: end -->"
+FLAGS = ("thrust_saturated", "tilt_saturated", "guard", "network_filter")
 
 
 def journal(root: Path, name: str) -> list[dict]:
@@ -99,9 +105,9 @@ def _max(xs: list) -> str:
 
 def cause_table(root: Path) -> list[str]:
     head = " | ".join(CAUSES)
-    lines = [f"| design | controller | unsafe follower runs | {head} | F_peak / F_M median (max) | s above F_M median | "
-             "peak tilt deg median | peak speed m/s median | flags: thrust / tilt / guard / net-filter |",
-             "|---|---|---:|" + "---:|" * len(CAUSES) + "---|---:|---:|---:|---|"]
+    lines = [f"| design | controller | unsafe follower runs | {head} | F_peak / F_M median (max) | s above F_M median (safe runs) | "
+             "peak tilt deg median | peak speed m/s median | flags: thrust / tilt / guard / net-filter | the same flags in the safe runs |",
+             "|---|---|---:|" + "---:|" * len(CAUSES) + "---|---:|---:|---:|---|---|"]
     for label, prop, rb in DESIGNS:
         for name, is_rb in ((prop, False), (rb, True)):
             for var, es in group(journal(root, name), is_rb).items():
@@ -110,11 +116,14 @@ def cause_table(root: Path) -> list[str]:
                     continue
                 c = Counter(m.get("cause") for m in unsafe)
                 ratio = [m["F_peak"] / m["F_max"] for m in unsafe if isinstance(m.get("F_peak"), (int, float)) and m.get("F_max")]
-                flags = " / ".join(str(sum(bool(m.get(f"flag_{f}")) for m in unsafe))
-                                   for f in ("thrust_saturated", "tilt_saturated", "guard", "network_filter"))
+                safe = [m for e in es for m in rows(e).values() if m.get("safe")]
+                flags, safe_flags = (f"{' / '.join(str(sum(bool(m.get(f'flag_{f}')) for m in ms)) for f in FLAGS)} of {len(ms)}"
+                                     for ms in (unsafe, safe))
                 lines.append(f"| {label} | {var} | {len(unsafe)} | " + " | ".join(str(c.get(k, 0)) for k in CAUSES)
-                             + f" | {_med(ratio)} ({_max(ratio)}) | {_med([m.get('thrust_high_s') for m in unsafe])} | "
-                             f"{_med([m.get('tilt_peak_deg') for m in unsafe])} | {_med([m.get('speed_peak') for m in unsafe])} | {flags} |")
+                             + f" | {_med(ratio)} ({_max(ratio)}) | {_med([m.get('thrust_high_s') for m in unsafe])} "
+                             f"({_med([m.get('thrust_high_s') for m in safe])}) | "
+                             f"{_med([m.get('tilt_peak_deg') for m in unsafe])} | {_med([m.get('speed_peak') for m in unsafe])} | {flags} | "
+                             f"{safe_flags} |")
     return lines
 
 
@@ -124,7 +133,7 @@ SETTING_KEYS = ("f*.ctrl.Lambda1", "f*.ctrl.k1_bar", "f*.ctrl.k2", "f*.ctrl.k3",
 
 def _setting(e: dict) -> tuple:
     v = e.get("varied") or {}
-    return tuple(v.get(k) for k in SETTING_KEYS)
+    return tuple(v.get(k, d) for k, d in zip(SETTING_KEYS, DEFAULTS))
 
 
 def _label(s: tuple) -> str:
@@ -132,9 +141,9 @@ def _label(s: tuple) -> str:
     return f"Lambda1 {lam:g}, (k1,k2,k3) ({k1:g},{k2:g},{k3:g}), gamma {g:g}, Gamma {G:g}" + (", governor" if gov == "scale" else "")
 
 
-def gains_table(root: Path) -> list[str]:
-    mc = journal(root, GAINS)
-    paper = {_setting(e): rows(e) for e in journal(root, GAINS_PAPER)}
+def gains_table(root: Path, name: str, paper_name: str) -> list[str]:
+    mc = journal(root, name)
+    paper = {_setting(e): rows(e) for e in journal(root, paper_name)}
     by: dict[tuple, list[dict]] = {}
     for e in mc:
         if rows(e):
@@ -142,6 +151,8 @@ def gains_table(root: Path) -> list[str]:
     lines = ["| setting | n | R1 safe | R2 safe | both safe | Table 1 rms_e1_ss R1 / R2 (paper start) | "
              "mean rms_e1_ss of the safe Monte Carlo runs |", "|---|---:|---|---|---|---|---:|"]
     best = None
+    if not by:
+        return []
     for s, es in by.items():
         n = len(es)
         k = {f: sum(bool(rows(e).get(f, {}).get("safe")) for e in es) for f in FOLLOWERS}
@@ -164,17 +175,61 @@ def gains_table(root: Path) -> list[str]:
     return lines
 
 
+def plot_causes(root: Path, path: Path) -> None:
+    """Stacked bars: the unsafe follower runs of each design x controller by cause (share of all follower runs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bars = []
+    for label, prop, rb in DESIGNS:
+        for name, is_rb in ((prop, False), (rb, True)):
+            for var, es in group(journal(root, name), is_rb).items():
+                ms = [m for e in es for m in rows(e).values()]
+                c = Counter(m.get("cause") for m in ms if not m.get("safe"))
+                bars.append((f"{label}\n{var}", [c.get(k, 0) / len(ms) for k in CAUSES]))
+    if not bars:
+        return
+    fig, ax = plt.subplots(figsize=(8, 0.45 * len(bars) + 1.5))
+    left = [0.0] * len(bars)
+    for i, cause in enumerate(CAUSES):
+        w = [b[1][i] for b in bars]
+        ax.barh(range(len(bars)), w, left=left, label=cause)
+        left = [x + y for x, y in zip(left, w)]
+    ax.set_yticks(range(len(bars)), [b[0] for b in bars], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("share of follower runs that are unsafe, by cause")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweeps", default="out/sweeps", help="directory holding one output directory per sweep")
     ap.add_argument("--out", help="write the Markdown here (default: stdout)")
+    ap.add_argument("--readme", metavar="MD", help="replace the tables between the safety-study markers of MD (README.md)")
+    ap.add_argument("--plot", metavar="PNG", help="also draw the unsafe follower runs by cause into PNG")
     a = ap.parse_args(argv)
     root = Path(a.sweeps)
     text = "\n".join(["**Safe fractions** (95 % Wilson score intervals)", "", *safe_table(root), "",
                       "**Unsafe follower runs by cause** (blocks/safety.py; figures up to the first violation)", "",
-                      *cause_table(root), "", "**Design parameters** (guarded law, design rest, the same draws)", "",
-                      *gains_table(root), ""])
-    if a.out:
+                      *cause_table(root), ""]
+                     + [line for name, paper in GAINS for line in [f"**Design parameters: {name}** (guarded law, design rest, "
+                                                                   "the same draws)", "", *gains_table(root, name, paper), ""]])
+    if a.plot:
+        plot_causes(root, Path(a.plot))
+    if a.readme:
+        path = Path(a.readme)
+        doc = path.read_text()
+        i, j = doc.find(BEGIN), doc.find(END)
+        if i < 0 or j < i:
+            print(f"error: {path}: no {BEGIN} ... {END} block to replace", file=sys.stderr)
+            return 2
+        path.write_text(doc[:i + len(BEGIN)] + "\n" + text + doc[j:])
+    elif a.out:
         Path(a.out).write_text(text)
     else:
         print(text)
