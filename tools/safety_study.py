@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from blocks.safety import CAUSES, wilson  # noqa: E402
 
 DESIGNS = (  # (label, proposed-controller sweep, RB-SMC sweep)
-    ("rest, l(0) in (2, 15) m, 1000 draws", "montecarlo_fair_main", "montecarlo_fair_main_rbsmc"),
+    ("rest, l(0) in (2, 15) m, 1000 draws", "montecarlo_fair_main", ""),
     ("rest, l(0) in (2, 15) m", "montecarlo_fair", "montecarlo_fair_rbsmc"),
     ("leader's velocity, l(0) in (2, 15) m", "montecarlo_fair_moving", "montecarlo_fair_moving_rbsmc"),
     ("rest, l(0) in (4, 10) m", "montecarlo_fair_interior", "montecarlo_fair_interior_rbsmc"),
