@@ -28,7 +28,8 @@ DESIGNS = (  # (label, proposed-controller sweep, RB-SMC sweep)
     ("rest, l(0) in (4, 10) m", "montecarlo_fair_interior", "montecarlo_fair_interior_rbsmc"),
     ("leader's velocity, l(0) in (4, 10) m", "montecarlo_fair_interior_moving", "montecarlo_fair_interior_moving_rbsmc"),
 )
-GAINS = (("montecarlo_fair_gains", "montecarlo_fair_gains_paper"), ("montecarlo_fair_lambda", "montecarlo_fair_lambda_paper"))
+GAINS = (("montecarlo_fair_gains", "montecarlo_fair_gains_paper"), ("montecarlo_fair_lambda", "montecarlo_fair_lambda_paper"),
+         ("montecarlo_fair_pick", ""))  # the pick checked on fresh draws (its Table 1 runs: the files above)
 #: the paper's values of the settings a gains sweep may leave out
 DEFAULTS = (1.5, 3, 3, 2, 100, 3, "off")
 FOLLOWERS = ("R1", "R2")
@@ -141,9 +142,9 @@ def _label(s: tuple) -> str:
     return f"Lambda1 {lam:g}, (k1,k2,k3) ({k1:g},{k2:g},{k3:g}), gamma {g:g}, Gamma {G:g}" + (", governor" if gov == "scale" else "")
 
 
-def gains_table(root: Path, name: str, paper_name: str) -> list[str]:
+def gains_table(root: Path, name: str, _paper: str = "") -> list[str]:
     mc = journal(root, name)
-    paper = {_setting(e): rows(e) for e in journal(root, paper_name)}
+    paper = {_setting(e): rows(e) for _, pn in GAINS for e in journal(root, pn)}  # every paper-start run, by setting
     by: dict[tuple, list[dict]] = {}
     for e in mc:
         if rows(e):
@@ -153,6 +154,8 @@ def gains_table(root: Path, name: str, paper_name: str) -> list[str]:
     best = None
     if not by:
         return []
+    ref = {_setting(e): rows(e) for e in journal(root, GAINS[0][1])}.get(DEFAULTS, {})  # the paper's setting, Table 1
+    paper_err = max((ref.get(f, {}).get("rms_e1_ss") or 0.0) for f in FOLLOWERS) if ref else 0.0
     for s, es in by.items():
         n = len(es)
         k = {f: sum(bool(rows(e).get(f, {}).get("safe")) for e in es) for f in FOLLOWERS}
@@ -164,13 +167,15 @@ def gains_table(root: Path, name: str, paper_name: str) -> list[str]:
         lines.append(f"| {_label(s)} | {n} | {pct(k['R1'], n)} | {pct(k['R2'], n)} | {pct(both, n)} | {t1} | "
                      f"{statistics.mean(ss):.4f} |" if ss else f"| {_label(s)} | {n} | {pct(k['R1'], n)} | {pct(k['R2'], n)} | "
                      f"{pct(both, n)} | {t1} | - |")
-        t1_ok = all(p.get(f, {}).get("safe") for f in FOLLOWERS)
-        score = (wilson(both, n)[0], -max((p.get(f, {}).get("rms_e1_ss") or 1e9) for f in FOLLOWERS))
+        err = max((p.get(f, {}).get("rms_e1_ss") or 1e9) for f in FOLLOWERS)
+        t1_ok = all(p.get(f, {}).get("safe") for f in FOLLOWERS) and err <= paper_err
+        score = (wilson(both, n)[0], -err)
         if t1_ok and (best is None or score > best[0]):
             best = (score, s, both, n)
     if best:
         lines += ["", f"Pick (rule: the largest lower 95 % bound of the both-safe fraction among the settings whose "
-                      f"paper-start run is safe; ties to the smaller Table 1 error): **{_label(best[1])}** "
+                      f"paper-start run is safe with a Table 1 error no larger than the paper's setting's, "
+                      f"{paper_err:.4f}; ties to the smaller error): **{_label(best[1])}** "
                       f"({pct(best[2], best[3])} both safe)."]
     return lines
 
