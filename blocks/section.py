@@ -70,18 +70,20 @@ def _check_roles(entry: dict, node: dict, loc: Any, built: Any) -> None:
                           f"a follower's {role} must output {' and '.join(needs)} (read by the summary)", node, role)
 
 
-def _add_causes(loaded: list[dict], result: Any, scenario: Any, followers: dict) -> None:
-    """The cause record of each follower (``safety.follower_safety``; ``cause``: safe or why not)."""
+def _causes(loaded: list[dict], result: Any, scenario: Any, followers: dict) -> dict[str, dict]:
+    """``{name: cause record}`` of each follower (``safety.follower_safety``; ``cause``: safe or
+    why not), the summary's ``safety``; sweep rows merge it into the follower's metrics."""
     from .safety import classify, follower_safety
 
-    err = result.error
+    out = {}
     for entry in loaded:
         m = followers.get(entry["name"])
         if m is None or not entry.get("sensor") or not entry.get("leader"):
             continue
-        own = m.get("failed", "")
-        m.update(follower_safety(result, entry, scenario, m.get("t_violation"), own if err is not None else ""))
-        m["cause"] = classify(m)
+        rec = follower_safety(result, entry, scenario, m.get("t_violation"), m.get("failed", ""))
+        rec["cause"] = classify({**m, **rec})
+        out[entry["name"]] = rec
+    return out
 
 
 class FormationSection:
@@ -157,7 +159,7 @@ class FormationSection:
             if failed_at and any(failed_at == b or failed_at.startswith(b + ".") for b in own):
                 out["followers"][entry["name"]]["safe"] = False
                 out["followers"][entry["name"]]["failed"] = str(err)
-        _add_causes(loaded, result, scenario, out["followers"])
+        out["safety"] = _causes(loaded, result, scenario, out["followers"])
         return out
 
     def summary_lines(self, summary: dict) -> list[str]:
@@ -174,9 +176,10 @@ class FormationSection:
 
     # -- sweeps ----------------------------------------------------------------------------
     def table(self, loaded: list[dict] | None, summary: dict) -> dict[str, dict[str, Any]]:
-        """Per follower: its summary metrics and the r_a, r_c it was measured against."""
+        """Per follower: its summary metrics, its cause record (``safety``) and the r_a, r_c it was measured against."""
         limits = {f["name"]: {k: f[k] for k in ("r_a", "r_c") if k in f} for f in loaded or []}
-        return {name: {**m, **limits.get(name, {})} for name, m in (summary.get("followers") or {}).items()}
+        causes = summary.get("safety") or {}
+        return {name: {**m, **causes.get(name, {}), **limits.get(name, {})} for name, m in (summary.get("followers") or {}).items()}
 
     def sweep_counts(self, rows: Sequence[dict]) -> list[str]:
         unsafe = {r["case"] for r in rows if r.get("safe") is False}

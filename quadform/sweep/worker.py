@@ -62,8 +62,7 @@ def _run_solo(scenario: str, overrides: list[str], full: Any, mcap: str | None, 
     from ..scenario import load_scenario, parse_override, run
     from .solo import solo_layers
 
-    followers: dict[str, Any] = {}
-    merged: dict[str, Any] = {"followers": followers, "t_end": 0.0, "samples": 0}
+    merged: dict[str, Any] = {"followers": {}, "safety": {}, "t_end": 0.0, "samples": 0}
     errors = []
     for name, layer in solo_layers(full.sections.get("formation") or [], [parse_override(o) for o in overrides]):
         sc = load_scenario(scenario, layer)
@@ -73,7 +72,8 @@ def _run_solo(scenario: str, overrides: list[str], full: Any, mcap: str | None, 
         except SimulationError as e:
             s = getattr(getattr(e, "result", None), "summary", None) or {}
             errors.append(f"{name}: SimulationError: {_one_line(e)}")
-        followers.update((s.get("followers") or {}))
+        for key in ("followers", "safety"):  # a section's per-follower parts
+            merged[key].update(s.get(key) or {})
         merged["t_end"] = max(merged["t_end"], s.get("t_end") or 0.0)
         merged["samples"] += s.get("samples") or 0
         if "summary_error" in s:

@@ -19,7 +19,7 @@ def test_default_is_off_and_saturates():
     assert r.meta["guards"]["f1.ctrl"].get("thrust_governor") is None  # the paper's runs: no trace of it
     assert np.max(np.asarray(r["f1.ctrl.F"])) > 100.0  # R1's demand exceeds F_M = 100 N in the transient
     assert not np.any(np.asarray(r["f1.ctrl.guard_bits"]).astype(int) & 16)
-    assert r.summary["followers"]["R1"]["thrust_high_s"] > 0.1
+    assert r.summary["safety"]["R1"]["thrust_high_s"] > 0.1
 
 
 def test_governor_keeps_the_thrust_demand_within_F_max():
@@ -28,7 +28,7 @@ def test_governor_keeps_the_thrust_demand_within_F_max():
     F = np.asarray(r["f1.ctrl.F"])
     assert np.max(F) <= 100.0 + 1e-9
     assert np.any(np.asarray(r["f1.ctrl.guard_bits"]).astype(int) & 16)  # it acted
-    assert r.summary["followers"]["R1"]["thrust_high_s"] == 0.0  # never clipped at F_M (the default: > 0, below)
+    assert r.summary["safety"]["R1"]["thrust_high_s"] == 0.0  # never clipped at F_M (the default: > 0, below)
 
 
 def test_governor_with_the_literal_law():

@@ -60,7 +60,7 @@ def _solo_r1(p0: list[float], stop: float, *extra: str) -> dict:
         s = run(load_scenario(SCEN / "paper_iv_a.yaml", layer)).summary
     except Exception as e:  # the run stops at the violation: its summary is kept
         s = e.result.summary
-    return s["followers"]["R1"]
+    return {**s["followers"]["R1"], **s["safety"]["R1"]}
 
 
 @pytest.mark.parametrize("p0, stop, cause", [
@@ -136,3 +136,36 @@ def test_wilson_brackets_the_fraction():
     for k, n in ((3, 20), (50, 100), (199, 200)):
         lo, hi = wilson(k, n)
         assert lo < k / n < hi and not math.isnan(lo)
+
+
+def _entry(case: int, r1: dict, r2: dict, **varied) -> str:
+    return json.dumps({"case": case, "varied": varied, "tables": {"follower": {"R1": r1, "R2": r2}}})
+
+
+def test_safety_study_tables_from_journals(tmp_path):
+    """tools/safety_study.py: safe fractions with Wilson intervals and causes, from a journal."""
+    import subprocess
+    import sys
+
+    d = tmp_path / "sweeps" / "montecarlo_fair"
+    d.mkdir(parents=True)
+    ok = {"safe": True, "cause": "safe"}
+    d.joinpath("cases.jsonl").write_text("\n".join([
+        _entry(0, ok, ok, **{"f*.ctrl.guards": "paper_safe"}),
+        _entry(1, {"safe": False, "cause": "forced", "flag_forced": True, "F_peak": 300.0, "F_max": 100.0}, ok,
+               **{"f*.ctrl.guards": "paper_safe"}),
+        _entry(2, {"safe": False, "cause": "thrust_saturated", "flag_thrust_saturated": True}, ok,
+               **{"f*.ctrl.guards": "paper_safe"}),
+    ]) + "\n")
+    tool = [sys.executable, str(ROOT / "tools" / "safety_study.py"), "--sweeps", str(tmp_path / "sweeps")]
+    proc = subprocess.run(tool, capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    row = next(line for line in proc.stdout.splitlines() if line.startswith("| rest, l(0) in (2, 15) m | guarded |"))
+    lo, hi = wilson(1, 3)
+    assert f"1/3 = 33.3 % [{100 * lo:.1f}, {100 * hi:.1f}]" in row and "3/3 = 100.0 %" in row and "| 1/2 |" in row
+    cause = [line for line in proc.stdout.splitlines() if line.startswith("| rest, l(0) in (2, 15) m | guarded | 2 |")]
+    assert cause and "| 2 | 1 | 1 | 0 |" in cause[0]
+    readme = tmp_path / "README.md"
+    readme.write_text("no markers\n")
+    proc = subprocess.run([*tool, "--readme", str(readme)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and one_error_line(proc).startswith(f"error: {readme}: no <!-- tools/safety_study.py: begin -->")
