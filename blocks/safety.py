@@ -22,7 +22,7 @@ t_v (the end of the run if none), in this order (the first that holds):
 2. ``thrust_saturated`` -- the saturation (3) clipped the thrust at F_M for >= ``MIN_S`` before t_v.
 3. ``tilt_saturated`` -- the attitude left the domain of (8) (run stopped: attitude lost), or
    the controller's tilt guard acted for >= ``MIN_S`` before t_v.
-4. ``guard`` -- another guard of the controller (zeta3 floor, accel bound, rate limit) acted
+4. ``guard`` -- another guard of the controller (zeta3 floor, accel bound, rate limit, thrust governor) acted
    for >= ``MIN_S`` before t_v.
 5. ``network_filter`` -- the torque of network 3 (tau0 - tau, with tau0 = -k3 s3 - Upsilon2^T s2
    from the logged outputs) peaked above ``NET_SHARE`` of the peak |tau|, or the command
