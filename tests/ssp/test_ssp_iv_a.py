@@ -25,6 +25,7 @@ import os
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -164,3 +165,23 @@ def test_a_block_without_kernel_is_refused(tmp_path):
     line = one_error_line(proc)
     assert "block 'g'" in line and "no kernel" in line
     assert not (tmp_path / "out").exists()
+
+
+def test_an_fmu_block_is_kept_as_it_is(tmp_path):
+    """The project's airframe FMU (as in paper_iv_a_fmu) is copied with its port_map and
+    parameters; the thrust source beside it is exported."""
+    (tmp_path / "s.yaml").write_text(
+        "name: climb\ntime: {stop: 1, step: 0.001}\nsolver: {method: rk4}\nblocks:\n"
+        "  thrust: {type: constant, params: {value: 50.0, unit: N}}\n"
+        "  plant: {type: fmu, params: {path: '@quadrotor_fmi2.fmu', kind: me, parameters: {m: 4.34, z0: 1.5},\n"
+        "          port_map: {inputs: {u: F}, outputs: {p: [x, y, z]}}}}\n"
+        "connections:\n  - thrust.y -> plant.u\n")
+    proc = tool(tmp_path / "s.yaml", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ssp = export_ssp(Path(proc.stdout.strip()), tmp_path / "climb.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        assert {"resources/thrust.fmu", "resources/plant.fmu"} <= set(z.namelist())
+        assert b'name="plant.z0"' in z.read("resources/parameters.ssv")
+    got, want = quadform.run(ssp), quadform.run(str(tmp_path / "s.yaml"))
+    assert want["plant.p"][-1, 2] - 1.5 > 0.5  # it climbs: (50 / 4.34 - 9.8) / 2 = 0.86 m in 1 s
+    np.testing.assert_allclose(got["plant.p"], want["plant.p"], rtol=0, atol=1e-12)
