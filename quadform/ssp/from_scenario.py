@@ -33,8 +33,9 @@ def flat(path: str) -> str:
 def fmu_scenario(sc: Any, out_dir: Path, kind: str = "me", fmi: int = 2, reuse: bool = False) -> Path:
     """Export every block of ``sc`` into ``out_dir`` and write the all-FMU scenario; returns its path.
 
-    ``kind``: the interface the scenario's ``fmu`` blocks use (each FMU offers both); ``reuse``:
-    keep an FMU already in ``out_dir`` (the caller keys the folder by its sources)."""
+    ``kind``: the interface the scenario's ``fmu`` blocks use (each FMU offers both; the file is
+    ``<name>_fmus.yaml``, ``<name>_fmus_cs.yaml`` for ``cs``); ``reuse``: keep the FMUs already in
+    ``out_dir`` (exported from the same scenario, e.g. for the other kind)."""
     out_dir = Path(out_dir)
     blocks = dict(sc.built.blocks)
     for path, block in blocks.items():  # refuse before spending time on exports
@@ -68,7 +69,7 @@ def fmu_scenario(sc: Any, out_dir: Path, kind: str = "me", fmi: int = 2, reuse: 
             doc[key] = _plain(sc.doc[key])
     doc["blocks"] = spec
     doc["connections"] = cons
-    out = out_dir / f"{sc.name}_fmus.yaml"
+    out = out_dir / f"{sc.name}_fmus{'_cs' if kind == 'cs' else ''}.yaml"
     out.write_text(yaml.safe_dump(doc, sort_keys=False, width=200), encoding="utf-8")
     return out
 

@@ -66,7 +66,7 @@ def archives(tmp_path_factory) -> dict[str, object]:
     me = d / "iv_a.ssp"
     proc = cli(["ssp", "export", scenario, "-o", me])
     assert proc.returncode == 0 and proc.stdout.strip() == str(me), proc.stderr[-3000:]
-    cs_scenario = fmu_scenario(load_scenario(SCENARIO), d / "cs", kind="cs")
+    cs_scenario = fmu_scenario(load_scenario(SCENARIO), d, kind="cs", reuse=True)
     return {"dir": d, "me": me, "cs": export_ssp(cs_scenario, d / "iv_a_cs.ssp")}
 
 
