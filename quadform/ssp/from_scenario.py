@@ -102,7 +102,10 @@ def main(argv: list[str] | None = None) -> int:
         print(fmu_scenario(sc, args.out, args.kind))
     except QuadformError as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
+        return getattr(e, "exit_code", 2)
+    except OSError as e:  # the output folder cannot be made or written
+        print(f"error: cannot write {args.out}: {e.strerror or e}", file=sys.stderr)
+        return 1
     return 0
 
 

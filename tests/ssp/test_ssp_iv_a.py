@@ -185,3 +185,11 @@ def test_an_fmu_block_is_kept_as_it_is(tmp_path):
     got, want = quadform.run(ssp), quadform.run(str(tmp_path / "s.yaml"))
     assert want["plant.p"][-1, 2] - 1.5 > 0.5  # it climbs: (50 / 4.34 - 9.8) / 2 = 0.86 m in 1 s
     np.testing.assert_allclose(got["plant.p"], want["plant.p"], rtol=0, atol=1e-12)
+
+
+def test_bad_input_is_one_error_line(tmp_path):
+    proc = tool(tmp_path / "missing.yaml", tmp_path / "out")
+    assert proc.returncode == 2 and "missing.yaml" in one_error_line(proc)
+    (tmp_path / "file").write_text("")
+    proc = tool(SCENARIO, tmp_path / "file" / "out")  # the output folder's parent is a file
+    assert proc.returncode == 1 and "cannot write" in one_error_line(proc) and "out" in proc.stderr
