@@ -100,15 +100,33 @@ def _disturbance_bound(scenario: Any, plant: str) -> float:
     return D
 
 
-def forced(scenario: Any, entry: dict, tilt_max_deg: float = 90.0) -> tuple[float, float, float]:
-    """``reach_margins`` of follower ``entry`` of a loaded scenario, over [t_start, t_stop]."""
-    plant = _block(scenario, entry["plant"])
-    sat = _block(scenario, entry.get("saturation"))
+def leader_track(scenario: Any, entry: dict, result: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """(t - t_start, leader position) every ``DT_CHECK`` over [t_start, t_stop]: from the run's
+    log where it holds the leader's position at those times (the same values: the engines are
+    bit-identical), the leader block's ``output`` for the rest (a run that stopped early)."""
     leader = _block(scenario, entry["leader"])
     opt = scenario.options
     t0, t1 = float(opt.t_start), float(opt.t_stop)
     t = np.arange(0.0, t1 - t0 + DT_CHECK / 2, DT_CHECK)
-    pl = np.array([np.asarray(leader.output(t0 + s, None, (), leader.p)[0], dtype=float) for s in t])
+    pl = np.full((t.size, 3), np.nan)
+    logged = _sig(result, f"{entry['leader']}.{leader.outputs[0].name}") if result is not None else None
+    if logged is not None and logged.ndim == 2 and logged.shape[1] == 3 and len(result.t):
+        tr = np.asarray(result.t, dtype=float)
+        i = np.minimum(np.searchsorted(tr, t0 + t - 1e-9), tr.size - 1)
+        hit = np.abs(tr[i] - (t0 + t)) < 1e-9
+        pl[hit] = logged[i[hit]]
+    for k in np.flatnonzero(np.isnan(pl[:, 0])):
+        pl[k] = np.asarray(leader.output(t0 + t[k], None, (), leader.p)[0], dtype=float)
+    return t, pl
+
+
+def forced(scenario: Any, entry: dict, tilt_max_deg: float = 90.0,
+           track: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[float, float, float]:
+    """``reach_margins`` of follower ``entry`` of a loaded scenario, over [t_start, t_stop]
+    (``track``: ``leader_track``, computed here if not given)."""
+    plant = _block(scenario, entry["plant"])
+    sat = _block(scenario, entry.get("saturation"))
+    t, pl = track if track is not None else leader_track(scenario, entry)
     F_max = float(sat.p.F_max) if sat is not None else math.inf
     return reach_margins(t, pl, plant.p.p0, plant.p.v0, m=float(plant.p.m), g=float(plant.p.g), F_max=F_max,
                          D=_disturbance_bound(scenario, entry["plant"]), r_a=entry["r_a"], r_c=entry["r_c"],
@@ -134,8 +152,9 @@ def follower_safety(result: Any, entry: dict, scenario: Any, t_violation: float 
     upto_open = t < tv - 1e-12 if t_violation is not None else np.ones_like(t, dtype=bool)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     out: dict[str, Any] = {}
-    fm, tf, cm = forced(scenario, entry)
-    fm60, _, _ = forced(scenario, entry, tilt_max_deg=60.0)
+    track = leader_track(scenario, entry, result)
+    fm, tf, cm = forced(scenario, entry, track=track)
+    fm60, _, _ = forced(scenario, entry, tilt_max_deg=60.0, track=track)
     out.update(forced_margin=fm, t_forced=tf if fm > 0 else None, collision_forced_margin=cm,
                forced_margin_tilt60=fm60, flag_forced=bool(fm > 0 or cm > 0))
     sat = _block(scenario, entry.get("saturation"))

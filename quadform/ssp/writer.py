@@ -247,6 +247,9 @@ def _write(out: Path, files: dict[str, bytes], resources: dict[Path, str]) -> No
                 z.writestr(name, data)
             for src, name in resources.items():
                 z.write(src, name)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's file is 0600: the archive gets the mode of any new file
         os.replace(tmp, out)
     except OSError as e:
         Path(tmp).unlink(missing_ok=True)

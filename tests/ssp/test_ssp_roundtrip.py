@@ -2,6 +2,7 @@
 linear transformation, every parameter type); the exported files conform to the SSP schemas."""
 from __future__ import annotations
 
+import os
 import zipfile
 
 import numpy as np
@@ -89,6 +90,9 @@ def test_cli_export_import_run(tmp_path):
     p = cli(["ssp", "export", DATA / "fmu_system.yaml", "-o", ssp])
     assert p.returncode == 0, p.stderr
     assert ssp.is_file()
+    umask = os.umask(0)
+    os.umask(umask)
+    assert ssp.stat().st_mode & 0o777 == 0o666 & ~umask  # the mode of any new file, not mkstemp's 0600
     p = cli(["ssp", "import", ssp, "-o", tmp_path / "out" / "sys.yaml"])
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "out" / "sys_fmus" / "resources" / "quadrotor_fmi2.fmu").is_file()
