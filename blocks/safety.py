@@ -115,6 +115,15 @@ def leader_track(scenario: Any, entry: dict, result: Any = None) -> tuple[np.nda
         i = np.minimum(np.searchsorted(tr, t0 + t - 1e-9), tr.size - 1)
         hit = np.abs(tr[i] - (t0 + t)) < 1e-9
         pl[hit] = logged[i[hit]]
+    todo = np.flatnonzero(np.isnan(pl[:, 0]))
+    kern = leader.kernel() if todo.size and not leader.inputs else None
+    if kern is not None and kern.output is not None and not kern.fused:
+        # the leader's own kernel, called directly (what ``output`` calls, without its wrapper)
+        ys = [np.empty(max(q.size, 1)) for q in leader.outputs]
+        x = np.asarray(leader.x0, dtype=float)
+        for k in todo:
+            if kern.output(t0 + t[k], x, kern.params, *ys) == 0:
+                pl[k] = ys[0][:3]
     for k in np.flatnonzero(np.isnan(pl[:, 0])):
         pl[k] = np.asarray(leader.output(t0 + t[k], None, (), leader.p)[0], dtype=float)
     return t, pl

@@ -45,15 +45,77 @@ MAX_DEPTH = 16
 Finder = Callable[[str], "Path | None"]
 
 
+#: while ``load_layers_cached`` loads: the files read, with the digest of what was parsed
+_reading: list[tuple[str, bytes]] | None = None
+#: ``load_layers_cached``: resolved path -> (files read with their content digests, doc, text)
+_CACHE: dict[str, tuple[tuple[tuple[str, bytes], ...], LDict, str]] = {}
+_CACHE_MAX = 32
+
+
+def _digest(data: bytes) -> bytes:
+    import hashlib
+
+    return hashlib.blake2b(data, digest_size=16).digest()
+
+
+def load_layers_cached(path: Path, find: Finder | None, text: Callable[[LDict], str]) -> tuple[LDict, str]:
+    """``(load_layers(path, find), text(doc))``, the pair kept per process while none of the files
+    it was read from changes (the same bytes: reading and hashing a few kB costs far less than
+    parsing them, and no timestamp granularity can hide an edit): a sweep's cases and draws load
+    the same files over and over. The caller gets a deep copy of the document (the loader mutates it)."""
+    global _reading
+    key = str(path.resolve())
+    hit = _CACHE.get(key)
+    if hit is not None:
+        try:
+            if all(_digest(Path(f).read_bytes()) == h for f, h in hit[0]):
+                return copy_doc(hit[1]), hit[2]
+        except OSError:
+            pass
+    outer, _reading = _reading, []
+    try:
+        doc = load_layers(path, find)
+        files = tuple(dict.fromkeys(_reading))
+    finally:
+        _reading = outer
+    out = text(doc)
+    if len(_CACHE) >= _CACHE_MAX:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = (files, copy_doc(doc), out)
+    return doc, out
+
+
+def copy_doc(node: Any) -> Any:
+    """A deep copy of a parsed document: its LDict/LList nodes with their origins (and a merged
+    mapping's ``deleted`` keys); the leaves (numbers, strings) are immutable and shared."""
+    if isinstance(node, LDict):
+        out = LDict((k, copy_doc(v)) for k, v in node.items())
+        out.__dict__.update({k: (set(v) if k == "deleted" else dict(v) if isinstance(v, dict) else v)
+                             for k, v in node.__dict__.items()})
+        return out
+    if isinstance(node, LList):
+        out_l = LList(copy_doc(v) for v in node)
+        out_l.__dict__.update({k: list(v) if isinstance(v, list) else v for k, v in node.__dict__.items()})
+        return out_l
+    if isinstance(node, dict):
+        return {k: copy_doc(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [copy_doc(v) for v in node]
+    return node
+
+
 def read_file(path: Path, what: str = "scenario") -> LDict | Any:
     """Parse one YAML file (origins recorded); a missing or unreadable file is a ScenarioError."""
     file = str(path)
     if not path.is_file():
         raise ScenarioError(f"no such {what} file" if not path.exists() else "not a file", file)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
+        text = data.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")  # as read_text's universal newlines
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"cannot read: {e}", file) from None
+    if _reading is not None:
+        _reading.append((str(path.resolve()), _digest(data)))
     return load_yaml(text, file)
 
 

@@ -42,7 +42,7 @@ from .block import Block
 from .diagram import BuiltDiagram, Diagram
 from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError, show
 from .formats import whole_multiple
-from .layering import format_resolved, load_layers, merge, override_layer, prune_wires, replace_block_layer, resolve_doc
+from .layering import format_resolved, load_layers_cached, merge, override_layer, prune_wires, replace_block_layer, resolve_doc
 from .params import Param
 from .result import Result
 from .simulator import Simulator, Sink, SolverOptions
@@ -121,26 +121,31 @@ def load_scenario(source: str | Path | dict, overrides: Iterable[str] | dict = (
         top = load_yaml(yaml.safe_dump(_plain(source), sort_keys=False), file)  # located like a file
         base = Path(base_dir) if base_dir else Path.cwd()
         doc = resolve_doc(_top_mapping(top, file), base, find_scenario, file)
+        text = _log_text(doc)
     elif isinstance(source, str) and "\n" in source:
         file = "<text>"
         base = Path(base_dir) if base_dir else Path.cwd()
         doc = resolve_doc(_top_mapping(load_yaml(source, file), file), base, find_scenario, file)
+        text = _log_text(doc)
     else:
         path = Path(source)
         if not path.exists() and find_scenario(str(source)) is not None:
             path = find_scenario(str(source))  # type: ignore[assignment]
         file = str(path)
         base = Path(base_dir) if base_dir else path.resolve().parent
-        doc = load_layers(path, find_scenario)
-    # the log records the scenario as its files give it (layers merged); the --set values reach
-    # it through the resolved parameters (so that, e.g., solver.engine leaves the log unchanged)
-    text = format_resolved(doc, with_origins=False)
+        doc, text = load_layers_cached(path, find_scenario, _log_text)  # a sweep loads one file again and again
+    # the log records the scenario as its files give it (layers merged), ``text``; the --set values
+    # reach it through the resolved parameters (so that, e.g., solver.engine leaves the log unchanged)
     items = list(overrides.items()) if isinstance(overrides, dict) else [parse_override(o, file) for o in overrides]
     for key, value in items:
         doc = merge(doc, _override_layer(key, value, doc), "")
     for spec in [doc, *((doc.get("subsystems") or {}).values() if isinstance(doc.get("subsystems"), dict) else ())]:
         prune_wires(spec)
     return _build_scenario(doc, _Ctx(file, base), text)
+
+
+def _log_text(doc: Any) -> str:
+    return format_resolved(doc, with_origins=False)
 
 
 def _top_mapping(doc: Any, file: str) -> Any:

@@ -213,3 +213,19 @@ def test_shipped_variants_are_short_layers(name):
     # carries the FMU's port map and parameters
     limit = {"paper_iv_b": 20, "paper_iv_a_fmu": 17}.get(name, 15)
     assert len(body) <= limit, f"{name}: {len(body)} lines beyond comments"
+
+
+def test_layered_files_are_reloaded_when_any_of_them_changes(tmp_path, base):
+    """The per-process cache of merged layers (``load_layers_cached``) serves a sweep's repeated
+    loads; an edit to any file of the chain -- even one of the same size, at once -- is seen, and
+    what one load's overrides and pruning do never leaks into the next."""
+    mid = write(tmp_path, "mid.yaml", "extends: base.yaml\nblocks:\n  k: {params: {k: 5.0}}\n")
+    top = write(tmp_path, "top.yaml", "extends: mid.yaml\nblocks:\n  k2: {$delete: true}\n")
+    a = load_scenario(top, ["k.k=7.0"])
+    b = load_scenario(top)
+    assert a.built.block("k").p.k == 7.0 and b.built.block("k").p.k == 5.0  # the override did not stick
+    assert [p for p, _ in b.built.blocks] == ["src", "k"] and a.text == b.text
+    mid.write_text(mid.read_text().replace("5.0", "6.0"))  # same size, same instant
+    assert load_scenario(top).built.block("k").p.k == 6.0
+    (tmp_path / "base.yaml").write_text(BASE.replace("k: 3.0", "k: 4.0"))
+    assert load_scenario(tmp_path / "base.yaml").built.block("k2").p.k == 4.0
