@@ -51,7 +51,9 @@ class Block:
         self.sample_time: float | None = None
         #: names of the zero-crossing functions (``declare_indicators``)
         self.indicator_names: list[str] = []
-        ptype = Block._ptype_cache.setdefault(type(self), params_type(self._kind_name(), self.params))
+        ptype = Block._ptype_cache.get(type(self))
+        if ptype is None:  # (a setdefault would build the namedtuple class on every call)
+            ptype = Block._ptype_cache[type(self)] = params_type(self._kind_name(), self.params)
         self.p = resolve_params(self.params, params, f"block {name!r} ({self._kind_name()})", ptype)
         self.setup(self.p)
 

@@ -6,6 +6,7 @@ YAML) into a namedtuple ``p`` that the block's pure functions receive. Values ar
 """
 from __future__ import annotations
 
+import functools
 import math
 from collections import namedtuple
 from dataclasses import dataclass, field
@@ -138,8 +139,14 @@ class Param:
 
 
 def params_type(block_type: str, specs: Sequence[Param]) -> type:
-    """The namedtuple class holding one block type's resolved parameters."""
-    return namedtuple(f"{block_type}_params", [s.name for s in specs])  # type: ignore[misc]
+    """The namedtuple class holding one block type's resolved parameters (one class per type and
+    field list: building it costs ~0.7 ms, paid once rather than for every block instance)."""
+    return _params_type(block_type, tuple(s.name for s in specs))
+
+
+@functools.lru_cache(maxsize=None)
+def _params_type(block_type: str, names: tuple[str, ...]) -> type:
+    return namedtuple(f"{block_type}_params", names)  # type: ignore[misc]
 
 
 def resolve_params(specs: Sequence[Param], values: dict[str, Any], where: str, ptype: type) -> Any:

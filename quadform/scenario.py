@@ -26,7 +26,6 @@ and what was expected.
 """
 from __future__ import annotations
 
-import copy
 import fnmatch
 import json
 import re
@@ -42,7 +41,7 @@ from .block import Block
 from .diagram import BuiltDiagram, Diagram
 from .errors import BuildError, ParamError, PortError, QuadformError, ScenarioError, show
 from .formats import whole_multiple
-from .layering import format_resolved, load_layers_cached, merge, override_layer, prune_wires, replace_block_layer, resolve_doc
+from .layering import copy_doc, format_resolved, load_layers_cached, merge, override_layer, prune_wires, replace_block_layer, resolve_doc
 from .params import Param
 from .result import Result
 from .simulator import Simulator, Sink, SolverOptions
@@ -441,7 +440,7 @@ class _Builder:
 
     def subsystem(self, name: str, tname: str, params: dict, bspec: dict, full: str, stack: tuple[str, ...]) -> Diagram:
         ctx = self.ctx
-        tspec = copy.deepcopy(self.templates[tname])
+        tspec = copy_doc(self.templates[tname])
         patch = {k: bspec[k] for k in INSTANCE_KEYS if k in bspec}
         if patch:  # this instance's own changes to the subsystem (e.g. --set f1.plant={type: fmu})
             layer = LDict(patch)

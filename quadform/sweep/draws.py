@@ -91,13 +91,63 @@ def draw_case(sweep: Sweep, k: int, seed: int, det: list[str] | None = None) -> 
         drawn = {d.key: _draw(d, source, sweep, det) for d in sweep.draws}
         if not sweep.constraints:
             return drawn
-        sc = _load_or_none(sweep.scenario, tuple(det + [f"{key}={format_value(v)}" for key, v in drawn.items()]))
+        sc = _patched(sweep, det, drawn) if FAST_CONSTRAINTS else None
+        if sc is None:
+            sc = _load_or_none(sweep.scenario, tuple(det + [f"{key}={format_value(v)}" for key, v in drawn.items()]))
         if sc is None:  # the run will fail and be recorded with the loader's error
             return drawn
         if all(_satisfied(c, sc, sweep) for c in sweep.constraints):
             return drawn
     failing = next(c for c in sweep.constraints if not _satisfied(c, sc, sweep))
     raise SweepError(f"case {k}: no draw in {sweep.max_tries} tries satisfied the constraint {failing.text}", sweep.file, failing.line)
+
+
+#: check a draw's constraints on the base scenario with only the drawn blocks rebuilt (``_patched``)
+FAST_CONSTRAINTS = True
+
+
+class _Patched:
+    """The base scenario (the case's deterministic overrides) with the blocks that the drawn keys
+    set rebuilt from their parameters plus the drawn values: what a constraint reads (a block's
+    parameter, or an output that depends on no input, at the start time) is the same as in the
+    fully loaded scenario, without loading it once per redraw (tests/sweep: same draws)."""
+
+    def __init__(self, base: Any, rebuilt: dict[str, Any]) -> None:
+        self.options, self._base, self._rebuilt = base.options, base.built, rebuilt
+        self.built = self
+        self.aliases = base.built.aliases
+        self.blocks = [(p, rebuilt.get(p, b)) for p, b in base.built.blocks]
+
+    def block(self, path: str) -> Any:
+        return self._rebuilt[path] if path in self._rebuilt else self._base.block(path)
+
+
+def _patched(sweep: Sweep, det: list[str], drawn: dict[str, Any]) -> _Patched | None:
+    """``_Patched`` for a draw whose every key is a parameter of native blocks of the base
+    (``head.rest.param``, the head a glob over top-level names, as ``--set``), else None."""
+    try:
+        base = _base(sweep, det)
+    except QuadformError:
+        return None
+    params: dict[str, dict[str, Any]] = {}
+    blocks = dict(base.built.blocks)
+    for key, value in drawn.items():
+        path, _, name = key.rpartition(".")
+        head, dot, rest = path.partition(".")
+        hits = [p for p, b in blocks.items() if name in b.p._fields and fnmatch.fnmatchcase(p.partition(".")[0], head)
+                and p.partition(".")[2] == rest and bool(p.partition(".")[1]) == bool(dot)]
+        if not hits or any(type(blocks[p]).__module__.startswith("quadform.fmu") for p in hits):
+            return None
+        for p in hits:
+            params.setdefault(p, {})[name] = value
+    rebuilt = {}
+    for p, new in params.items():
+        b = blocks[p]
+        try:
+            rebuilt[p] = type(b)(b.name, **{**{k: v for k, v in b.p._asdict().items() if v is not None}, **new})
+        except Exception:  # noqa: BLE001 - whatever the block refuses, the full load reports
+            return None
+    return _Patched(base, rebuilt)
 
 
 def _design_row(sweep: Sweep, k: int, det: list[str]) -> Any:

@@ -63,3 +63,19 @@ def test_bad_designs_are_located(tmp_path):
     with pytest.raises(SweepError, match=r"design lhs does not apply to uniform_ball \(f1.plant.p0\)") as e:
         load_sweep(f)
     assert e.value.line == 4
+
+
+@pytest.mark.parametrize("name", ["montecarlo_fair_interior.yaml", "montecarlo_safety.yaml"])
+def test_constraints_checked_on_rebuilt_blocks_draw_the_same_cases(name):
+    """``draws._patched`` (the base scenario with only the drawn blocks rebuilt) accepts and
+    rejects exactly the draws that loading each draw's scenario does: the same cases, redraws
+    included (interior: l(0) in (4, 10) m, about 10 draws per case; safety: factor draws too)."""
+    from quadform.sweep import draws
+
+    sw = load_sweep(SCENARIOS / name)
+    try:
+        draws.FAST_CONSTRAINTS = False
+        full = [draws.case_at(sw, k).overrides for k in range(12)]
+    finally:
+        draws.FAST_CONSTRAINTS = True
+    assert [draws.case_at(sw, k).overrides for k in range(12)] == full
