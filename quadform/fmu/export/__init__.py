@@ -31,6 +31,7 @@ import numpy as np
 from ...errors import QuadformError
 from .. import build as fb
 from .cmodel import build_table, identifier, model_c
+from .composite import WHOLE, find_diagram, initial_point, plan
 from .md3 import description3
 from .native import compile_kernel, params_layout
 
@@ -111,6 +112,8 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
     if fmi not in (2, 3):
         raise ExportError(f"--fmi must be 2 or 3, got {fmi!r}")
     blocks = dict(scenario.built.blocks)
+    if path not in blocks and (path == WHOLE or find_diagram(scenario.diagram, path) is not None):
+        return export_composite(scenario, path, out, fmi, cs_step, kind)
     if path not in blocks:
         near = [p for p in blocks if p.split(".")[-1] == path.split(".")[-1]] or list(blocks)[:8]
         raise ExportError(f"{scenario.file}: no block {path!r}; blocks are e.g. {', '.join(near)}")
@@ -129,6 +132,11 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
     if block.n_indicators:
         text += "; its zero-crossing functions are not exported (a kernel status fails the call instead)"
     source = model_c(table, layout, native.entries, kernel.fused, name, token, text, path, block)
+    return _link(out, fmi, kind, name, source, native, table, where)
+
+
+def _link(out: Path, fmi: int, kind: str, name: str, source: str, native: Any, table: Any, where: str) -> Path:
+    """Compile ``model.c`` with the FMI wrappers and the kernel object, and zip the FMU at ``out``."""
     cc = fb.find_compiler()
     plat, ext = fb._platform_dir(fmi)
     with tempfile.TemporaryDirectory(prefix="quadform-export-") as tmp:
@@ -167,6 +175,39 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
     return out
 
 
+def export_composite(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: float | None = None,
+                     kind: str = "both") -> Path:
+    """Export subsystem ``path`` (``.``: the whole scenario) as one FMU: its inner kernels in evaluation
+    order (``composite.py``), its declared inputs and outputs (the whole scenario: every block output)."""
+    what = "the whole scenario" if path == WHOLE else f"subsystem {path!r}"
+
+    def check(block: Any, inner: str) -> Any:
+        try:
+            return exportable(block, inner)
+        except ExportError as e:
+            raise ExportError(f"cannot export {what}: {e}") from None
+
+    pl = plan(scenario, path, check)
+    where = f"{what} ({pl.block.type_name})"
+    layout = params_layout(pl.kernel.params, where)
+    x0, u0 = initial_point(scenario, pl)
+    step = float(cs_step if cs_step is not None else scenario.options.dt)
+    table = build_table(pl.block, layout, x0, u0, step)
+    for i, v in enumerate(table.vars):  # the parameters by their inner paths (ctrl.k1_bar)
+        if v.causality == "parameter" and v.name in pl.param_names:
+            v.name = pl.param_names[v.name]
+    table.groups = [(table.vars[first].name if not shape else g, first, shape) for g, first, shape in table.groups]
+    native = compile_kernel(pl.ident, pl.kernel, layout, where)
+    name = identifier(out.stem)
+    token = _token(native.object_code, repr([(v.name, v.start) for v in table.vars]).encode(), str(fmi).encode())
+    text = (f"{what} of scenario {scenario.name} ({len(pl.members)} blocks: {', '.join(p for p, _ in pl.members)}), "
+            "exported by quadform fmu export (native code, no Python); Co-Simulation: RK4 with steps of at most cs_step")
+    if pl.block.n_indicators:
+        text += "; zero-crossing functions of inner blocks are not exported (a kernel status fails the call instead)"
+    source = model_c(table, layout, native.entries, True, name, token, text, path, pl.ident)
+    return _link(out, fmi, kind, name, source, native, table, where)
+
+
 def port_map(block: Any, fmi: int = 2) -> dict:
     """The ``port_map`` of an ``fmu`` block that runs the FMI ``fmi`` export of ``block`` with the
     block's own ports (FMI 3: each port is one variable, an array for a vector port)."""
@@ -187,4 +228,4 @@ def undefined_symbols(library: Path) -> list[str]:
     return [ln.split()[-1] for ln in proc.stdout.splitlines() if ln.strip()]
 
 
-__all__ = ["ExportError", "export_block", "exportable", "port_map", "undefined_symbols"]
+__all__ = ["ExportError", "export_block", "export_composite", "exportable", "port_map", "undefined_symbols"]
