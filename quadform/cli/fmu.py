@@ -31,13 +31,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="print only a complete scenario that runs the FMU (its inputs at their start values)")
     i.set_defaults(fmu_run=_inspect)
     e = sub.add_parser(
-        "export", help="export a compiled block of a scenario as a native FMU",
+        "export", help="export a compiled block, subsystem or scenario as a native FMU",
         description="Compile one block's kernel (numba, llvmlite) and link it with the C FMI wrappers of fmus/ into an "
                     "FMU that needs no Python: ports -> inputs/outputs (vector ports as u[0], u[1], ... in FMI 2, arrays in FMI 3), the kernel's "
                     "float parameters -> parameters, states -> continuous states (initial values: the scenario's at t0, "
                     "as parameters x0.<state>). Co-Simulation integrates with RK4 inside doStep (steps <= cs_step).")
     e.add_argument("scenario", metavar="SCENARIO", help="scenario file (or a shipped scenario's name)")
-    e.add_argument("--block", required=True, metavar="PATH", help="the block to export, e.g. f1.ctrl")
+    e.add_argument("--block", required=True, metavar="PATH",
+                   help="the block to export, e.g. f1.ctrl; a subsystem instance (f1: its declared inputs and outputs, "
+                        "the inner kernels in evaluation order) or '.' (the whole scenario: no inputs, every block "
+                        "output an FMU output)")
     e.add_argument("-o", "--out", required=True, type=Path, metavar="FILE.fmu", help="the FMU to write")
     e.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default: 2)")
     e.add_argument("--kind", choices=("me", "cs", "both"), default="both",

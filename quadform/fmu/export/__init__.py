@@ -116,7 +116,10 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
         return export_composite(scenario, path, out, fmi, cs_step, kind)
     if path not in blocks:
         near = [p for p in blocks if p.split(".")[-1] == path.split(".")[-1]] or list(blocks)[:8]
-        raise ExportError(f"{scenario.file}: no block {path!r}; blocks are e.g. {', '.join(near)}")
+        subs = [n for n, e in scenario.diagram.elements.items() if not hasattr(e, "kernel")]
+        also = f"; subsystems: {', '.join(subs)}" if subs else ""
+        raise ExportError(f"{scenario.file}: no block {path!r} (nor a subsystem); blocks are e.g. {', '.join(near)}{also}; "
+                          "'.' is the whole scenario")
     block = blocks[path]
     where = _describe(block, path)
     kernel = exportable(block, path)
