@@ -13,6 +13,9 @@ What the FMU holds: the kernel's float parameters (fixed), the initial states as
 initialise from their inputs start where the native run starts), the inputs (start values: the
 scenario's inputs at t0), outputs, states and derivatives. Zero-crossing functions are not
 exported: a kernel status (e.g. outside the block's domain) fails the FMI call (fmi2Error).
+
+``--block SUB`` (a subsystem instance) and ``--block .`` (the whole scenario) export many blocks as
+one FMU through a composite kernel (``composite.py``, ``export_composite``).
 """
 from __future__ import annotations
 
