@@ -249,3 +249,41 @@ def test_stateless_subsystem_in_fmpy(tmp_path):
     r = simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=0.1, output_interval=0.05,
                      start_values={"u": 12.5}, output=["y"])
     assert list(r["y"]) == [10.0, 10.0, 10.0]
+
+
+NESTED = """name: s
+time: {stop: 1, step: 0.01}
+subsystems:
+  inner:
+    inputs: {u: g.F}
+    outputs: {y: g.u}
+    blocks:
+      g: {type: thrust_saturation, params: {F_min: 0, F_max: 10}}
+  chain:
+    inputs: {u: a.u}
+    outputs: {y: a.y}
+    blocks:
+      a: {type: inner}
+      h: {type: thrust_saturation, params: {F_min: 0, F_max: 5}}
+blocks:
+  src: {type: constant, params: {value: 1.0, unit: N}}
+  c: {type: chain}
+connections:
+  - src.y -> c.u, c.h.F
+"""
+
+
+def test_nested_subsystem_and_a_wire_that_bypasses_the_inputs(tmp_path):
+    from fmpy import read_model_description
+
+    s = tmp_path / "nested.yaml"
+    s.write_text(NESTED)
+    fmu = export(tmp_path / "ca.fmu", str(s), "--block", "c.a")  # a subsystem inside a subsystem
+    md = read_model_description(str(fmu))
+    assert [(x.name, x.causality) for x in md.modelVariables if x.causality in ("input", "output")] == [
+        ("u", "input"), ("y", "output")]
+    # c.h.F is wired from outside c without being one of c's inputs: the FMU could not take it
+    proc = quadform(["fmu", "export", s, "--block", "c", "-o", tmp_path / "c.fmu"])
+    assert proc.returncode == 2
+    assert "subsystem 'c': input c.h.F is driven by src.y from outside" in one_error_line(proc)
+    assert not (tmp_path / "c.fmu").exists()
