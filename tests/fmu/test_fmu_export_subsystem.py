@@ -287,3 +287,23 @@ def test_nested_subsystem_and_a_wire_that_bypasses_the_inputs(tmp_path):
     assert proc.returncode == 2
     assert "subsystem 'c': input c.h.F is driven by src.y from outside" in one_error_line(proc)
     assert not (tmp_path / "c.fmu").exists()
+
+
+def test_inner_kernel_status_is_an_fmi_error_naming_the_block(f1, tmp_path, capfd, caplog):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Model
+
+    md = read_model_description(str(f1))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(f1), str(tmp_path / "x")), modelIdentifier="f1",
+                    instanceName="f1")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([vr[f"p_leader[{i}]"] for i in range(3)], [15.5, 5.0, 0.0])  # 0.5 m from the follower: r < r_a
+    with pytest.raises(FMICallException):
+        fmu.exitInitializationMode()
+    fmu.freeInstance()
+    logged = capfd.readouterr().out + caplog.text
+    assert "subsystem 'f1': block 'f1.sensor' (formation_sensor): its kernel returned status 1" in logged, logged

@@ -34,7 +34,7 @@ import numpy as np
 from ...errors import QuadformError
 from .. import build as fb
 from .cmodel import build_table, identifier, model_c
-from .composite import WHOLE, find_diagram, initial_point, plan
+from .composite import WHOLE, failure_messages, find_diagram, initial_point, plan
 from .md3 import description3
 from .native import compile_kernel, params_layout
 
@@ -210,7 +210,8 @@ def export_composite(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step:
             "exported by quadform fmu export (native code, no Python); Co-Simulation: RK4 with steps of at most cs_step")
     if pl.block.n_indicators:
         text += "; zero-crossing functions of inner blocks are not exported (a kernel status fails the call instead)"
-    source = model_c(table, layout, native.entries, True, name, token, text, path, pl.ident)
+    source = failure_messages(model_c(table, layout, native.entries, True, name, token, text, path, pl.ident),
+                              pl.members, what)
     return _link(out, fmi, kind, name, source, native, table, where)
 
 

@@ -207,6 +207,27 @@ def plan(scenario: Any, path: str, check: Any) -> Plan:
     return Plan(block, block.with_port_names(idents), k, names, members, drivers_out, outputs)
 
 
+#: an inner block's nonzero status s is returned as (index + 1) * STRIDE + s (``failure_messages``)
+STRIDE = 1000
+
+
+def _fail(j: int) -> list[str]:
+    return ["    if st != 0:", f"        return {(j + 1) * STRIDE} + (st if 0 < st < {STRIDE} else {STRIDE - 1})"]
+
+
+def failure_messages(source: str, members: list[tuple[str, Any]], what: str) -> str:
+    """``model.c`` (``cmodel.model_c``) with its kernel-status message naming the inner block that failed."""
+    names = ", ".join('"' + f"block '{p}' ({getattr(b, 'type_name', '') or type(b).__name__})" + '"' for p, b in members)
+    pat = re.compile(r'        snprintf\(failure, sizeof failure, "[^\n]*the kernel returned status %d[^\n]*\(int\)status\);')
+    line = ("        { static const char *INNER[] = {" + names + "}; int j = (int)status / " + str(STRIDE) + " - 1;\n"
+            f"          snprintf(failure, sizeof failure, \"{what}: %s: its kernel returned status %d (no value here, e.g. "
+            f"outside the block's domain)\", j >= 0 && j < {len(members)} ? INNER[j] : \"an inner block\", "
+            f"(int)status % {STRIDE}); }}")
+    out, n = pat.subn(lambda m: line, source)
+    assert n == 1, "model.c: the kernel-status message was not found"
+    return out
+
+
 def _source(drivers, members, kernels, offs, xs, ext_in, pmap, iw, n, scratch, in_args, outs, in_ports, in_names):
     """Python source of the composite ``output(t, x, <inputs>, P, <outputs>, dx)`` and its namespace."""
     from numba import njit
@@ -245,20 +266,20 @@ def _source(drivers, members, kernels, offs, xs, ext_in, pmap, iw, n, scratch, i
         if k.fused:
             outv.append(f"dx[{xa}:{xb}]" if fused_ok else f"W[{tail}:{tail + b.n_states}]")
         L += [f"    st = K{j}o(t, x[{xa}:{xb}], {''.join(a + ', ' for a in ins)}P{j}{''.join(', ' + o for o in outv)})",
-              "    if st != 0:", "        return st"]
+              *_fail(j)]
         if k.fused and not fused_ok and b.n_states:
             again = []
             for q in b.outputs:
                 again.append(f"W[{extra}:{extra + q.size}]")
                 extra += q.size
-            calls_again.append(f"    st = K{j}o(t, x[{xa}:{xb}], {''.join(a + ', ' for a in ins)}P{j}, "
-                               f"{''.join(o + ', ' for o in again)}dx[{xa}:{xb}])")
+            calls_again.append((j, f"    st = K{j}o(t, x[{xa}:{xb}], {''.join(a + ', ' for a in ins)}P{j}, "
+                                   f"{''.join(o + ', ' for o in again)}dx[{xa}:{xb}])"))
         elif not k.fused and b.n_states:
             fd = k.derivatives
             ns[f"K{j}d"] = fd if getattr(fd, "__quadform_jitable__", False) else njit(fd)
-            calls_again.append(f"    st = K{j}d(t, x[{xa}:{xb}], {''.join(a + ', ' for a in ins)}P{j}, dx[{xa}:{xb}])")
-    for c in calls_again:
-        L += [c, "    if st != 0:", "        return st"]
+            calls_again.append((j, f"    st = K{j}d(t, x[{xa}:{xb}], {''.join(a + ', ' for a in ins)}P{j}, dx[{xa}:{xb}])"))
+    for j, c in calls_again:
+        L += [c, *_fail(j)]
     for a, (s, e) in outs:
         L += [f"    for i in range({e - s}):  # a loop: a slice assignment would check shapes (a Python error path)",
               f"        {a}[i] = W[{s} + i]"]
