@@ -73,6 +73,10 @@ def test_subsystem_variables(f1):
     assert float(v["x0.ctrl.eta_bar1_1"].start) != 0.0  # after the scenario's initialisation
     assert float(v["x0.plant.x"].start) == 15.0 and float(v["x0.plant.y"].start) == 5.0  # plant.p0 of f1
     assert v["ctrl.k1_bar"].causality == "parameter" and float(v["ctrl.k1_bar"].start) == blocks["f1.ctrl"].p.k1_bar
+    assert v["ctrl.k1_bar"].unit == "1/s" and v["sensor.r_a"].unit == "m" and float(v["sensor.r_a"].start) == 2.0
+    # a plain-tuple kernel's params: named by the block's Param of the same value where only one has it
+    assert v["plant.m"].unit == "kg" and float(v["plant.m"].start) == 4.34 and "matched by value" in v["plant.m"].description
+    assert "sensor.P1" in v and "sensor.alpha_d" not in v  # alpha_d = beta_d = pi/3: ambiguous
     assert md.modelExchange is not None and md.coSimulation is None  # --kind me
     # direct feedthrough traced through the inner blocks: the plant's p is a state, the sensor's e1 sees p_leader
     deps = {o.variable.name: {d.name for d in (o.dependencies or [])} for o in md.outputs}

@@ -33,7 +33,7 @@ import numpy as np
 
 from ...errors import QuadformError
 from .. import build as fb
-from .cmodel import build_table, identifier, model_c
+from .cmodel import build_table, fmi_unit, identifier, model_c
 from .composite import WHOLE, failure_messages, find_diagram, initial_point, plan
 from .md3 import description3
 from .native import compile_kernel, params_layout
@@ -199,9 +199,10 @@ def export_composite(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step:
     x0, u0 = initial_point(scenario, pl)
     step = float(cs_step if cs_step is not None else scenario.options.dt)
     table = build_table(pl.block, layout, x0, u0, step)
-    for i, v in enumerate(table.vars):  # the parameters by their inner paths (ctrl.k1_bar)
+    for v in table.vars:  # the parameters by their inner paths (ctrl.k1_bar), with the inner Param's unit and doc
         if v.causality == "parameter" and v.name in pl.param_names:
-            v.name = pl.param_names[v.name]
+            v.name, unit, doc = pl.param_names[v.name]
+            v.unit, v.description = fmi_unit(unit), doc or v.description
     table.groups = [(table.vars[first].name if not shape else g, first, shape) for g, first, shape in table.groups]
     native = compile_kernel(pl.ident, pl.kernel, layout, where)
     name = identifier(out.stem)

@@ -82,7 +82,7 @@ class Plan:
     block: Composite  # display names (the FMU's variables)
     ident: Composite  # the same with identifier port names (the cfunc wrapper's arguments)
     kernel: Kernel
-    param_names: dict[str, str]  # params field -> FMU name
+    param_names: dict[str, tuple[str, str, str]]  # params field -> (FMU name, unit, doc)
     members: list[tuple[str, Any]]  # (path, block) in evaluation order
     inputs: dict[str, str]  # exported input -> its driver signal outside
     outputs: dict[str, str]  # exported output -> inner signal
@@ -105,6 +105,25 @@ def _ident(name: str, taken: set[str]) -> str:
         s += "_"
     taken.add(s)
     return s
+
+
+def _spec(block: Any, name: str, value: Any) -> Any:
+    """The block's float ``Param`` ``name`` if the kernel's value is that parameter's, else None."""
+    spec = next((q for q in type(block).params if q.name == name), None)
+    if spec is None or spec.kind != "float" or not isinstance(value, float):
+        return None
+    return spec if getattr(block.p, name, None) == value else None
+
+
+def _tuple_names(block: Any, params: tuple) -> list[str]:
+    """Names for a plain-tuple kernel's params: the block's float Param of the same value where
+    exactly one has it (e.g. the plant's m, g), else ``P<i>``."""
+    floats = [q.name for q in type(block).params if q.kind == "float"]
+    out: list[str] = []
+    for i, v in enumerate(params):
+        same = [n for n in floats if isinstance(v, float) and getattr(block.p, n, None) == v]
+        out.append(same[0] if len(same) == 1 and same[0] not in out else f"P{i}")
+    return out
 
 
 def plan(scenario: Any, path: str, check: Any) -> Plan:
@@ -179,13 +198,15 @@ def plan(scenario: Any, path: str, check: Any) -> Plan:
     xs = []
     nx = 0
     for (p, b), k in zip(members, kernels):
-        own = list(getattr(k.params, "_fields", ())) or [f"P{i}" for i in range(len(k.params))]
+        own = list(getattr(k.params, "_fields", ())) or _tuple_names(b, k.params)
         first = len(values)
         for f, v in zip(own, k.params):
             fid = _ident(f"{p}__{f}", taken)
             fields.append(fid)
             values.append(v)
-            names[fid] = f"{rel(p)}.{f}"
+            spec = _spec(b, f, v)
+            doc = "" if spec is None else spec.doc + ("" if getattr(k.params, "_fields", None) else " (matched by value)")
+            names[fid] = (f"{rel(p)}.{f}", spec.unit if spec else "", doc)
         pmap.append((first, len(own), type(k.params) if getattr(k.params, "_fields", None) else None))
         xs.append((nx, nx + b.n_states))
         nx += b.n_states
