@@ -13,6 +13,9 @@ What the FMU holds: the kernel's float parameters (fixed), the initial states as
 initialise from their inputs start where the native run starts), the inputs (start values: the
 scenario's inputs at t0), outputs, states and derivatives. Zero-crossing functions are not
 exported: a kernel status (e.g. outside the block's domain) fails the FMI call (fmi2Error).
+
+``--block SUB`` (a subsystem instance) and ``--block .`` (the whole scenario) export many blocks as
+one FMU through a composite kernel (``composite.py``, ``export_composite``).
 """
 from __future__ import annotations
 
@@ -30,7 +33,8 @@ import numpy as np
 
 from ...errors import QuadformError
 from .. import build as fb
-from .cmodel import build_table, identifier, model_c
+from .cmodel import build_table, fmi_unit, identifier, model_c
+from .composite import WHOLE, failure_messages, find_diagram, initial_point, plan
 from .md3 import description3
 from .native import compile_kernel, params_layout
 
@@ -111,9 +115,14 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
     if fmi not in (2, 3):
         raise ExportError(f"--fmi must be 2 or 3, got {fmi!r}")
     blocks = dict(scenario.built.blocks)
+    if path not in blocks and (path == WHOLE or find_diagram(scenario.diagram, path) is not None):
+        return export_composite(scenario, path, out, fmi, cs_step, kind)
     if path not in blocks:
         near = [p for p in blocks if p.split(".")[-1] == path.split(".")[-1]] or list(blocks)[:8]
-        raise ExportError(f"{scenario.file}: no block {path!r}; blocks are e.g. {', '.join(near)}")
+        subs = [n for n, e in scenario.diagram.elements.items() if not hasattr(e, "kernel")]
+        also = f"; subsystems: {', '.join(subs)}" if subs else ""
+        raise ExportError(f"{scenario.file}: no block {path!r} (nor a subsystem); blocks are e.g. {', '.join(near)}{also}; "
+                          "'.' is the whole scenario")
     block = blocks[path]
     where = _describe(block, path)
     kernel = exportable(block, path)
@@ -129,6 +138,11 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
     if block.n_indicators:
         text += "; its zero-crossing functions are not exported (a kernel status fails the call instead)"
     source = model_c(table, layout, native.entries, kernel.fused, name, token, text, path, block)
+    return _link(out, fmi, kind, name, source, native, table, where)
+
+
+def _link(out: Path, fmi: int, kind: str, name: str, source: str, native: Any, table: Any, where: str) -> Path:
+    """Compile ``model.c`` with the FMI wrappers and the kernel object, and zip the FMU at ``out``."""
     cc = fb.find_compiler()
     plat, ext = fb._platform_dir(fmi)
     with tempfile.TemporaryDirectory(prefix="quadform-export-") as tmp:
@@ -167,6 +181,41 @@ def export_block(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: flo
     return out
 
 
+def export_composite(scenario: Any, path: str, out: Path, fmi: int = 2, cs_step: float | None = None,
+                     kind: str = "both") -> Path:
+    """Export subsystem ``path`` (``.``: the whole scenario) as one FMU: its inner kernels in evaluation
+    order (``composite.py``), its declared inputs and outputs (the whole scenario: every block output)."""
+    what = "the whole scenario" if path == WHOLE else f"subsystem {path!r}"
+
+    def check(block: Any, inner: str) -> Any:
+        try:
+            return exportable(block, inner)
+        except ExportError as e:
+            raise ExportError(f"cannot export {what}: {e}") from None
+
+    pl = plan(scenario, path, check)
+    where = f"{what} ({pl.block.type_name})"
+    layout = params_layout(pl.kernel.params, where)
+    x0, u0 = initial_point(scenario, pl)
+    step = float(cs_step if cs_step is not None else scenario.options.dt)
+    table = build_table(pl.block, layout, x0, u0, step)
+    for v in table.vars:  # the parameters by their inner paths (ctrl.k1_bar), with the inner Param's unit and doc
+        if v.causality == "parameter" and v.name in pl.param_names:
+            v.name, unit, doc = pl.param_names[v.name]
+            v.unit, v.description = fmi_unit(unit), doc or v.description
+    table.groups = [(table.vars[first].name if not shape else g, first, shape) for g, first, shape in table.groups]
+    native = compile_kernel(pl.ident, pl.kernel, layout, where)
+    name = identifier(out.stem)
+    token = _token(native.object_code, repr([(v.name, v.start) for v in table.vars]).encode(), str(fmi).encode())
+    text = (f"{what} of scenario {scenario.name} ({len(pl.members)} blocks: {', '.join(p for p, _ in pl.members)}), "
+            "exported by quadform fmu export (native code, no Python); Co-Simulation: RK4 with steps of at most cs_step")
+    if pl.block.n_indicators:
+        text += "; zero-crossing functions of inner blocks are not exported (a kernel status fails the call instead)"
+    source = failure_messages(model_c(table, layout, native.entries, True, name, token, text, path, pl.ident),
+                              pl.members, what)
+    return _link(out, fmi, kind, name, source, native, table, where)
+
+
 def port_map(block: Any, fmi: int = 2) -> dict:
     """The ``port_map`` of an ``fmu`` block that runs the FMI ``fmi`` export of ``block`` with the
     block's own ports (FMI 3: each port is one variable, an array for a vector port)."""
@@ -187,4 +236,4 @@ def undefined_symbols(library: Path) -> list[str]:
     return [ln.split()[-1] for ln in proc.stdout.splitlines() if ln.strip()]
 
 
-__all__ = ["ExportError", "export_block", "exportable", "port_map", "undefined_symbols"]
+__all__ = ["ExportError", "export_block", "export_composite", "exportable", "port_map", "undefined_symbols"]
