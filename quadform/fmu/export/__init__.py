@@ -34,7 +34,7 @@ import numpy as np
 from ...errors import QuadformError
 from .. import build as fb
 from .cmodel import build_table, fmi_unit, identifier, model_c
-from .composite import WHOLE, failure_messages, find_diagram, initial_point, plan
+from .composite import WHOLE, failure_messages, find_diagram, initial_point, initialized, plan
 from .md3 import description3
 from .native import compile_kernel, params_layout
 
@@ -73,21 +73,10 @@ def exportable(block: Any, path: str) -> Any:
 
 def _initial_point(sc: Any, path: str) -> tuple[np.ndarray, list[np.ndarray]]:
     """The block's state and inputs after the scenario's initialisation at t0."""
-    sim = sc.simulator()
-    blocks = [b for _, b in sc.built.blocks]
-    started = []
-    try:
-        for b in blocks:
-            b.start(sc.options.t_start)
-            started.append(b)
-        X = sim.X0.copy()
-        sim.initialize(X)
-        slot = next(s for s in sim.slots if s.path == path)
-        x0 = np.array(X[slot.xs], dtype=float) if slot.kind == "continuous" else np.zeros(0)
-        return x0, [np.array(u, dtype=float) for u in slot.u]
-    finally:
-        for b in reversed(started):
-            b.stop()
+    sim, X = initialized(sc)
+    slot = next(s for s in sim.slots if s.path == path)
+    x0 = np.array(X[slot.xs], dtype=float) if slot.kind == "continuous" else np.zeros(0)
+    return x0, [np.array(u, dtype=float) for u in slot.u]
 
 
 def _token(*parts: bytes) -> str:

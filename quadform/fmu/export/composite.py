@@ -311,22 +311,27 @@ def _source(drivers, members, kernels, offs, xs, ext_in, pmap, iw, n, scratch, i
     return source, ns
 
 
-def initial_point(scenario: Any, pl: Plan) -> tuple[np.ndarray, list[np.ndarray]]:
-    """The inner states (concatenated) and the composite's inputs after the scenario's initialisation at t0."""
+def initialized(scenario: Any) -> tuple[Any, np.ndarray]:
+    """The scenario's simulator and its state after the initialisation at t0 (every block started
+    for it, and stopped after; the signal buffer ``sim.S`` keeps the values of that evaluation)."""
     sim = scenario.simulator()
-    blocks = [b for _, b in scenario.built.blocks]
     started = []
     try:
-        for b in blocks:
+        for _, b in scenario.built.blocks:
             b.start(scenario.options.t_start)
             started.append(b)
         X = sim.X0.copy()
         sim.initialize(X)
-        slots = {s.path: s for s in sim.slots}
-        x0 = np.concatenate([np.array(X[slots[p].xs], dtype=float) for p, _ in pl.members] + [np.zeros(0)])
-        sig = {s.path: s.slice for s in sim.signals}
-        u0 = [np.array(sim.S[sig[pl.inputs[q.name]]], dtype=float) for q in pl.block.inputs]
-        return x0, u0
+        return sim, X
     finally:
         for b in reversed(started):
             b.stop()
+
+
+def initial_point(scenario: Any, pl: Plan) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The inner states (concatenated) and the composite's inputs after the scenario's initialisation at t0."""
+    sim, X = initialized(scenario)
+    slots = {s.path: s for s in sim.slots}
+    x0 = np.concatenate([np.array(X[slots[p].xs], dtype=float) for p, _ in pl.members] + [np.zeros(0)])
+    sig = {s.path: s.slice for s in sim.signals}
+    return x0, [np.array(sim.S[sig[pl.inputs[q.name]]], dtype=float) for q in pl.block.inputs]
