@@ -12,7 +12,7 @@ DESCRIPTION = ("SSP 1.0 (System Structure and Parameterization): 'import' writes
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    sub = p.add_subparsers(dest="ssp_command", metavar="{import,export}", required=True)
+    sub = p.add_subparsers(dest="ssp_command", metavar="{import,export,from-scenario}", required=True)
     i = sub.add_parser("import", help="write a scenario from an .ssp archive",
                        description="Write the scenario of SYSTEM.ssp to -o; the archive's FMUs go to the folder "
                                    "<OUT stem>_fmus/ beside it.")
@@ -27,6 +27,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     e.add_argument("-o", "--out", required=True, metavar="SYSTEM.ssp")
     e.add_argument("--set", action="append", metavar="K=V", help="override a value (repeatable)")
     e.set_defaults(ssp_run=_export)
+    f = sub.add_parser("from-scenario", help="export every block of a scenario as an FMU, and the scenario of those FMUs",
+                       description="Run 'quadform fmu export' on every block of SCENARIO (an FMU block is copied) "
+                                   "into DIR and write DIR/<name>_fmus.yaml (--kind cs: <name>_fmus_cs.yaml) wired "
+                                   "like SCENARIO: the input of 'quadform ssp export'.")
+    f.add_argument("scenario", metavar="SCENARIO")
+    f.add_argument("-o", "--out", required=True, metavar="DIR")
+    f.add_argument("--kind", choices=("me", "cs"), default="me", help="the interface the scenario's FMU blocks use (default: me)")
+    f.add_argument("--set", action="append", metavar="K=V", help="override a value (repeatable)")
+    f.set_defaults(ssp_run=_from_scenario)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,4 +56,19 @@ def _export(args: argparse.Namespace) -> int:
     from ..ssp import export_ssp
 
     print(export_ssp(args.scenario, args.out, args.set or ()))
+    return 0
+
+
+def _from_scenario(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..outputs import WriteError
+    from ..scenario import load_scenario
+    from ..ssp.from_scenario import fmu_scenario
+
+    sc = load_scenario(args.scenario, args.set or ())
+    try:
+        print(fmu_scenario(sc, Path(args.out), args.kind))
+    except OSError as e:  # the output folder cannot be made or written
+        raise WriteError(f"cannot write {args.out}: {e.strerror or e}") from None
     return 0

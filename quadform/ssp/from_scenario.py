@@ -10,13 +10,11 @@ scenario sets no ``parameters``. A block that is an FMU already (``paper_iv_a_fm
 is kept: its file copied, its ``port_map`` and ``parameters`` as they were. A block that cannot
 be exported (no kernel, sampled) is an ExportError naming it: nothing is left out silently.
 
-    python -m quadform.ssp.from_scenario SCENARIO -o DIR [--kind me|cs] [--set K=V ...]
+    quadform ssp from-scenario SCENARIO -o DIR [--kind me|cs] [--set K=V ...]
 """
 from __future__ import annotations
 
-import argparse
 import shutil
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -84,30 +82,3 @@ def _plain(v: Any) -> Any:
     if isinstance(v, (list, tuple)):
         return [_plain(x) for x in v]
     return v
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m quadform.ssp.from_scenario SCENARIO -o DIR``."""
-    from ..errors import QuadformError
-    from ..scenario import load_scenario
-
-    p = argparse.ArgumentParser(prog="python -m quadform.ssp.from_scenario", description=__doc__.split("\n\n")[0])
-    p.add_argument("scenario")
-    p.add_argument("-o", "--out", required=True, type=Path, metavar="DIR")
-    p.add_argument("--kind", choices=("me", "cs"), default="me")
-    p.add_argument("--set", action="append", default=[], metavar="K=V")
-    args = p.parse_args(argv)
-    try:
-        sc = load_scenario(args.scenario, args.set)
-        print(fmu_scenario(sc, args.out, args.kind))
-    except QuadformError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return getattr(e, "exit_code", 2)
-    except OSError as e:  # the output folder cannot be made or written
-        print(f"error: cannot write {args.out}: {e.strerror or e}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

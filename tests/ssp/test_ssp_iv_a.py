@@ -1,6 +1,6 @@
 """Section IV-A as an SSP of native FMUs (issue 15): every block exported, run by quadform and fmpy.
 
-``python -m quadform.ssp.from_scenario`` exports each block of IV-A (``fmu export``) and writes
+``quadform ssp from-scenario`` exports each block of IV-A (``fmu export``) and writes
 the all-FMU scenario, ``quadform ssp export`` the archive. To keep the exports to seven (leader,
 sensor, controller, saturation, plant, two disturbances; about 20 s) and the runs short, the
 scenario is ``data/iv_a_one.yaml``: IV-A without f2, 3 s (f2 is the same blocks with other
@@ -50,8 +50,8 @@ BLOCKS = {"leader", "f1_plant", "f1_sensor", "f1_ctrl", "f1_sat", "f1_d", "f1_ta
 
 
 def tool(scenario, out, env: dict | None = None) -> subprocess.CompletedProcess:
-    """``python -m quadform.ssp.from_scenario SCENARIO -o OUT`` in a subprocess."""
-    return subprocess.run([sys.executable, "-m", "quadform.ssp.from_scenario", str(scenario), "-o", str(out)],
+    """``quadform ssp from-scenario SCENARIO -o OUT`` in a subprocess."""
+    return subprocess.run([sys.executable, "-m", "quadform.cli", "ssp", "from-scenario", str(scenario), "-o", str(out)],
                           capture_output=True, text=True, timeout=900, cwd=ROOT, env={**os.environ, **(env or {})})
 
 
