@@ -132,8 +132,11 @@ def leader_track(scenario: Any, entry: dict, result: Any = None) -> tuple[np.nda
 def forced(scenario: Any, entry: dict, tilt_max_deg: float = 90.0,
            track: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[float, float, float]:
     """``reach_margins`` of follower ``entry`` of a loaded scenario, over [t_start, t_stop]
-    (``track``: ``leader_track``, computed here if not given)."""
+    (``track``: ``leader_track``, computed here if not given); NaN for a plant without the
+    paper's parameters p0, v0, m, g (an FMU): the bound is not evaluated, never "forced"."""
     plant = _block(scenario, entry["plant"])
+    if not {"p0", "v0", "m", "g"} <= set(plant.p._fields):  # e.g. an FMU airframe: its constants are not known here
+        return math.nan, math.nan, math.nan
     sat = _block(scenario, entry.get("saturation"))
     t, pl = track if track is not None else leader_track(scenario, entry)
     F_max = float(sat.p.F_max) if sat is not None else math.inf
@@ -164,8 +167,9 @@ def follower_safety(result: Any, entry: dict, scenario: Any, t_violation: float 
     track = leader_track(scenario, entry, result)
     fm, tf, cm = forced(scenario, entry, track=track)
     fm60, _, _ = forced(scenario, entry, tilt_max_deg=60.0, track=track)
-    out.update(forced_margin=fm, t_forced=tf if fm > 0 else None, collision_forced_margin=cm,
-               forced_margin_tilt60=fm60, flag_forced=bool(fm > 0 or cm > 0))
+    out.update(forced_margin=None if math.isnan(fm) else fm, t_forced=tf if fm > 0 else None,
+               collision_forced_margin=None if math.isnan(cm) else cm,
+               forced_margin_tilt60=None if math.isnan(fm60) else fm60, flag_forced=bool(fm > 0 or cm > 0))
     sat = _block(scenario, entry.get("saturation"))
     ctrl = entry.get("controller")
     F = _sig(result, f"{ctrl}.F") if ctrl else None
