@@ -87,6 +87,7 @@ import numpy as np
 from .block import Block, CoSimBlock
 from .diagram import BuiltDiagram
 from .errors import SimulationError, Terminated
+from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
 from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
 from .result import SignalInfo
@@ -94,6 +95,14 @@ from .sampled import SampledBlock
 
 #: simulation time run per call of the compiled function (sinks get rows between calls)
 CHUNK_SECONDS = 0.5
+#: hand a chunk's logged rows to the sinks in a thread while the next chunk runs (quadform.handover)
+OVERLAP_SINKS = True
+
+
+def _nothing() -> None:
+    pass
+
+
 #: status of the chunk (info[0]): an event at grid point info[1] (``quadform.events``)
 EVENT = -3
 #: status of a Python call from the loop (``PyCalls``) whose method raised (kept in ``PyCalls.error``)
@@ -837,6 +846,18 @@ class CompiledRun:
         self.fn(*self._args(k0, k1, n))
 
     def run(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
+        # a chunk's rows go to the sinks in a thread while the next chunk runs (quadform.handover),
+        # when every sink allows it (Sink.background) and no Python block's calls from the loop
+        # would contend with that thread for the GIL
+        background = bool(sinks) and all(getattr(s, "background", False) for s in sinks)
+        hand = Handover(sinks) if OVERLAP_SINKS and background and not self.py.calls else None
+        try:
+            self._run(sinks, progress, hand)
+        finally:
+            if hand is not None:
+                hand.close()
+
+    def _run(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None, hand: Handover | None) -> None:
         sim, opt = self.sim, self.sim.opt
         h, n = opt.dt, opt.n_steps
         X, LOG, LOGT, info = self.X, self.LOG, self.LOGT, self.info
@@ -844,6 +865,7 @@ class CompiledRun:
         sim.initialize(X)  # Block.initialize in Python (once), exactly as the Python path
         k, n_end = 0, n  # n_end: the last grid point (lowered by a termination request)
         events, ev = self.events, self.ev
+        drain = hand.drain if hand is not None else _nothing
         while k <= n_end:
             k1 = min(n_end + 1, k + self.steps)
             info[:] = 0
@@ -854,32 +876,39 @@ class CompiledRun:
                 if self.py.error is not None and not isinstance(self.py.error[3], Exception):
                     raise self.py.failure(sim)  # a KeyboardInterrupt during a Python call
             except KeyboardInterrupt:
-                self._deliver(sinks, LOG, LOGT, int(info[4]))
+                drain()
+                deliver(sinks, LOG, LOGT, int(info[4]))
                 sim.time = opt.t_start + k * h
                 raise
             ev[1] = 0
             nrow = int(info[4])
+            if info[0] != 0:  # not a plain end of the chunk: the sinks are up to date first
+                drain()
             if info[0] == EVENT and events is not None:  # an event at grid point info[1]: quadform.events
-                self._deliver(sinks, LOG, LOGT, nrow)
+                deliver(sinks, LOG, LOGT, nrow)
                 k = int(info[1])
                 sim.time = t = opt.t_start + k * h
                 events.at_grid(k, t, X, resume=None if info[6] == 1 else int(info[7]))
                 ev[1] = 1  # the checks of grid point k are done
                 continue
             if info[0] == TERMINATE:  # step info[1] is done; a block asked to end the run
-                self._deliver(sinks, LOG, LOGT, nrow)
+                deliver(sinks, LOG, LOGT, nrow)
                 k, n_end = self._terminated(int(info[1]), int(info[3]), n_end)
                 continue
             if info[0] != 0:
                 err, drop = self._failure(info, X, LOGT, nrow)
-                self._deliver(sinks, LOG, LOGT, nrow - drop)
+                deliver(sinks, LOG, LOGT, nrow - drop)
                 raise err
-            self._deliver(sinks, LOG, LOGT, nrow)
+            if hand is not None:
+                hand.submit(LOG, LOGT, nrow)
+            else:
+                deliver(sinks, LOG, LOGT, nrow)
             k = k1
             t_done = opt.t_start + min(k1 - 1, n_end) * h  # the step that started at t_done is done (as in Python)
             sim.time = t_done
             if progress is not None:
                 progress(t_done)
+        drain()
         sim.X_final = X
         if sim.terminating is not None:
             raise sim.terminating
@@ -904,13 +933,6 @@ class CompiledRun:
             sim.X_final = self.X
             raise sim.terminating  # type: ignore[misc]
         return k + 1, min(n_end, j)
-
-    @staticmethod
-    def _deliver(sinks: Sequence[Sink], LOG: np.ndarray, LOGT: np.ndarray, nrow: int) -> None:
-        for i in range(nrow):
-            t, row = float(LOGT[i]), LOG[i]
-            for s in sinks:
-                s.write(t, row)
 
     def _failure(self, info: np.ndarray, X: np.ndarray, LOGT: np.ndarray, nrow: int) -> tuple[SimulationError, int]:
         """The SimulationError of a failed chunk and how many logged rows to drop (see module docstring)."""

@@ -312,7 +312,14 @@ RK4 = Tableau(
 
 # -- what an integrator drives ---------------------------------------------------------------
 class Sink(Protocol):
-    """Receives the run: layout once, the signal buffer at every log time, then the end."""
+    """Receives the run: layout once, the signal buffer at every log time, then the end.
+
+    A sink whose class sets ``background = True`` may get its rows from a delivery thread while
+    the compiled loop runs on (``quadform.handover``: one row at a time, in order, never two
+    threads at once); a run overlaps only when every one of its sinks allows it. A sink that
+    blocks (paces to the wall clock, waits for a peer) leaves it unset: a SIGINT then
+    interrupts it on the main thread.
+    """
 
     def open(self, signals: Sequence[Any], meta: dict[str, Any]) -> None: ...
     def write(self, t: float, values: np.ndarray) -> None: ...

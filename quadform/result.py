@@ -29,6 +29,8 @@ class SignalInfo:
 class Recorder:
     """The in-memory sink: keeps every logged buffer row."""
 
+    background = True  # its rows may come from the delivery thread (quadform.integrators.Sink)
+
     def open(self, signals: Sequence[SignalInfo], meta: dict[str, Any]) -> None:
         self.signals = list(signals)
         self.times: list[float] = []

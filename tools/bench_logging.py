@@ -37,7 +37,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from quadform import Block, Diagram, Param, Simulator, SolverOptions  # noqa: E402
+from quadform import Block, Diagram, Param, Simulator, SolverOptions, compiled  # noqa: E402
 from quadform.mcaplog import McapSink  # noqa: E402
 from quadform.stdblocks import Constant  # noqa: E402
 from quadform_blocks.plant import QuadrotorPlant  # noqa: E402
@@ -218,22 +218,33 @@ def iv_a(repeat: int, tmp: str) -> None:
 
     sc = quadform.load_scenario(IV_A)
     path = os.path.join(tmp, "iv_a.mcap")
-    variants = {"compression=lz4": {"compression": "lz4"}, "compression=None": {"compression": None}}
+    variants = {"compression=lz4": {"compression": "lz4"}, "compression=None": {"compression": None},
+                "rows on the main thread": {}}
     quadform.run(sc)
     quadform.run(sc, out=path)  # warm: compiled kernels, imports, first file
     without, with_log = [], []
+    cpu = {"without": [], "with": [], "rows on the main thread": []}
     other: dict[str, list[float]] = {k: [] for k in variants}
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         res = quadform.run(sc)
         without.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        cpu["without"].append(time.process_time() - c0)
+        c0, t0 = time.process_time(), time.perf_counter()
         quadform.run(sc, out=path)
         with_log.append(time.perf_counter() - t0)
+        cpu["with"].append(time.process_time() - c0)
         for label, kw in variants.items():
-            t0 = time.perf_counter()
-            quadform.run(sc, sinks=[McapSink(os.path.join(tmp, f"{label}.mcap"), ports=sc.log_ports, **kw)])
-            other[label].append(time.perf_counter() - t0)
+            overlap = compiled.OVERLAP_SINKS
+            compiled.OVERLAP_SINKS = label != "rows on the main thread"
+            try:
+                c0, t0 = time.process_time(), time.perf_counter()
+                quadform.run(sc, sinks=[McapSink(os.path.join(tmp, f"{label}.mcap"), ports=sc.log_ports, **kw)])
+                other[label].append(time.perf_counter() - t0)
+                if label in cpu:
+                    cpu[label].append(time.process_time() - c0)
+            finally:
+                compiled.OVERLAP_SINKS = overlap
     counts = _message_counts(path)
     rows = res.t.size
     scene = sum(n for t, n in counts.items() if t == "/tf" or t.startswith("/scene/"))
@@ -251,7 +262,10 @@ def iv_a(repeat: int, tmp: str) -> None:
         print(f"  same, {label:<20}  {c:8.1f} ms  [{1e3 * min(xs):.1f}]   logging {c - a:.1f} ms, file {size / 1e6:.2f} MB")
     print(f"  messages: {total} = {len(per_row)} per row ({', '.join(per_row[:3])}, ...) x {rows} rows + {scene} scene; "
           f"{len(counts)} topics")
-    print("  time in the sink (medians of 5 instrumented runs): " + ", ".join(
+    ca, cb, cm = (_median_ms(cpu[k]) for k in ("without", "with", "rows on the main thread"))
+    print(f"  CPU time (both threads): without the log {ca:.1f} ms, with it {cb:.1f} ms (the log {cb - ca:.1f} ms of CPU, "
+          f"{100 * (cb - ca) / cb:.1f} %), rows on the main thread {cm:.1f} ms")
+    print("  time in the sink (medians of 5 instrumented runs, rows on the main thread): " + ", ".join(
         f"{k} {v:.1f} ms" for k, v in split.items()), flush=True)
 
 

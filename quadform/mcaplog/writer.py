@@ -50,7 +50,12 @@ class McapSink:
     ``quadform.scene``, ``[]`` for none. A logged row is one message per block with logged
     ports (``/<block>``) and per topic of the decorations, plus the scene at its own rates.
     (``raw_groups`` is gone: every block's one message holds its exact values.)
+
+    Its rows may come from the compiled loop's delivery thread (``background``, see
+    ``quadform.handover``): encoding and writing then overlap the next chunk's computation.
     """
+
+    background = True
 
     def __init__(
         self,
