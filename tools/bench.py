@@ -1,10 +1,12 @@
 """Speed of quadform's engines (issue 6): every figure as a table, medians over repeats.
 
     python tools/bench.py [--repeats 5] [--python-repeats 1] [--quick] [--skip-peers] [--skip-fmu]
+                          [--skip-mixed] [--skip-sweeps]
 
 1. Section IV-A (leader + 2 followers, proposed controller, 20 s at 1 ms, logged at 100 Hz,
    summary computed): compiled path cold (a fresh process with an empty cache: numba compiles),
-   first run of a fresh process with the disk cache warm, warm runs; the Python path.
+   first run of a fresh process with the disk cache warm, warm runs; the Python path; with the
+   MCAP log (wall time, its share, the same with the rows on the main thread, CPU time).
 2. The proposed controller: one evaluation of its kernel inside a compiled loop, and in Python.
 3. Scale: N followers (plant + PD controller + saturation + disturbances, batched blocks) of one
    leader for 10 s at 1 ms: microseconds per follower-step.
@@ -20,6 +22,10 @@
 5. The FMU plant: Section IV-A with the exported airframe FMU (Model Exchange, compiled path:
    FMI calls by address from the generated loop) against the native plant, warm runs of the two
    interleaved; the FMU's Python path (fmpy) for reference.
+6. Mixed diagram: IV-A with one controller as a Python-only block (``tools/bench_mixed.py``),
+   split into the compiled run, that block's own Python methods and the rest.
+7. Sweeps: a case of three shipped Monte Carlo files (draw + ``run_case``) against the same run
+   warm in the process, and cases per second per core (``tools/bench_sweep.py``).
 
 BLAS is held to one thread (``OPENBLAS_NUM_THREADS=1``, set before numpy loads): the figures
 are for one core, and a 3x3 product gains nothing from a second thread that spins.
@@ -126,11 +132,82 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
         py = median_time(lambda: quadform.run(scp), py_repeats)
         note = ""
     row("Python path", f"{py:.2f} s", f"{note} compiled is {py / warm:.0f}x faster")
+    bench_log_share(sc, warm, repeats)
+
+
+def bench_log_share(sc: Any, warm: float, repeats: int) -> None:
+    """IV-A with the MCAP log (all ports, 3D scene): wall time with the rows delivered in the
+    thread that overlaps the next chunk (the default, ``quadform.handover``) and on the main
+    thread, and the CPU time of both threads (what a machine with no free core pays)."""
+    from quadform import compiled
+
+    def cpu_and_wall(fn: Callable[[], Any]) -> tuple[float, float]:
+        c, w = [], []
+        for _ in range(repeats):
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn()
+            w.append(time.perf_counter() - t0)
+            c.append(time.process_time() - c0)
+        return statistics.median(c), statistics.median(w)
+
+    cpu_plain, _ = cpu_and_wall(lambda: quadform.run(sc))
     with tempfile.TemporaryDirectory() as d:
-        scm = quadform.load_scenario(IV_A)
-        quadform.run(scm, out=Path(d) / "w.mcap")
-        t_mcap = median_time(lambda: quadform.run(scm, out=Path(d) / "a.mcap"), repeats)
-    row("compiled, warm, with the MCAP log", f"{t_mcap * 1e3:.0f} ms", "foxglove MCAP sink, all ports, scene")
+        quadform.run(sc, out=Path(d) / "w.mcap")
+        cpu_log, t_mcap = cpu_and_wall(lambda: quadform.run(sc, out=Path(d) / "a.mcap"))
+        compiled.OVERLAP_SINKS = False
+        try:
+            _, t_main = cpu_and_wall(lambda: quadform.run(sc, out=Path(d) / "m.mcap"))
+        finally:
+            compiled.OVERLAP_SINKS = True
+    share = (t_mcap - warm) / t_mcap
+    row("compiled, warm, with the MCAP log", f"{t_mcap * 1e3:.0f} ms",
+        f"all ports, 3D scene; the log's share of the wall time {100 * share:.0f} % (target <= 15 %)")
+    row("  the same, rows to the log on the main thread", f"{t_main * 1e3:.0f} ms",
+        f"share {100 * (t_main - warm) / t_main:.0f} % (no overlap with the next chunk)")
+    row("  CPU time (both threads) without / with the log", f"{cpu_plain * 1e3:.0f} / {cpu_log * 1e3:.0f} ms",
+        f"the log's CPU share {100 * (cpu_log - cpu_plain) / cpu_log:.0f} % (what a machine with no free core pays)")
+
+
+# -- mixed diagrams, sweeps ------------------------------------------------------------------
+def _tool(name: str) -> Any:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def bench_mixed(repeats: int) -> None:
+    """IV-A with f1.ctrl as a Python-only block called from the compiled loop (tools/bench_mixed.py)."""
+    mx = _tool("bench_mixed")
+    print(f"\n## Mixed diagram: Section IV-A with {mx.WHICH} Python-only (its methods called from the compiled loop)")
+    py_cls = mx.python_only_controller()
+    quadform.run(mx.scenario(0.01, "auto"))  # both diagrams loaded (or compiled) first
+    quadform.run(mx.scenario(0.01, "auto", py_cls))
+    t_comp, _ = mx.timed(20.0, "auto", None, repeats)
+    t_mixed, _ = mx.timed(20.0, "auto", py_cls, max(1, repeats // 2))
+    timed_cls, stats = mx.instrumented(py_cls)
+    mx.timed(20.0, "auto", timed_cls, 1)
+    own = sum(v[1] for v in stats.values())
+    calls = int(sum(v[0] for v in stats.values()))
+    row("IV-A mixed (f1.ctrl as Python calls)", f"{t_mixed:.2f} s",
+        f"= compiled {t_comp:.2f} s + the block's own methods {own:.2f} s ({calls} calls) "
+        f"+ the rest {t_mixed - t_comp - own:.2f} s")
+
+
+SWEEP_FILES = ("montecarlo_safety.yaml", "montecarlo_safety_rbsmc.yaml", "montecarlo_fair_interior.yaml")
+
+
+def bench_sweeps(cases: int) -> None:
+    """A sweep case (draw + run_case) against the same run warm in the process (tools/bench_sweep.py)."""
+    sw = _tool("bench_sweep")
+    print(f"\n## Sweeps: a case against the same run warm, medians of {cases} cases after a warm-up case")
+    for name in SWEEP_FILES:
+        ref, case, ratio = sw.bench_file(ROOT / "scenarios" / name, cases)
+        row(f"sweep case, {name}", f"{case * 1e3:.0f} ms",
+            f"{ratio:.2f}x the run warm ({ref * 1e3:.0f} ms; target <= 1.3x); {1 / case:.1f} cases/s per core")
 
 
 # -- 2. proposed controller ------------------------------------------------------------------
@@ -385,6 +462,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="Python path of IV-A on 2 s (x10), N up to 100")
     ap.add_argument("--skip-peers", action="store_true")
     ap.add_argument("--skip-fmu", action="store_true")
+    ap.add_argument("--skip-mixed", action="store_true", help="skip the mixed diagram (about 10 s a run)")
+    ap.add_argument("--skip-sweeps", action="store_true")
     args = ap.parse_args()
     print(f"# quadform benchmark - {machine()}")
     print(f"# medians over {args.repeats} repeats (Python-path runs: {args.python_repeats}); cache: {quadform.compiled.cache_dir()}")
@@ -395,6 +474,10 @@ def main() -> None:
         bench_peers(args.repeats)
     if not args.skip_fmu:
         bench_fmu(args.repeats, args.python_repeats)
+    if not args.skip_mixed:
+        bench_mixed(args.repeats)
+    if not args.skip_sweeps:
+        bench_sweeps(args.repeats)
     print("\n| figure | value | note |\n|---|---:|---|")
     for what, value, note in rows:
         print(f"| {what} | {value} | {note} |")
