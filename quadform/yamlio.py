@@ -127,6 +127,16 @@ def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LList:
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
+#: the same loader on libyaml's parser (``yaml.CSafeLoader``), where PyYAML has it: the Python
+#: parser and composer take ~5 ms per scenario file, libyaml a tenth of that. Resolvers and
+#: constructors are ``_Loader``'s (Python), so the values, their types and their origins are the
+#: same; a document libyaml rejects is parsed again by ``_Loader``, whose error is the one given.
+_CLoader: type | None = None
+if getattr(yaml, "__with_libyaml__", False):
+    class _CLoader(yaml.CSafeLoader):  # type: ignore[no-redef, misc]
+        yaml_implicit_resolvers = _Loader.yaml_implicit_resolvers
+        yaml_constructors = _Loader.yaml_constructors
+
 
 #: bounds of one YAML document: its size in characters, and the number of nodes it has once
 #: every alias is expanded (an "alias bomb" of 800 bytes expands to billions). The largest
@@ -140,15 +150,13 @@ def load_yaml(text: str, file: str) -> Any:
     """Parse YAML text; syntax errors and oversize documents become a located ScenarioError."""
     if len(text) > MAX_DOCUMENT_CHARS:
         raise ScenarioError(f"document too large: {len(text):,} characters (at most {MAX_DOCUMENT_CHARS:,})", file)
-    loader = None
+    if _CLoader is not None:
+        try:
+            return _parse(_CLoader, text, file)
+        except Exception:  # noqa: BLE001 - the Python parser says what is wrong, as it always has
+            pass
     try:
-        loader = _Loader(text)
-        loader.name = file
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        _check_expanded_size(node, file)
-        return loader.construct_document(node)
+        return _parse(_Loader, text, file)
     except ScenarioError:
         raise
     except yaml.MarkedYAMLError as e:
@@ -159,9 +167,19 @@ def load_yaml(text: str, file: str) -> Any:
         raise ScenarioError(f"invalid YAML: {' '.join(str(e).split())}", file) from None
     except RecursionError:
         raise ScenarioError("invalid YAML: nesting too deep", file) from None
+
+
+def _parse(loader_class: type, text: str, file: str) -> Any:
+    loader = loader_class(text)
+    try:
+        loader.name = file
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_expanded_size(node, file)
+        return loader.construct_document(node)
     finally:
-        if loader is not None:
-            loader.dispose()
+        loader.dispose()
 
 
 def _check_expanded_size(root: yaml.Node, file: str) -> None:
