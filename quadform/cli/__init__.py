@@ -79,10 +79,27 @@ def _version() -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``quadform`` with ``argv`` (default: the command line); returns the exit code."""
+    if argv is None:  # the command line: this process is ours to set up
+        before_start()
     code = _main(argv)
     if argv is None:  # the command line: the process ends now
         _before_exit()
     return code
+
+
+def before_start() -> None:
+    """Set up the process of the command line before numpy (and its OpenBLAS) is loaded.
+
+    OpenBLAS starts its worker threads when it is loaded, and a worker that has nothing to do
+    spins for 2^28 cycles (``OPENBLAS_THREAD_TIMEOUT``, default 28) before it sleeps: numpy's
+    OpenBLAS and then scipy's (numba's BLAS) burn ~0.13 s of CPU time that way in a
+    ``quadform run`` of 0.6 s, on the other core. With a timeout of 2^4 cycles a worker sleeps at
+    once and is woken when there is work: the same threads and the same results, only idle
+    workers that do not spin. A value already in the environment is kept.
+    """
+    import os
+
+    os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
 
 
 def _before_exit() -> None:
