@@ -1,0 +1,46 @@
+"""The scenario YAML reader: libyaml's parser gives what the Python parser gives."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from quadform import yamlio
+from quadform.errors import ScenarioError
+
+ROOT = Path(__file__).resolve().parents[2]
+FILES = sorted([*ROOT.glob("scenarios/*.yaml"), *ROOT.glob("tests/data/**/*.yaml")])
+
+
+def _shape(x: Any) -> Any:
+    """Values with their types and the line origins the loader records (for error messages)."""
+    if isinstance(x, dict):
+        return ("map", getattr(x, "line", None), dict(getattr(x, "key_lines", {})),
+                [(k, _shape(v)) for k, v in x.items()])
+    if isinstance(x, list):
+        return ("seq", getattr(x, "line", None), list(getattr(x, "item_lines", [])), [_shape(v) for v in x])
+    return (type(x).__name__, x)
+
+
+def _read(loader: type, path: Path) -> Any:
+    try:
+        return _shape(yamlio._parse(loader, path.read_text(), str(path)))
+    except Exception:  # noqa: BLE001 - a rejected document: both parsers must reject it
+        return ("rejected",)
+
+
+@pytest.mark.skipif(yamlio._CLoader is None, reason="PyYAML without libyaml")
+def test_libyaml_and_the_python_parser_agree_on_every_shipped_and_test_file():
+    assert len(FILES) > 50
+    for path in FILES:
+        assert _read(yamlio._CLoader, path) == _read(yamlio._Loader, path), path
+
+
+def test_a_syntax_error_names_the_file_and_line_whichever_parser_reads_first(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("blocks:\n  a: {type: x\n  b: 1\n")
+    with pytest.raises(ScenarioError) as e:
+        yamlio.load_yaml(bad.read_text(), str(bad))
+    assert "bad.yaml" in str(e.value) and "invalid YAML" in str(e.value)
+    assert e.value.line is not None
