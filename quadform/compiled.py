@@ -93,8 +93,11 @@ from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
 from .result import SignalInfo
 from .sampled import SampledBlock
 
-#: simulation time run per call of the compiled function (sinks get rows between calls)
-CHUNK_SECONDS = 0.5
+#: simulation time run per call of the compiled function (sinks get rows between calls). The
+#: results and the log's bytes do not depend on it; 2 s (Section IV-A: ~16 ms of computing, 200
+#: logged rows) leaves the delivery thread a chunk long enough to hide a chunk's rows behind,
+#: and 10 hand-overs a run instead of 40 (each costs the driver a GIL hand-back).
+CHUNK_SECONDS = 2.0
 #: hand a chunk's logged rows to the sinks in a thread while the next chunk runs (quadform.handover)
 OVERLAP_SINKS = True
 

@@ -34,38 +34,66 @@ def deliver(sinks: Sequence[Sink], LOG: np.ndarray, LOGT: np.ndarray, nrow: int)
 
 
 class Handover:
-    """One delivery thread at a time for the rows of the chunks of one run."""
+    """One delivery at a time for the rows of the chunks of one run, in one thread.
+
+    The thread is started by the first ``submit`` and lives until ``close``: starting a thread
+    per chunk cost ~0.6 ms of the driver's time each (``Thread.start`` waits for the new thread
+    to take the GIL), a sixth of a Section IV-A chunk.
+    """
 
     def __init__(self, sinks: Sequence[Sink]) -> None:
         self.sinks = list(sinks)
+        self._cv = threading.Condition()
+        self._job: tuple[np.ndarray, np.ndarray] | None = None  # rows waiting or being delivered
+        self._closed = False
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
 
-    def _deliver(self, LOG: np.ndarray, LOGT: np.ndarray) -> None:
-        try:
-            deliver(self.sinks, LOG, LOGT, LOG.shape[0])
-        except BaseException as e:  # handed to the driver's thread by drain()
-            self._error = e
+    def _loop(self) -> None:
+        cv = self._cv
+        while True:
+            with cv:
+                while self._job is None and not self._closed:
+                    cv.wait()
+                if self._job is None:  # closed, nothing left to deliver
+                    return
+                LOG, LOGT = self._job
+            try:
+                deliver(self.sinks, LOG, LOGT, LOG.shape[0])
+            except BaseException as e:  # handed to the driver's thread by drain()
+                self._error = e
+            with cv:
+                self._job = None
+                cv.notify_all()
 
     def submit(self, LOG: np.ndarray, LOGT: np.ndarray, nrow: int) -> None:
         """Deliver rows 0..nrow-1 (copied now) in the background, after the previous delivery."""
         self.drain()
         if nrow == 0:
             return
-        self._thread = threading.Thread(target=self._deliver, args=(LOG[:nrow].copy(), LOGT[:nrow].copy()),
-                                        name="quadform-sinks", daemon=True)
-        self._thread.start()
+        job = (LOG[:nrow].copy(), LOGT[:nrow].copy())
+        with self._cv:
+            self._job = job
+            self._cv.notify_all()
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._loop, name="quadform-sinks", daemon=True)
+            self._thread.start()
+
+    def _wait(self) -> bool:
+        """Wait until no delivery is in flight; whether a SIGINT came meanwhile (held)."""
+        interrupted = False
+        while True:
+            try:
+                with self._cv:
+                    while self._job is not None:
+                        self._cv.wait()
+                return interrupted
+            except KeyboardInterrupt:  # the sink finishes its rows first
+                interrupted = True
 
     def drain(self) -> None:
         """Wait for the delivery in flight; raise what a sink raised in it, then a held SIGINT."""
-        interrupted = False
-        t = self._thread
-        while t is not None and t.is_alive():
-            try:
-                t.join()
-            except KeyboardInterrupt:  # the sink finishes its rows first
-                interrupted = True
-        self._thread = None
+        interrupted = self._wait()
         err, self._error = self._error, None
         if err is not None:
             raise err
@@ -73,10 +101,13 @@ class Handover:
             raise KeyboardInterrupt
 
     def close(self) -> None:
-        """Wait for the delivery in flight, dropping its error (a safety net on an exit that is
-        already raising); a SIGINT while waiting is raised after the wait."""
+        """Wait for the delivery in flight and end the thread, dropping a delivery's error (a
+        safety net on an exit that is already raising); a SIGINT while waiting is raised after."""
+        interrupted = self._wait()
+        with self._cv:
+            self._closed = True
+            self._cv.notify_all()
         t, self._thread = self._thread, None
-        interrupted = False
         while t is not None and t.is_alive():
             try:
                 t.join()

@@ -135,7 +135,7 @@ class Publisher:
         meta: dict[str, Any],
         *,
         ports: Sequence[str] | None = None,
-        batch_rows: int = 256,
+        batch_rows: int = 64,
         scene_rate: float = 30.0,
         static_rate: float = 1.0,
         scene: bool = True,

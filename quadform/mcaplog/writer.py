@@ -44,7 +44,9 @@ class McapSink:
     ``scenario_name``: the name under which the scenario file is stored (default: the file
     name of ``meta["scenario_file"]``). ``keep_paths``: keep absolute paths found in ``meta``.
     ``scene``: also write ``/tf`` and ``/scene/*`` for Foxglove's 3D panel. ``batch_rows``:
-    rows encoded per numpy pass. ``chunk_size`` (bytes before compression) and ``flush_every``
+    rows encoded per numpy pass (the bytes do not depend on it; 64 keeps one batch's encoding,
+    ~1.7 ms in Section IV-A, shorter than a compiled chunk, behind which the delivery thread
+    hides it: ``quadform.handover``). ``chunk_size`` (bytes before compression) and ``flush_every``
     (s of simulation time) bound what a SIGKILL can lose. ``decorators``: the scene decorators
     (``quadform.plugins.SceneDecorator``) to apply; default every one registered under
     ``quadform.scene``, ``[]`` for none. A logged row is one message per block with logged
@@ -69,7 +71,7 @@ class McapSink:
         decorators: Sequence[Any] | None = None,
         chunk_size: int = 1 << 20,
         flush_every: float | None = 10.0,
-        batch_rows: int = 256,
+        batch_rows: int = 64,
         raw_groups: Any = None,
         compression: str | None = "zstd",
         compression_level: int = 1,

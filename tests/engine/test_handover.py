@@ -143,3 +143,18 @@ def test_sigint_while_the_thread_delivers_finishes_the_file(tmp_path):
     ref = quadform.run("paper_iv_a", [f"time.stop={float(min(res.t[-1], 3.0))!r}"])
     m = min(res.t.size, ref.t.size)
     assert res.t[:m].tobytes() == ref.t[:m].tobytes() and res.data[:m].tobytes() == ref.data[:m].tobytes()
+
+
+def test_the_bytes_do_not_depend_on_the_chunk_length_nor_on_the_encoding_batch(tmp_path, monkeypatch):
+    """CHUNK_SECONDS and McapSink's batch_rows are speed settings only (chosen so that a chunk's
+    delivery hides behind the next chunk): messages go to the file in row order either way."""
+    from quadform.mcaplog.writer import McapSink
+
+    files = []
+    for chunk, batch in ((2.0, 64), (0.13, 7), (5.0, 1000)):
+        monkeypatch.setattr(compiled, "CHUNK_SECONDS", chunk)
+        a, b = tmp_path / f"a_{chunk}.mcap", tmp_path / f"b_{chunk}.mcap"
+        quadform.run("paper_iv_a", SHORT, out=a, sinks=[McapSink(b, batch_rows=batch)])
+        files += [a.read_bytes(), b.read_bytes()]
+    assert len(files[0]) > 100_000
+    assert all(f == files[0] for f in files)
