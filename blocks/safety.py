@@ -118,15 +118,43 @@ def leader_track(scenario: Any, entry: dict, result: Any = None) -> tuple[np.nda
     todo = np.flatnonzero(np.isnan(pl[:, 0]))
     kern = leader.kernel() if todo.size and not leader.inputs else None
     if kern is not None and kern.output is not None and not kern.fused:
-        # the leader's own kernel, called directly (what ``output`` calls, without its wrapper)
-        ys = [np.empty(max(q.size, 1)) for q in leader.outputs]
-        x = np.asarray(leader.x0, dtype=float)
-        for k in todo:
-            if kern.output(t0 + t[k], x, kern.params, *ys) == 0:
-                pl[k] = ys[0][:3]
+        full = _kernel_track(leader, kern, t0, t)
+        pl[todo] = full[todo]
     for k in np.flatnonzero(np.isnan(pl[:, 0])):
         pl[k] = np.asarray(leader.output(t0 + t[k], None, (), leader.p)[0], dtype=float)
     return t, pl
+
+
+#: the leaders' tracks computed by their kernels, by (kernel, parameters, state, grid): a sweep's
+#: cases share the leader, and a run that stops early would otherwise pay ~2000 Python calls of
+#: the kernel per follower in its summary (~13 ms, a third of such a case)
+_TRACKS: dict[tuple, np.ndarray] = {}
+
+
+def _key(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return (v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, (tuple, list)):
+        return tuple(_key(e) for e in v)
+    return (type(v).__name__, repr(v))
+
+
+def _kernel_track(leader: Any, kern: Any, t0: float, t: np.ndarray) -> np.ndarray:
+    """The leader's position at t0 + t from its own kernel, called directly (what ``output``
+    calls, without its wrapper); NaN where the kernel fails. Cached (``_TRACKS``)."""
+    x = np.asarray(leader.x0, dtype=float)
+    key = (kern.output, _key(kern.params), _key(x), t0, t.size, float(t[-1]) if t.size else 0.0)
+    out = _TRACKS.get(key)
+    if out is None:
+        out = np.full((t.size, 3), np.nan)
+        ys = [np.empty(max(q.size, 1)) for q in leader.outputs]
+        for k in range(t.size):
+            if kern.output(t0 + t[k], x, kern.params, *ys) == 0:
+                out[k] = ys[0][:3]
+        if len(_TRACKS) >= 32:
+            _TRACKS.clear()
+        _TRACKS[key] = out
+    return out
 
 
 def forced(scenario: Any, entry: dict, tilt_max_deg: float = 90.0,

@@ -86,8 +86,23 @@ class _ScalarLoader(yaml.SafeLoader):
 _yaml12_booleans(_ScalarLoader)
 
 
+#: ``_ScalarLoader`` on libyaml's parser where PyYAML has it (a sweep case sets ~20 values this
+#: way: the Python parser took ~0.4 ms each); same resolvers and constructors
+_CScalarLoader: type | None = None
+if getattr(yaml, "__with_libyaml__", False):
+    class _CScalarLoader(yaml.CSafeLoader):  # type: ignore[no-redef, misc]
+        yaml_implicit_resolvers = _ScalarLoader.yaml_implicit_resolvers
+        yaml_constructors = _ScalarLoader.yaml_constructors
+
+
 def parse_value(text: str) -> Any:
-    """A value written on the command line, read as YAML (1.2 booleans). Raises yaml.YAMLError."""
+    """A value written on the command line, read as YAML (1.2 booleans). Raises yaml.YAMLError
+    (the Python parser's: a text libyaml rejects is parsed again by it)."""
+    if _CScalarLoader is not None:
+        try:
+            return yaml.load(text, Loader=_CScalarLoader)  # noqa: S506 - a SafeLoader's resolvers and constructors
+        except Exception:  # noqa: BLE001 - the Python parser says what is wrong
+            pass
     return yaml.load(text, Loader=_ScalarLoader)  # noqa: S506 - a SafeLoader subclass
 
 

@@ -54,6 +54,7 @@ sys.path.insert(0, str(ROOT))
 import quadform  # noqa: E402
 
 IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
+IV_B = ROOT / "scenarios" / "paper_iv_b.yaml"
 HOVER = ROOT / "scenarios" / "hover_pd.yaml"
 SWARM = ROOT / "scenarios" / "swarm_pd.yaml"
 FMU = ROOT / "scenarios" / "paper_iv_a_fmu.yaml"
@@ -115,7 +116,10 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
     print("\n## Section IV-A: leader + 2 followers, 20 s at 1 ms, logged every 10 ms, summary")
     with tempfile.TemporaryDirectory() as empty:
         cold = fresh_process(IV_A, empty)
-    row("compiled, cold (new process, empty cache: compiles)", f"{cold:.2f} s", "includes import and numba compilation")
+    row("compiled, cold (new process, empty cache: compiles)", f"{cold:.2f} s", "includes import and numba compilation (target <= 2 s)")
+    with tempfile.TemporaryDirectory() as empty:
+        cold_b = fresh_process(IV_B, empty)
+    row("Section IV-B, cold (new process, empty cache)", f"{cold_b:.2f} s", "(target <= 4 s)")
     quadform.run(IV_A)  # make sure the default cache is warm
     first = fresh_process(IV_A, None)
     row("compiled, first run of a new process (disk cache warm)", f"{first:.2f} s", "includes `import quadform`")
@@ -132,40 +136,68 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
         py = median_time(lambda: quadform.run(scp), py_repeats)
         note = ""
     row("Python path", f"{py:.2f} s", f"{note} compiled is {py / warm:.0f}x faster")
-    bench_log_share(sc, warm, repeats)
+    bench_log_share(sc, repeats)
 
 
-def bench_log_share(sc: Any, warm: float, repeats: int) -> None:
+def bench_log_share(sc: Any, repeats: int) -> None:
     """IV-A with the MCAP log (all ports, 3D scene): wall time with the rows delivered in the
     thread that overlaps the next chunk (the default, ``quadform.handover``) and on the main
-    thread, and the CPU time of both threads (what a machine with no free core pays)."""
+    thread, and the CPU time of both threads (what a machine with no free core pays). The three
+    runs (no log, log in the thread, log on the main thread) are interleaved, repeat by repeat,
+    so that a machine whose speed drifts biases none of them; medians and minima."""
     from quadform import compiled
 
-    def cpu_and_wall(fn: Callable[[], Any]) -> tuple[float, float]:
-        c, w = [], []
-        for _ in range(repeats):
-            c0, t0 = time.process_time(), time.perf_counter()
-            fn()
-            w.append(time.perf_counter() - t0)
-            c.append(time.process_time() - c0)
-        return statistics.median(c), statistics.median(w)
-
-    cpu_plain, _ = cpu_and_wall(lambda: quadform.run(sc))
+    n = max(repeats, 9)
+    wall: dict[str, list[float]] = {"none": [], "thread": [], "main": []}
+    cpu: dict[str, list[float]] = {"none": [], "thread": []}
     with tempfile.TemporaryDirectory() as d:
         quadform.run(sc, out=Path(d) / "w.mcap")
-        cpu_log, t_mcap = cpu_and_wall(lambda: quadform.run(sc, out=Path(d) / "a.mcap"))
-        compiled.OVERLAP_SINKS = False
-        try:
-            _, t_main = cpu_and_wall(lambda: quadform.run(sc, out=Path(d) / "m.mcap"))
-        finally:
-            compiled.OVERLAP_SINKS = True
-    share = (t_mcap - warm) / t_mcap
-    row("compiled, warm, with the MCAP log", f"{t_mcap * 1e3:.0f} ms",
-        f"all ports, 3D scene; the log's share of the wall time {100 * share:.0f} % (target <= 15 %)")
-    row("  the same, rows to the log on the main thread", f"{t_main * 1e3:.0f} ms",
-        f"share {100 * (t_main - warm) / t_main:.0f} % (no overlap with the next chunk)")
-    row("  CPU time (both threads) without / with the log", f"{cpu_plain * 1e3:.0f} / {cpu_log * 1e3:.0f} ms",
-        f"the log's CPU share {100 * (cpu_log - cpu_plain) / cpu_log:.0f} % (what a machine with no free core pays)")
+        for _ in range(n):
+            for name, out, overlap in (("none", None, True), ("thread", Path(d) / "a.mcap", True),
+                                       ("main", Path(d) / "m.mcap", False)):
+                compiled.OVERLAP_SINKS = overlap
+                try:
+                    c0, t0 = time.process_time(), time.perf_counter()
+                    quadform.run(sc, out=out)
+                    wall[name].append(time.perf_counter() - t0)
+                    if name in cpu:
+                        cpu[name].append(time.process_time() - c0)
+                finally:
+                    compiled.OVERLAP_SINKS = True
+    med = {k: statistics.median(v) for k, v in wall.items()}
+    low = {k: min(v) for k, v in wall.items()}
+
+    def share(k: str, of: dict[str, float]) -> float:
+        return 100 * (of[k] - of["none"]) / of[k]
+
+    row("compiled, warm, with the MCAP log", f"{med['thread'] * 1e3:.0f} ms",
+        f"all ports, 3D scene; the log's share of the wall time {share('thread', med):.0f} % (minima: "
+        f"{low['thread'] * 1e3:.0f} vs {low['none'] * 1e3:.0f} ms, {share('thread', low):.0f} %; target <= 15 %); "
+        f"{n} interleaved repeats")
+    row("  the same, rows to the log on the main thread", f"{med['main'] * 1e3:.0f} ms",
+        f"share {share('main', med):.0f} % (minima {share('main', low):.0f} %; no overlap with the next chunk)")
+    cp, cl = statistics.median(cpu["none"]), statistics.median(cpu["thread"])
+    row("  CPU time (both threads) without / with the log", f"{cp * 1e3:.0f} / {cl * 1e3:.0f} ms",
+        f"the log's CPU share {100 * (cl - cp) / cl:.0f} % (what a machine with no free core pays)")
+
+
+def bench_startup(repeats: int) -> None:
+    """A fresh ``quadform run paper_iv_a --quiet`` with a warm cache, and where its time goes
+    (tools/bench_startup.py, in its own processes)."""
+    print("\n## A fresh process with a warm cache (tools/bench_startup.py)")
+    out = subprocess.run([sys.executable, str(ROOT / "tools" / "bench_startup.py"), "--repeats", str(max(repeats, 7))],
+                         capture_output=True, text=True, check=True).stdout
+    print(out.rstrip())
+    lines = [ln.rsplit(None, 2) for ln in out.splitlines() if ln and not ln.startswith("#")]
+    wall = {ln[0].strip(): float(ln[1]) for ln in lines if len(ln) == 3 and ln[1].replace(".", "").isdigit()}
+    total = wall.get("quadform run paper_iv_a --quiet")
+    loop = wall.get("run: the compiled loop", 0.0)
+    if total is not None:
+        skip = ("python -c pass", "python -c 'import quadform'", "quadform run paper_iv_a --quiet",
+                "sum of the medians", "run: the compiled loop")
+        split = ", ".join(f"{k} {v:.0f}" for k, v in wall.items() if k not in skip and v >= 2)
+        row("`quadform run paper_iv_a --quiet`, fresh process, warm cache", f"{total / 1e3:.2f} s",
+            f"around the compiled loop ({loop:.0f} ms): {total - loop:.0f} ms (target <= 400 ms); ms: {split}")
 
 
 # -- mixed diagrams, sweeps ------------------------------------------------------------------
@@ -468,6 +500,7 @@ def main() -> None:
     print(f"# quadform benchmark - {machine()}")
     print(f"# medians over {args.repeats} repeats (Python-path runs: {args.python_repeats}); cache: {quadform.compiled.cache_dir()}")
     bench_iv_a(args.repeats, args.python_repeats, args.quick)
+    bench_startup(args.repeats)
     bench_proposed(args.repeats)
     bench_scale([1, 10, 100] if args.quick else [1, 10, 100, 1000], args.repeats)
     if not args.skip_peers:

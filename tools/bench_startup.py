@@ -32,19 +32,21 @@ import sys, time, json
 marks = [("start", time.perf_counter(), time.process_time())]
 def mark(name):
     marks.append((name, time.perf_counter(), time.process_time()))
-import numpy; mark("import numpy")
-import quadform; mark("import quadform")
 from quadform import cli; mark("import quadform.cli")
+cli.before_start()  # as quadform.cli.main does, before numpy is loaded
+import numpy; mark("import numpy")
 args = cli.build_parser().parse_args(["run", sys.argv[1], "--quiet"]); mark("argument parser (verbs)")
 from quadform.scenario import load_scenario, summarize
 sc = load_scenario(args.scenario); mark("load scenario (YAML, plugins, blocks)")
 import numba; mark("import numba")
 from quadform import compiled
-init = compiled.CompiledRun.__init__
+init, loop = compiled.CompiledRun.__init__, compiled.CompiledRun.run
 def timed_init(self, sim):
     mark("run: before the compiled run"); init(self, sim); mark("compiled function (numba cache load)")
-compiled.CompiledRun.__init__ = timed_init
-res = sc.simulator().run(sc.meta, summarize=summarize(sc)); mark("run, summary")
+def timed_loop(self, *a):
+    mark("run: sinks opened"); loop(self, *a); mark("run: the compiled loop")
+compiled.CompiledRun.__init__, compiled.CompiledRun.run = timed_init, timed_loop
+res = sc.simulator().run(sc.meta, summarize=summarize(sc)); mark("result, summary")
 print(json.dumps({"marks": marks, "engine": res.meta["engine"]}))
 import gc; gc.freeze()  # as quadform.cli.main does before the shutdown
 sys.stdout.flush()

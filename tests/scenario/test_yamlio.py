@@ -44,3 +44,28 @@ def test_a_syntax_error_names_the_file_and_line_whichever_parser_reads_first(tmp
         yamlio.load_yaml(bad.read_text(), str(bad))
     assert "bad.yaml" in str(e.value) and "invalid YAML" in str(e.value)
     assert e.value.line is not None
+
+
+@pytest.mark.parametrize("text", ["0.5", "-1e-3", "1_000", "[1.0, 2.5e3, -0]", "flag", "on", "off", "yes", "True",
+                                  "false", "null", "~", "{a: 1, b: [x, y]}", "'quoted: 1'", "0x1f", "0o17", ".inf",
+                                  "-.nan", "2001-12-14", "a: b", "[1, [2, 3]]", "", "é"])
+def test_a_command_line_value_reads_the_same_with_libyaml(text):
+    import math
+
+    import yaml
+
+    ref = yaml.load(text, Loader=yamlio._ScalarLoader)  # noqa: S506 - a SafeLoader subclass
+    got = yamlio.parse_value(text)
+    assert type(got) is type(ref)
+    assert got == ref or (isinstance(ref, float) and math.isnan(ref) and math.isnan(got))
+
+
+@pytest.mark.parametrize("text", ["[1, 2", "{a: 1", "a: b: c", "'open"])
+def test_a_malformed_command_line_value_raises_the_python_parsers_error(text):
+    import yaml
+
+    with pytest.raises(yaml.YAMLError) as e:
+        yamlio.parse_value(text)
+    with pytest.raises(yaml.YAMLError) as ref:
+        yaml.load(text, Loader=yamlio._ScalarLoader)  # noqa: S506 - a SafeLoader subclass
+    assert str(e.value) == str(ref.value)

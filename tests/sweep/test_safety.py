@@ -169,3 +169,25 @@ def test_safety_study_tables_from_journals(tmp_path):
     readme.write_text("no markers\n")
     proc = subprocess.run([*tool, "--readme", str(readme)], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and one_error_line(proc).startswith(f"error: {readme}: no <!-- tools/safety_study.py: begin -->")
+
+
+def test_the_leader_track_of_a_run_that_stopped_early_is_the_leaders_own_path():
+    """Where the log ends, leader_track evaluates the leader's kernel (cached per parameters):
+    it must be Section IV-A's leader p0(t) of the paper, and a changed leader a new track."""
+    from blocks import safety
+
+    entry = {"leader": "leader"}
+    sc = load_scenario(SCEN / "paper_iv_a.yaml", ["time.stop=4.0"])
+    res = run(sc)
+    t, pl = safety.leader_track(sc, entry, res)  # logged to 4 s, the kernel for the rest
+    w = math.pi / 10
+    want = np.column_stack([20 * np.cos(w * t), 20 * np.sin(w * t), 18 - 9 * np.cos(w * t)])
+    assert t[-1] == pytest.approx(4.0) and np.abs(pl - want).max() < 1e-12
+    long = load_scenario(SCEN / "paper_iv_a.yaml")
+    t2, pl2 = safety.leader_track(long, entry, res)  # 20 s: 16 s from the kernel
+    want2 = np.column_stack([20 * np.cos(w * t2), 20 * np.sin(w * t2), 18 - 9 * np.cos(w * t2)])
+    assert t2[-1] == pytest.approx(20.0) and np.abs(pl2 - want2).max() < 1e-12
+    assert np.array_equal(safety.leader_track(long, entry, res)[1], pl2)  # the cached track: the same values
+    moved = load_scenario(SCEN / "paper_iv_a.yaml", ["leader.offset=[1.0, 0.0, 18.0]"])
+    _, pl3 = safety.leader_track(moved, entry, res)
+    assert np.abs(pl3[t2 > 4.5, 0] - (want2[t2 > 4.5, 0] + 1.0)).max() < 1e-12  # not the cached track of another leader
