@@ -52,6 +52,7 @@ class ScenarioError(QuadformError):
     """A scenario file is malformed. The message names the file and, where known, the line."""
 
     def __init__(self, message: str, file: str | None = None, line: int | None = None):
+        message = message.replace("\r", "\\r").replace("\n", "\\n")  # one line, whatever a key or value holds
         self.file, self.line, self.reason = file, line, message
         where = file or "<scenario>"
         if line is not None:

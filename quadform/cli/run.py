@@ -117,7 +117,9 @@ def format_summary(summary: dict, wall: float | None = None) -> str:
     """A few human lines: the scenario, each section's ``summary_lines``, the active guards."""
     from .. import sections
 
-    lines = [f"scenario {summary.get('scenario')}: t_end = {summary.get('t_end')} s, {summary.get('samples')} samples"
+    t_end = summary.get("t_end")
+    shown = f"{t_end:.6g}" if isinstance(t_end, float) else t_end  # as an error's t= (the JSON keeps every digit)
+    lines = [f"scenario {summary.get('scenario')}: t_end = {shown} s, {summary.get('samples')} samples"
              + (f", wall {wall:.2f} s" if wall is not None else "")]
     for sec in sections.with_hook("summary_lines"):
         lines += sec.summary_lines(summary)

@@ -142,3 +142,10 @@ def test_random_text_gives_only_clean_errors(text):
         load_scenario(text + "\n")
     except QuadformError:
         pass
+
+
+def test_a_key_with_a_newline_still_gives_a_one_line_error():
+    """Found by the random documents above: a key holding a newline went into the message as is."""
+    with pytest.raises(QuadformError) as e:
+        load_scenario({"name": {"\n": {"$": None}}})
+    assert "\n" not in str(e.value) and "unknown directive '$'" in str(e.value) and "name.\\n" in str(e.value)
