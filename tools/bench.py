@@ -147,7 +147,7 @@ def bench_log_share(sc: Any, repeats: int) -> None:
     so that a machine whose speed drifts biases none of them; medians and minima."""
     from quadform import compiled
 
-    n = max(repeats, 9)
+    n = max(repeats, 15)
     wall: dict[str, list[float]] = {"none": [], "thread": [], "main": []}
     cpu: dict[str, list[float]] = {"none": [], "thread": []}
     with tempfile.TemporaryDirectory() as d:
