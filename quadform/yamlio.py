@@ -86,13 +86,17 @@ class _ScalarLoader(yaml.SafeLoader):
 _yaml12_booleans(_ScalarLoader)
 
 
-#: ``_ScalarLoader`` on libyaml's parser where PyYAML has it (a sweep case sets ~20 values this
-#: way: the Python parser took ~0.4 ms each); same resolvers and constructors
-_CScalarLoader: type | None = None
-if getattr(yaml, "__with_libyaml__", False):
-    class _CScalarLoader(yaml.CSafeLoader):  # type: ignore[no-redef, misc]
-        yaml_implicit_resolvers = _ScalarLoader.yaml_implicit_resolvers
-        yaml_constructors = _ScalarLoader.yaml_constructors
+def _on_libyaml(loader: type[yaml.SafeLoader]) -> type | None:
+    """``loader`` on libyaml's parser (``yaml.CSafeLoader``), where PyYAML has it: its Python
+    resolvers and constructors, so the same values, types and origins, parsed ~10x faster."""
+    if not getattr(yaml, "__with_libyaml__", False):
+        return None
+    return type(f"C{loader.__name__}", (yaml.CSafeLoader,), {"yaml_implicit_resolvers": loader.yaml_implicit_resolvers,
+                                                         "yaml_constructors": loader.yaml_constructors})
+
+
+#: a sweep case sets ~20 values with ``parse_value``: the Python parser took ~0.4 ms each
+_CScalarLoader = _on_libyaml(_ScalarLoader)
 
 
 def parse_value(text: str) -> Any:
@@ -142,15 +146,9 @@ def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LList:
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
-#: the same loader on libyaml's parser (``yaml.CSafeLoader``), where PyYAML has it: the Python
-#: parser and composer take ~5 ms per scenario file, libyaml a tenth of that. Resolvers and
-#: constructors are ``_Loader``'s (Python), so the values, their types and their origins are the
-#: same; a document libyaml rejects is parsed again by ``_Loader``, whose error is the one given.
-_CLoader: type | None = None
-if getattr(yaml, "__with_libyaml__", False):
-    class _CLoader(yaml.CSafeLoader):  # type: ignore[no-redef, misc]
-        yaml_implicit_resolvers = _Loader.yaml_implicit_resolvers
-        yaml_constructors = _Loader.yaml_constructors
+#: the Python parser and composer take ~5 ms per scenario file, libyaml a tenth of that; a
+#: document libyaml rejects is parsed again by ``_Loader``, whose error is the one given
+_CLoader = _on_libyaml(_Loader)
 
 
 #: bounds of one YAML document: its size in characters, and the number of nodes it has once
