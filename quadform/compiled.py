@@ -23,7 +23,13 @@ methods, on the same buffers, as the Python path calls them), the rest runs comp
    preallocated array -- calling the blocks' kernels with those slices (a source -- no inputs, no
    state -- is not called in a stage that has the time of the stage before it, RK4's third).
    Fused kernels (``Kernel.fused``: outputs and
-   dx/dt in one call, e.g. the proposed controller) are called once per stage. The source only
+   dx/dt in one call, e.g. the proposed controller) are called once per stage. How a kernel is
+   called (``solver.kernels``): ``by_address`` (the default) through its trampoline, compiled and
+   cached once per (kernel, argument layout) apart from any diagram (``quadform.kernelcache``),
+   at an address the loop receives with a table of its array arguments (``quadform.kcall``); the
+   loop's own compile then includes no kernel. ``inline``: the kernels compiled into the loop.
+   Either way the function has one ``return`` (``_single_exit``: numba releases every live
+   array at each return, which made most of the loop's LLVM IR). The source only
    depends on the diagram's structure (block types, order, slices), never on parameter values,
    which are passed in as a tuple: a sweep over parameters reuses one compiled function.
 3. **Cache.** The source is written to ``$QUADFORM_CACHE`` (default ``~/.cache/quadform``) as
@@ -89,7 +95,9 @@ from .diagram import BuiltDiagram
 from .errors import SimulationError, Terminated
 from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
+from .kcall import type_tag
 from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
+from .kernelcache import address, can_call_by_address, trampoline
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -113,7 +121,7 @@ PY_FAILED = 1
 #: what a Python call from the loop does (its argument ``what``; info[5] of a failure)
 PY_WHAT = ("output", "derivatives", "update", "", "indicators", "step_completed")
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 8
+GENERATOR_VERSION = 9
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -177,6 +185,7 @@ class _Slot:
     kernel: Kernel
     kind: str  # continuous | discrete | sampled | cosim
     ins: list[str] = field(default_factory=list)  # argument expressions
+    in_scalar: list[bool] = field(default_factory=list)  # a scalar input (a float) or a vector (a view)
     outs: list[str] = field(default_factory=list)  # names of output views
     x: str = ""  # name of the state view
     d: str = ""  # name of the derivative view (continuous with states)
@@ -256,12 +265,14 @@ class Plan:
         offsets = {s.path: s.slice for s in sim.signals}
         views: dict[tuple[str, int, int], str] = {}
         self.view_lines: list[str] = []
+        self.view_of: dict[str, tuple[str, int, int]] = {}  # view name -> (buffer, start, stop)
 
         def view(buf: str, sl: slice) -> str:
             key = (buf, sl.start, sl.stop)
             if key not in views:
                 name = f"{buf.lower()}_{sl.start}_{sl.stop}"
                 views[key] = name
+                self.view_of[name] = key
                 self.view_lines.append(f"    {name} = {buf}[{sl.start}:{sl.stop}]")
             return views[key]
 
@@ -277,6 +288,7 @@ class Plan:
                 src = sim.diagram.drivers[f"{s.path}.{q.name}"]
                 sl = offsets[src]
                 slot.ins.append(f"S[{sl.start}]" if q.shape == () else view("S", sl))
+                slot.in_scalar.append(q.shape == ())
                 if k.fused and order[src.rsplit(".", 1)[0]] >= i:
                     slot.fused_in_eval = False  # an input changes after this block's call
             slot.outs = [view("S", sl) for sl in s.out]
@@ -299,33 +311,96 @@ class Plan:
             for what in ("output", "derivatives", "update", "do_step", "indicators", "step_completed"):
                 if getattr(s.kernel, what) is not None:
                     kern_names[(s.index, what)] = f"K{s.index}_{what[:3]}"
-        self.kernel_globals = {name: getattr(self.slots[i].kernel, what) for (i, what), name in kern_names.items()}
+        # solver.kernels = by_address: kernels with a source file are called by address (compiled
+        # and cached on their own: quadform.kernelcache, quadform.kcall); the others -- all of them
+        # with solver.kernels = inline -- are compiled into the loop
+        linked = getattr(self.sim.opt, "kernels", "inline") == "by_address"
+
+        def by_address(fn: Callable) -> bool:
+            return linked and can_call_by_address(fn)
+
+        self.linked = linked
+        #: the trampolines the loop calls by address: (kernel, layout, the trampoline's argument types)
+        self.addr_calls: list[tuple[Callable, str, tuple]] = []
+        addr_index: dict[tuple[Callable, str, tuple], int] = {}
+        #: the views the trampolines read, two int64 each in the run's table: (buffer, start, length)
+        self.table: list[tuple[str, int, int]] = []
+        self.kernel_globals = {name: getattr(self.slots[i].kernel, what) for (i, what), name in kern_names.items()
+                               if not by_address(getattr(self.slots[i].kernel, what))}
         P = lambda s: f"P{s.index}"  # noqa: E731
+        ptypes: dict[int, Any] = {}
+
+        def invoke(s: _Slot, what: str, args: Sequence[str], kinds: str) -> str:
+            """The call of kernel ``what`` of ``s``; ``kinds``: per argument, f (a float), a (an array), P."""
+            fn = getattr(s.kernel, what)
+            if not by_address(fn):
+                return f"{kern_names[(s.index, what)]}({', '.join(args)})"
+            from numba import float64, typeof, types
+
+            if s.index not in ptypes:
+                ptypes[s.index] = typeof(_freeze(s.kernel.params))
+            # the trampoline (quadform.kernelcache.trampoline) takes the floats, the address of this
+            # call's entries in the table (each array argument: a view of a buffer) and P
+            layout, floats, first = "", [], len(self.table)
+            for a, c in zip(args, kinds):
+                if c == "f":
+                    layout += "f"
+                    floats.append(a)
+                elif c == "P":
+                    layout += "P"
+                else:
+                    buf, start, stop = self.view_of[a]  # every array is a view (scratch ones of W)
+                    layout += "v"
+                    self.table.append((buf, start, stop - start))
+            tys = (*[float64] * len(floats), types.int64, ptypes[s.index])
+            key = (fn, layout, tys)
+            if key not in addr_index:
+                addr_index[key] = len(self.addr_calls)
+                self.addr_calls.append(key)
+            return (f"kcall(A[{addr_index[key]}], {type_tag(tys)!r}, {'f' * len(floats) + 'ip'!r}, P, "
+                    f"{''.join(f + ', ' for f in floats)}Ta + {16 * first}, {s.index})")
 
         def call(s: _Slot, what: str, x: str, outs: Sequence[str], tvar: str = "ts") -> str:
             if s.py:  # the block's Python method, called back (PyCalls)
                 return f"ccall(pycb, ({s.index}, {PY_WHAT.index(what)}, {tvar}))  # Python"
             args = [tvar, x, *s.ins, P(s), *outs]
-            return f"{kern_names[(s.index, what)]}({', '.join(args)})"
+            kinds = "fa" + "".join("f" if sc else "a" for sc in s.in_scalar) + "P" + "a" * len(outs)
+            return invoke(s, what, args, kinds)
 
         def fail(ind: str, s: _Slot, what: int) -> list[str]:
             return [f"{ind}if st_ != 0:",
                     f"{ind}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = {what}",
                     f"{ind}    return"]
 
-        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P"
+        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P, A, W"
+        # P is borrowed where the loop takes its parameters out (inlined kernels); the trampolines
+        # get P itself (quadform.kcall: a plain argument, nothing counted)
+        bufs_b = bufs if not linked else bufs.replace(" P,", "")
         head = ["import math", "import numpy as np", "import numba", "from quadform.borrow import borrowed",
-                "from quadform.ccall import ccall", "",
+                "from quadform.ccall import ccall", "from quadform.kcall import kcall", "",
                 "", "@numba.njit(cache=True, error_model='numpy', nogil=True)",
-                f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}, pycb):",
+                f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}, pycb, Ta):",
                 "    # pycb: the address of the Python calls of the blocks without kernels (quadform.compiled.PyCalls)",
+                "    # A: the addresses of the kernels called by address (quadform.kernelcache), Ta: the address of",
+                "    # the table of their array arguments, W: scratch arrays they write",
                 f"    # generated by quadform.compiled: one {self.tableau.name} run of a fixed diagram (do not edit)",
-                f"    {bufs} = borrowed(({bufs}))  # no reference counting (quadform.borrow)"]
+                f"    {bufs_b} = borrowed(({bufs_b}))  # no reference counting (quadform.borrow)"]
         L += head
         for s in self.slots:
             L.append(f"    P{s.index} = P[{s.index}]  # {s.path} ({type(s.block).__name__})")
         L += self.view_lines
         scratch: list[str] = []
+        self.scratch_size = 0
+
+        def array(name: str, n: int) -> str:
+            """A scratch array: a view of W when kernels are called by address (their table
+            points into it), else allocated once per call of the function."""
+            if not self.linked:
+                return f"    {name} = np.empty({n})"
+            self.view_of[name] = ("W", self.scratch_size, self.scratch_size + n)
+            self.scratch_size += n
+            return f"    {name} = W[{self.scratch_size - n}:{self.scratch_size}]"
+
         for s in self.slots:
             if s.py:
                 continue
@@ -333,20 +408,21 @@ class Plan:
                 if s.kind == "continuous" and s.n_states and s.fused_in_eval:
                     pass
                 else:  # dx of a fused kernel not wanted (held) or wanted in the derivatives pass
-                    scratch.append(f"    dxs{s.index} = np.empty({max(s.n_states, 0)})")
+                    scratch.append(array(f"dxs{s.index}", max(s.n_states, 0)))
                 if not s.fused_in_eval or s.kind == "sampled":
-                    scratch += [f"    ys{s.index}_{j} = np.empty({s.block.outputs[j].size})" for j in range(len(s.outs))]
+                    scratch += [array(f"ys{s.index}_{j}", s.block.outputs[j].size) for j in range(len(s.outs))]
             if s.kind in ("discrete", "sampled") and s.n_states:
-                scratch.append(f"    xn{s.index} = np.empty({s.n_states})")
+                scratch.append(array(f"xn{s.index}", s.n_states))
             if s.kind == "sampled" and s.n_states:
-                scratch += [f"    q{s.index}_{j} = np.empty({s.n_states})" for j in range(self.tableau.stages)]
-                scratch.append(f"    xt{s.index} = np.empty({s.n_states})")
+                scratch += [array(f"q{s.index}_{j}", s.n_states) for j in range(self.tableau.stages)]
+                scratch.append(array(f"xt{s.index}", s.n_states))
         L += scratch
         tab = self.tableau
         L += ["    nx = X.shape[0]", "    nxd = XD.shape[0]", "    ns = S.shape[0]"]
         L += [f"    {name} = {a!r} * h" for name, a in self._coefficients()]
         L += [f"    hw = h / {float(tab.denominator)!r}",
-              "    nrow = 0", "    st_ = 0", "    term_ = -1  # the first block whose update / do_step asked to end the run",
+              "    nrow = 0",
+              "    stop_ = False  # the chunk ends early (info[0] says why)", "    st_ = 0", "    term_ = -1  # the first block whose update / do_step asked to end the run",
               "    for k in range(k0, k1):",
               "        t = t0 + k * h",
               f"        for st in range({tab.stages}):  # the stages of tableau {tab.name} (quadform.integrators)"]
@@ -438,7 +514,8 @@ class Plan:
                     continue
                 if s.kind == "cosim":
                     args = ["ts", f"{s.period} * h", *s.ins, P(s)]
-                    L += [f"{J}st_ = {kern_names[(s.index, 'do_step')]}({', '.join(args)})",
+                    kinds = "ff" + "".join("f" if sc else "a" for sc in s.in_scalar) + "P"
+                    L += [f"{J}st_ = {invoke(s, 'do_step', args, kinds)}",
                           f"{J}if st_ == {TERMINATE}:  # asks to end the run: finish the step, then return",
                           f"{J}    if term_ < 0:",
                           f"{J}        term_ = {s.index}",
@@ -457,14 +534,17 @@ class Plan:
                     continue
                 L += self._sampled_update(s, J, call, fail)
                 L += [f"{J}for i in range({s.n_states}):", f"{J}    {s.x}[i] = xn{s.index}[i]"]
-        L += ["        for i in range(nx):",
+        L += ["        if stop_:  # a return from the stage loop (_single_exit)",
+              "            break",
+              "        for i in range(nx):",
               f"            X[i] += hw * {tab.combination_source(lambda j: f'K[{j}, i]')}",
               "        if term_ >= 0:",
               f"            info[0] = {TERMINATE}; info[1] = k; info[3] = term_; info[4] = nrow",
               "            return",
-              "    info[0] = 0; info[1] = k1; info[4] = nrow",
+              "    if not stop_:",
+              "        info[0] = 0; info[1] = k1; info[4] = nrow",
               ""]
-        return "\n".join(L) + "\n"
+        return "\n".join(_single_exit(_unused_removed(L, {*self.view_of, *(f"P{s.index}" for s in self.slots)}))) + "\n"
 
     def _event_lines(self, I: str, call: Callable, fail: Callable) -> list[str]:
         """Grid point k (stage 0, after the non-finite check): the event checks of quadform.events.
@@ -485,6 +565,7 @@ class Plan:
         for s in ind:
             sl = events.z_slices[s.index]
             z = f"z_{sl.start}_{sl.stop}"
+            self.view_of[z] = ("Z", sl.start, sl.stop)
             L.append(f"{J}{z} = Z[{sl.start}:{sl.stop}]")
             L.append(f"{J}st_ = {call(s, 'indicators', s.x, [z])}  # {s.path}")
             L += fail(J, s, 4)
@@ -559,6 +640,46 @@ class Plan:
         return tuple(_freeze(s.kernel.params) for s in self.slots)
 
 
+def _unused_removed(lines: list[str], names: set[str]) -> list[str]:
+    """``lines`` without the assignments ``name = ...`` of those ``names`` used nowhere else
+    (views and parameters that every call takes in the call itself, ``quadform.kcall``)."""
+    import re
+
+    used: dict[str, int] = {}
+    for ln in lines:
+        for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", ln.split("#", 1)[0]):
+            if w in names:
+                used[w] = used.get(w, 0) + 1
+    return [ln for ln in lines if not ((m := re.match(r"\s*([A-Za-z_][A-Za-z_0-9]*) = ", ln))
+                                       and m.group(1) in names and used.get(m.group(1), 0) == 1)]
+
+
+def _single_exit(lines: list[str]) -> list[str]:
+    """The generated function with one ``return`` (its end): every other ``return`` becomes
+    ``stop_ = True; break`` out of the stage or step loop, the loops break on ``stop_``.
+
+    numba releases every live array variable at each ``return``: with a few dozen early
+    returns and ~150 buffer views that was ~6000 release calls, most of the function's LLVM IR,
+    and LLVM's SROA pass spent most of a cold compile on them.
+    """
+    out: list[str] = []
+    loops: list[int] = []  # indents of the enclosing for statements
+    for ln in lines:
+        body = ln.lstrip()
+        ind = len(ln) - len(body)
+        if body and not body.startswith("#"):
+            while loops and ind <= loops[-1]:
+                loops.pop()
+        if body == "return" and loops:
+            assert ln.startswith(" " * 8) and loops[-1] in (4, 8), f"a return inside an inner loop: {ln!r}"
+            out += [" " * ind + "stop_ = True", " " * ind + "break"]
+            continue
+        if body.startswith("for ") or body.startswith("while "):
+            loops.append(ind)
+        out.append(ln)
+    return out
+
+
 def _freeze(p: Any) -> Any:
     """Kernel parameters as numba wants them: contiguous float arrays, plain scalars."""
     if isinstance(p, tuple):
@@ -576,6 +697,12 @@ def _freeze(p: Any) -> Any:
 
 
 # -- compilation and caching ----------------------------------------------------------------
+def _prepare_compile() -> None:
+    """What numba needs before it compiles a kernel: the kernels' helpers registered."""
+    with _lock:
+        _register_jitables()
+
+
 def _register_jitables() -> None:
     from numba.extending import register_jitable
 
@@ -587,9 +714,9 @@ def _register_jitables() -> None:
 
 def _module_sources(plan: Plan) -> list[str]:
     """Source files whose change must invalidate the cache: every module with kernels or helpers."""
-    from . import borrow, ccall
+    from . import borrow, ccall, kcall
 
-    files: set[str] = {borrow.__file__, ccall.__file__}
+    files: set[str] = {borrow.__file__, ccall.__file__, kcall.__file__}
     for fn in [*JITABLE, *[v for v in plan.kernel_globals.values() if callable(v)]]:
         files.update(getattr(fn, "__quadform_sources__", ()))  # generated kernels name their generator
         try:
@@ -831,6 +958,11 @@ class CompiledRun:
         else:
             self.Z, self.Zp = np.zeros(0), np.zeros(0)
         self.ev = np.array([-1, 0], dtype=np.int64)
+        self.A = np.array([address(trampoline(fn, layout), tys, _prepare_compile) for fn, layout, tys in self.plan.addr_calls]
+                          or [0], dtype=np.int64)
+        self.W = np.zeros(self.plan.scratch_size)
+        self.T = np.zeros(2 * len(self.plan.table) or 1, dtype=np.int64)
+        self._fill_table()
         self.py = PyCalls(self)
         self.fast_load = fast_load(self.fn, self._args(0, 0))
         if not self.fast_load:
@@ -843,7 +975,17 @@ class CompiledRun:
         sim, opt = self.sim, self.sim.opt
         return (k0, k1, opt.n_steps if n is None else n, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X,
                 sim.Xe, sim.XD, sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info,
-                self.Z, self.Zp, self.ev, self.P, self.py.address)
+                self.Z, self.Zp, self.ev, self.P, self.A, self.W, self.py.address, self.T.ctypes.data)
+
+    def _fill_table(self) -> None:
+        """The trampolines' table: the address and length of each view they read (Plan.table)."""
+        sim = self.sim
+        bufs = {"S": sim.S, "Xe": sim.Xe, "XD": sim.XD, "D": self.D, "Z": self.Z, "W": self.W}
+        for i, (buf, start, n) in enumerate(self.plan.table):
+            a = bufs[buf]
+            assert a.dtype == np.float64 and a.flags.c_contiguous and 0 <= start and start + n <= a.size, (buf, start, n)
+            self.T[2 * i] = a.ctypes.data + 8 * start
+            self.T[2 * i + 1] = n
 
     def _call(self, k0: int, k1: int, n: int | None = None) -> None:
         self.fn(*self._args(k0, k1, n))
@@ -865,6 +1007,7 @@ class CompiledRun:
         h, n = opt.dt, opt.n_steps
         X, LOG, LOGT, info = self.X, self.LOG, self.LOGT, self.info
         X[:] = sim.X0
+        self._fill_table()  # the buffers' addresses (the same arrays as at construction, normally)
         sim.initialize(X)  # Block.initialize in Python (once), exactly as the Python path
         k, n_end = 0, n  # n_end: the last grid point (lowered by a termination request)
         events, ev = self.events, self.ev

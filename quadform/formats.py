@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from .errors import show
-from .integrators import ENGINES, IVP_METHODS, METHODS, SolverOptions, whole_multiple
+from .integrators import ENGINES, IVP_METHODS, KERNEL_LINKS, METHODS, SolverOptions, whole_multiple
 from .yamlio import eval_number
 
 __all__ = ["METHODS", "IVP_METHODS", "ENGINES", "whole_multiple", "MAX_STEPS", "TIME", "SOLVER", "LOG", "scenario_schema"]
@@ -151,6 +151,9 @@ SOLVER = Table("solver", "how the diagram is integrated", (
         default=SolverOptions.event_tol, positive=True),
     Key("engine", "enum", "auto: the compiled fast path (numba) when every block has a kernel and the method "
         "is rk4, else Python; compiled: require it; python: the interpreted engine", default=SolverOptions.engine, choices=ENGINES),
+    Key("kernels", "enum", "compiled path: by_address (each kernel compiled once per argument types and cached "
+        "apart from any diagram: a new diagram compiles only its loop) or inline (the kernels compiled into each "
+        "diagram's loop; same results)", default=SolverOptions.kernels, choices=KERNEL_LINKS),
 ), "{method: rk4}")
 
 LOG = Table("log", "what is logged and how often", (

@@ -64,6 +64,11 @@ METHODS: tuple[str, ...] = ("rk4", "solve_ivp")
 IVP_METHODS: tuple[str, ...] = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 #: engines of a fixed-step run (``solver.engine``): auto = compiled when every block has a kernel
 ENGINES: tuple[str, ...] = ("auto", "compiled", "python")
+#: how the compiled loop gets the blocks' kernels (``solver.kernels``): ``by_address`` compiles
+#: each kernel once per argument types, caches it on disk apart from any diagram and calls it by
+#: address (``quadform.kernelcache``: a new diagram compiles only its loop); ``inline`` compiles
+#: them into the loop of each diagram (the design before; same results)
+KERNEL_LINKS: tuple[str, ...] = ("by_address", "inline")
 #: relative tolerance of ``whole_multiple``: |span / step - k| <= WHOLE_TOL * k
 WHOLE_TOL = 1e-9
 
@@ -114,6 +119,8 @@ class SolverOptions:
     event_tol: float = 1e-10
     #: auto (compiled when every block has a kernel and method is rk4), compiled, python
     engine: str = "auto"
+    #: by_address or inline (``KERNEL_LINKS``)
+    kernels: str = "by_address"
 
     @property
     def n_steps(self) -> int:
@@ -131,6 +138,8 @@ class SolverOptions:
             raise ParamError(f"solver: ivp_method must be one of {', '.join(IVP_METHODS)}, got {self.ivp_method!r}")
         if self.engine not in ENGINES:
             raise ParamError(f"solver: engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.kernels not in KERNEL_LINKS:
+            raise ParamError(f"solver: kernels must be one of {', '.join(KERNEL_LINKS)}, got {self.kernels!r}")
         if isinstance(self.log_every, bool) or not (isinstance(self.log_every, (int, np.integer)) and self.log_every >= 1):
             raise ParamError(f"log: every must be a whole number >= 1 of steps, got {self.log_every!r}")
 

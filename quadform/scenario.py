@@ -270,7 +270,7 @@ def _solver_options(doc: dict, ctx: _Ctx) -> SolverOptions:
         raise ctx.err(f"time: {n} steps is more than the {formats.MAX_STEPS // 1_000_000} million quadform allows in one run", doc["time"], "step")
     solver = formats.SOLVER.read(doc.get("solver"), ctx.err)
     return SolverOptions(t_stop=stop, dt=step, t_start=start, method=solver["method"], ivp_method=solver["ivp_method"],
-                         check_finite=solver["check_finite"], engine=solver["engine"], rtol=solver["rtol"],
+                         check_finite=solver["check_finite"], engine=solver["engine"], kernels=solver["kernels"], rtol=solver["rtol"],
                          atol=solver["atol"], max_step=solver["max_step"],
                          event_tol=solver["event_tol"])
 

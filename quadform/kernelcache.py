@@ -1,0 +1,285 @@
+"""Kernels compiled once per (function, argument types), cached on disk, called by address.
+
+The compiled path (``quadform.compiled``) generates one loop per diagram. With the kernels
+compiled *into* that loop every new diagram structure pays for typing, lowering and LLVM-
+optimising every kernel again, inside one large function. Here each kernel function a block gives
+is compiled on its own by numba, for the argument types the loop passes, and its machine code
+kept in ``$QUADFORM_CACHE/kernels`` (numba's own cache format, one index per function); the
+loop calls it through ``quadform.kcall`` at an address it receives at run time, so the loop's
+source -- and numba's cache of it -- does not depend on the kernels' code, and its compile does
+not include them.
+
+Invalidation: numba's cache checks only the function's own source file. The index here is
+stamped with a hash of every source file the kernel may use (``dependencies``: the files of
+the functions it calls, transitively) and of the numba / numpy / Python versions, so that an
+edit of a helper in another file recompiles the kernels that call it.
+
+The loop does not call a kernel itself but its *trampoline* (``trampoline``): a generated
+function, one per (kernel, argument layout), with the kernel's body inlined, that takes the
+loop's floats, the address of the call's entries in a table of (address, length) of every array
+argument (views of the run's buffers) and the block's parameters. Calling the kernel itself by
+address would pass every view's seven fields and run ~20 % slower than the kernels compiled into
+the loop (where LLVM strips the unused fields); through the trampolines IV-A runs as fast or
+faster, with the same bits.
+
+``solver.kernels: by_address`` (the default); ``inline`` compiles the kernels into the loop as
+before. What cannot be cached here (a function without a source file, e.g. the generated FMU
+kernels of ``quadform.fmu.kernel``) is compiled into the loop either way:
+``can_call_by_address`` says which.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import inspect
+import os
+import sys
+import threading
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+_lock = threading.RLock()
+_dispatchers: dict[Callable, Any] = {}
+_addresses: dict[tuple[Callable, tuple], int] = {}
+#: kernels of this process: loaded from the disk cache / compiled (for tests and benchmarks)
+stats: dict[str, Any] = {"loaded": 0, "compiled": 0, "compiled_names": []}
+
+
+def source_file(fn: Callable) -> str | None:
+    """The kernel function's source file, or None if it has none (generated code)."""
+    if getattr(fn, "__quadform_source__", None) is not None:
+        return None
+    try:
+        f = inspect.getsourcefile(fn)
+    except TypeError:
+        return None
+    return f if f and os.path.isfile(f) else None
+
+
+def can_call_by_address(fn: Callable) -> bool:
+    """Whether ``fn`` can be compiled and cached on its own (it has a source file)."""
+    return source_file(fn) is not None
+
+
+def dependencies(fn: Callable) -> list[str]:
+    """The source files of ``fn`` and of every Python function it may call, transitively (the
+    names its code reads from its globals, attributes of modules it reads, its closure)."""
+    import types as pytypes
+
+    seen: set[int] = set()
+    files: set[str] = set()
+
+    def codes(code: Any) -> Any:
+        yield code
+        for c in code.co_consts:
+            if isinstance(c, pytypes.CodeType):
+                yield from codes(c)
+
+    def visit(f: Any) -> None:
+        f = getattr(f, "py_func", f)  # a numba dispatcher: its Python function
+        if not isinstance(f, pytypes.FunctionType) or id(f) in seen:
+            return
+        seen.add(id(f))
+        src = source_file(f)
+        if src:
+            files.add(src)
+        g = f.__globals__
+        names = [n for c in codes(f.__code__) for n in c.co_names]
+        for n in names:
+            obj = g.get(n)
+            if isinstance(obj, pytypes.ModuleType):
+                for a in names:
+                    visit(getattr(obj, a, None))
+            else:
+                visit(obj)
+        for cell in f.__closure__ or ():
+            try:
+                visit(cell.cell_contents)
+            except ValueError:  # an empty cell
+                pass
+
+    visit(fn)
+    return sorted(files)
+
+
+def _stamp_of(fn: Callable) -> str:
+    """What the cache index of ``fn`` is stamped with (see the module docstring)."""
+    import numba
+    import numpy as np
+
+    from . import ccall, kcall
+
+    h = hashlib.sha256(f"{numba.__version__}|{np.__version__}|{sys.version}".encode())
+    for f in sorted({*dependencies(fn), ccall.__file__, kcall.__file__}):
+        h.update(f.encode())
+        h.update(Path(f).read_bytes())
+    return h.hexdigest()
+
+
+def _cache_class() -> type:
+    """numba's FunctionCache, located in ``$QUADFORM_CACHE/kernels`` and stamped as above."""
+    from numba.core import caching
+
+    class Locator(caching._CacheLocator):
+        def __init__(self, py_func: Callable, py_file: str) -> None:
+            self._py_file = py_file
+            self._path = str(_kernel_dir())
+            self._stamp = _stamp_of(py_func)
+
+        def ensure_cache_path(self) -> None:
+            os.makedirs(self._path, exist_ok=True)
+
+        def get_cache_path(self) -> str:
+            return self._path
+
+        def get_source_stamp(self) -> Any:
+            return self._stamp
+
+        def get_disambiguator(self) -> str:
+            # one index per function: the module's dotted name keeps two blocks/x.py apart
+            return hashlib.sha256(self._py_file.encode()).hexdigest()[:10]
+
+        @classmethod
+        def from_function(cls, py_func: Callable, py_file: str) -> Any:
+            return cls(py_func, py_file) if os.path.isfile(py_file) else None
+
+    class Impl(caching.CompileResultCacheImpl):
+        _locator_classes = [Locator]
+
+    class KernelCache(caching.FunctionCache):
+        _impl_class = Impl
+
+    return KernelCache
+
+
+def _dispatcher(fn: Callable) -> Any:
+    d = _dispatchers.get(fn)
+    if d is None:
+        import numba
+
+        d = numba.njit(nogil=True)(fn)  # the options register_jitable gives a helper
+        d._cache = _cache_class()(fn)
+        _dispatchers[fn] = d
+    return d
+
+
+def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None]) -> int:
+    """The address of ``fn`` compiled for ``argtys`` (returning int64): loaded from the disk cache,
+    else compiled (``prepare`` first: what numba needs to compile, e.g. registering helpers)."""
+    from numba import types
+
+    key = (fn, tuple(argtys))
+    with _lock:
+        addr = _addresses.get(key)
+        if addr is not None:
+            return addr
+        d = _dispatcher(fn)
+        sig = types.int64(*argtys)
+        cres = _fast_load(d, sig)
+        if cres is None:
+            prepare()
+            d.compile(sig)
+            cres = d.overloads[tuple(argtys)]
+            stats["compiled"] += 1
+            stats["compiled_names"].append(getattr(fn, "__quadform_kernel__", fn.__qualname__))
+        else:
+            stats["loaded"] += 1
+        addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+        _addresses[key] = addr
+        return addr
+
+
+def _fast_load(d: Any, sig: Any) -> Any:
+    """The cached compile result of ``d`` for ``sig`` without numba's full initialisation (as
+    ``quadform.compiled.fast_load``), added to ``d``; None on a miss or any surprise."""
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+        from numba.core.runtime import rtsys
+
+        with global_compiler_lock:
+            got = d.overloads.get(tuple(sig.args))
+            if got is not None:
+                return got
+            ctx = d.targetctx
+            rtsys.initialize(ctx)
+            cres = d._cache._load_overload(sig, ctx)
+            if cres is None or cres.objectmode:
+                return None
+            ctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+            d.add_overload(cres)
+            return cres
+    except Exception:  # noqa: BLE001 - an optimisation only: the ordinary compile follows
+        return None
+
+
+# -- trampolines -----------------------------------------------------------------------------
+_trampolines: dict[tuple[Callable, str], Callable] = {}
+#: bump when the generated trampolines change meaning (it is in their source, hence in the stamp)
+TRAMPOLINE_VERSION = 1
+
+
+def trampoline(fn: Callable, layout: str) -> Callable:
+    """The trampoline of kernel ``fn`` for ``layout`` (one letter per kernel argument: ``f`` a
+    float passed through, ``v`` a view read from the call's table, ``P`` the parameters).
+
+    ``tramp(f_1, ..., f_k, T, P)`` calls ``fn`` with its floats, ``P`` and, for each ``v`` in
+    order, the float64 array of ``n`` elements at address ``a`` where (a, n) are the next two
+    int64 at address ``T`` (``quadform.kcall.view_at``: no reference counting). The loop passes a
+    handful of values instead of every view's fields; the kernel is compiled into the trampoline
+    (both cached together by ``address``)."""
+    key = (fn, layout)
+    with _lock:
+        got = _trampolines.get(key)
+        if got is not None:
+            return got
+        name = f"{fn.__module__}.{fn.__qualname__}"
+        kname = "kernel_" + "".join(c if c.isalnum() else "_" for c in fn.__qualname__)
+        nf = layout.count("f")
+        floats, args, j, e = [f"f{i}" for i in range(nf)], [], 0, 0
+        for c in layout:
+            if c == "f":
+                args.append(floats[j])
+                j += 1
+            elif c == "v":
+                args.append(f"view_at(load_i64(T + {16 * e}), load_i64(T + {16 * e + 8}))")
+                e += 1
+            else:
+                args.append("P")
+        src = "\n".join([
+            f"# generated by quadform.kernelcache (v{TRAMPOLINE_VERSION}): the trampoline of {name} for the layout "
+            f"{layout!r}, the kernel inlined (do not edit)",
+            "from quadform.ccall import load_i64",
+            "from quadform.kcall import view_at",
+            "",
+            "",
+            f"def tramp({', '.join([*floats, 'T', 'P'])}):",
+            f"    return {kname}({', '.join(args)})",
+            ""])
+        tag = hashlib.sha256(f"{name}|{layout}|{src}".encode()).hexdigest()[:20]
+        d = _kernel_dir()
+        d.mkdir(parents=True, exist_ok=True)
+        path = d / f"qft_{tag}.py"
+        if not path.exists() or path.read_text() != src:
+            tmp = d / f".qft_{tag}.{os.getpid()}.{threading.get_ident()}.tmp"
+            tmp.write_text(src)
+            os.replace(tmp, path)
+        modname = f"quadform_trampoline_{tag}"
+        spec = importlib.util.spec_from_file_location(modname, path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[modname] = module  # numba's cached code names its module (its environment)
+        import numba
+
+        # the kernel's body inlined into the trampoline (numba IR): one function, the views built
+        # in it, nothing flattened between the two
+        module.__dict__[kname] = numba.njit(inline="always")(fn)
+        spec.loader.exec_module(module)
+        module.tramp.__quadform_kernel__ = f"{fn.__qualname__}[{layout}]"
+        _trampolines[key] = module.tramp
+        return module.tramp
+
+
+def _kernel_dir() -> Path:
+    from .compiled import cache_dir
+
+    return cache_dir() / "kernels"
