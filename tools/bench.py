@@ -4,9 +4,12 @@
                           [--skip-mixed] [--skip-sweeps]
 
 1. Section IV-A (leader + 2 followers, proposed controller, 20 s at 1 ms, logged at 100 Hz,
-   summary computed): compiled path cold (a fresh process with an empty cache: numba compiles),
-   first run of a fresh process with the disk cache warm, warm runs; the Python path; with the
-   MCAP log (wall time, its share, the same with the rows on the main thread, CPU time).
+   summary computed): compiled path cold (a fresh process with an empty cache: numba compiles;
+   with the kernels by address, the default, and compiled into the loop, ``solver.kernels:
+   inline``), IV-B cold and in a fresh process after IV-A (its kernels cached), first run of a
+   fresh process with the disk cache warm, warm runs (by address vs inline, interleaved); the
+   Python path; with the MCAP log (wall time, its share, the same with the rows on the main
+   thread, CPU time).
 2. The proposed controller: one evaluation of its kernel inside a compiled loop, and in Python.
 3. Scale: N followers (plant + PD controller + saturation + disturbances, batched blocks) of one
    leader for 10 s at 1 ms: microseconds per follower-step.
@@ -97,29 +100,41 @@ import sys, time
 sys.path.insert(0, {root!r})
 t0 = time.perf_counter()
 import quadform
-r = quadform.run({path!r})
+r = quadform.run({path!r}, {overrides!r})
 print(time.perf_counter() - t0, r.meta["engine"])
 """
 
 
-def fresh_process(path: Path, cache: str | None) -> float:
+def fresh_process(path: Path, cache: str | None, overrides: tuple[str, ...] = ()) -> float:
     env = dict(os.environ)
     if cache is not None:
         env["QUADFORM_CACHE"] = cache
-    out = subprocess.run([sys.executable, "-c", _COLD.format(root=str(ROOT), path=str(path))], env=env,
-                         capture_output=True, text=True, check=True).stdout.split()
+    out = subprocess.run([sys.executable, "-c", _COLD.format(root=str(ROOT), path=str(path), overrides=list(overrides))],
+                         env=env, capture_output=True, text=True, check=True).stdout.split()
     assert out[1] == "compiled", out
     return float(out[0])
+
+
+INLINE = ("solver.kernels=inline",)
 
 
 def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
     print("\n## Section IV-A: leader + 2 followers, 20 s at 1 ms, logged every 10 ms, summary")
     with tempfile.TemporaryDirectory() as empty:
         cold = fresh_process(IV_A, empty)
-    row("compiled, cold (new process, empty cache: compiles)", f"{cold:.2f} s", "includes import and numba compilation (target <= 2 s)")
+        then_b = fresh_process(IV_B, empty)  # IV-A's kernels are cached: only IV-B's own compile
+    with tempfile.TemporaryDirectory() as empty:
+        cold_inline = fresh_process(IV_A, empty, INLINE)
+    row("compiled, cold (new process, empty cache: compiles)", f"{cold:.2f} s",
+        f"includes import and numba compilation (target <= 2 s); kernels compiled into the loop "
+        f"(solver.kernels: inline): {cold_inline:.2f} s")
     with tempfile.TemporaryDirectory() as empty:
         cold_b = fresh_process(IV_B, empty)
-    row("Section IV-B, cold (new process, empty cache)", f"{cold_b:.2f} s", "(target <= 4 s)")
+    with tempfile.TemporaryDirectory() as empty:
+        cold_b_inline = fresh_process(IV_B, empty, INLINE)
+    row("Section IV-B, cold (new process, empty cache)", f"{cold_b:.2f} s", f"(target <= 4 s); inline: {cold_b_inline:.2f} s")
+    row("Section IV-B, new process, the kernels cached by IV-A (a new diagram of known block types)", f"{then_b:.2f} s",
+        "compiles IV-B's loop and the one kernel IV-A lacks (RB-SMC)")
     quadform.run(IV_A)  # make sure the default cache is warm
     first = fresh_process(IV_A, None)
     row("compiled, first run of a new process (disk cache warm)", f"{first:.2f} s", "includes `import quadform`")
@@ -127,6 +142,7 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
     quadform.run(sc)
     warm = median_time(lambda: quadform.run(sc), repeats)
     row("compiled, warm", f"{warm * 1e3:.0f} ms", f"{20.0 / warm:.0f}x real time (target <= 200 ms)")
+    bench_kernel_links(sc, repeats)
     if quick:
         scp = quadform.load_scenario(IV_A, ["time.stop=2", "solver.engine=python"])
         py = 10 * median_time(lambda: quadform.run(scp), py_repeats)
@@ -137,6 +153,25 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
         note = ""
     row("Python path", f"{py:.2f} s", f"{note} compiled is {py / warm:.0f}x faster")
     bench_log_share(sc, repeats)
+
+
+def bench_kernel_links(sc: Any, repeats: int) -> None:
+    """IV-A warm with the kernels called by address (the default) and compiled into the loop
+    (``solver.kernels: inline``), interleaved run by run; medians and minima."""
+    sc_inline = quadform.load_scenario(IV_A, list(INLINE))
+    quadform.run(sc_inline)
+    n = max(repeats, 11)
+    wall: dict[str, list[float]] = {"by_address": [], "inline": []}
+    for _ in range(n):
+        for name, s in (("by_address", sc), ("inline", sc_inline)):
+            t0 = time.perf_counter()
+            quadform.run(s)
+            wall[name].append(time.perf_counter() - t0)
+    med = {k: statistics.median(v) for k, v in wall.items()}
+    low = {k: min(v) for k, v in wall.items()}
+    row("  kernels by address / compiled into the loop (inline), warm", f"{med['by_address'] * 1e3:.0f} / {med['inline'] * 1e3:.0f} ms",
+        f"ratio {med['by_address'] / med['inline']:.3f} (minima {low['by_address'] / low['inline']:.3f}; target: "
+        f"no more than 10 % slower); {n} interleaved repeats")
 
 
 def bench_log_share(sc: Any, repeats: int) -> None:
