@@ -95,9 +95,8 @@ from .diagram import BuiltDiagram
 from .errors import SimulationError, Terminated
 from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
-from .kcall import type_tag
 from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
-from .kernelcache import address, can_call_by_address, trampoline
+from .kernelcache import address, can_call_by_address, trampoline, type_tag
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -121,7 +120,7 @@ PY_FAILED = 1
 #: what a Python call from the loop does (its argument ``what``; info[5] of a failure)
 PY_WHAT = ("output", "derivatives", "update", "", "indicators", "step_completed")
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 9
+GENERATOR_VERSION = 10
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -369,7 +368,7 @@ class Plan:
 
         def fail(ind: str, s: _Slot, what: int) -> list[str]:
             return [f"{ind}if st_ != 0:",
-                    f"{ind}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = {what}",
+                    f"{ind}    fidx_ = {s.index}; fwhat_ = {what}  # info written at the end (_single_exit)",
                     f"{ind}    return"]
 
         bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P, A, W"
@@ -422,7 +421,11 @@ class Plan:
         L += [f"    {name} = {a!r} * h" for name, a in self._coefficients()]
         L += [f"    hw = h / {float(tab.denominator)!r}",
               "    nrow = 0",
-              "    stop_ = False  # the chunk ends early (info[0] says why)", "    st_ = 0", "    term_ = -1  # the first block whose update / do_step asked to end the run",
+              "    stop_ = False  # the chunk ends early (info[0] says why)",
+              "    fidx_ = -1  # a block's kernel returned status st_ (its index; fwhat_: in what call)",
+              "    fwhat_ = 0",
+              "    k = k0",
+              "    st = 0", "    st_ = 0", "    term_ = -1  # the first block whose update / do_step asked to end the run",
               "    for k in range(k0, k1):",
               "        t = t0 + k * h",
               f"        for st in range({tab.stages}):  # the stages of tableau {tab.name} (quadform.integrators)"]
@@ -509,7 +512,7 @@ class Plan:
                           f"{J}    if term_ < 0:",
                           f"{J}        term_ = {s.index}"]
                     L += [f"{J}elif st_ != 0:",
-                          f"{J}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = 2",
+                          f"{J}    fidx_ = {s.index}; fwhat_ = 2",
                           f"{J}    return"]
                     continue
                 if s.kind == "cosim":
@@ -520,7 +523,7 @@ class Plan:
                           f"{J}    if term_ < 0:",
                           f"{J}        term_ = {s.index}",
                           f"{J}elif st_ != 0:",
-                          f"{J}    info[0] = st_; info[1] = k; info[2] = st; info[3] = {s.index}; info[4] = nrow; info[5] = 2",
+                          f"{J}    fidx_ = {s.index}; fwhat_ = 2",
                           f"{J}    return"]
                     continue
                 if s.kind == "discrete":  # TERMINATE: the state stays (as when update raises in Python)
@@ -543,6 +546,8 @@ class Plan:
               "            return",
               "    if not stop_:",
               "        info[0] = 0; info[1] = k1; info[4] = nrow",
+              "    elif fidx_ >= 0:  # one place writes a failure's info (each failure site: two numbers)",
+              "        info[0] = st_; info[1] = k; info[2] = st; info[3] = fidx_; info[4] = nrow; info[5] = fwhat_",
               ""]
         return "\n".join(_single_exit(_unused_removed(L, {*self.view_of, *(f"P{s.index}" for s in self.slots)}))) + "\n"
 

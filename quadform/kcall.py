@@ -34,23 +34,18 @@ mismatch is a typing error naming both, never a call with the wrong layout.
 """
 from __future__ import annotations
 
-import hashlib
 from typing import Any, Sequence
 
 from numba import types
 from numba.core import cgutils
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
-from numba.np.arrayobj import populate_array
+
+from .kernelcache import type_tag
 
 #: the type of a view (``v``) and of the 1-d float buffers it is taken from
 VIEW = types.Array(types.float64, 1, "C")
 _WIDTH = {"f": 1, "i": 1, "a": 1, "v": 3, "p": 1}
-
-
-def type_tag(argtys: Sequence[Any]) -> str:
-    """A short fingerprint of a tuple of numba types (what ``kcall``'s ``tag`` holds)."""
-    return hashlib.sha256(repr(tuple(str(t) for t in argtys)).encode()).hexdigest()[:16]
 
 
 def _kernel_types(layout: str, tup: Any, args: Sequence[Any]) -> tuple[Any, ...]:
@@ -97,6 +92,8 @@ def kcall(typingctx: Any, addr: Any, tag: Any, layout: Any, tup: Any, *args: Any
     star = tuple(args)
 
     def codegen(context: Any, builder: Any, signature: Any, llargs: Any) -> Any:
+        from numba.np.arrayobj import populate_array  # numba's array support: only to compile
+
         packed = llargs[4]
         vals, i = [], 0
         for c in code:
@@ -133,6 +130,8 @@ def view_at(typingctx: Any, addr: Any, n: Any) -> Any:
         return None
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        from numba.np.arrayobj import populate_array
+
         a, k = (context.cast(builder, v, t, types.intp) for v, t in zip(args, signature.args))
         out = context.make_array(VIEW)(context, builder)
         data = builder.inttoptr(a, context.get_value_type(types.float64).as_pointer())

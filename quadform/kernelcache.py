@@ -45,6 +45,11 @@ _addresses: dict[tuple[Callable, tuple], int] = {}
 stats: dict[str, Any] = {"loaded": 0, "compiled": 0, "compiled_names": []}
 
 
+def type_tag(argtys: Sequence[Any]) -> str:
+    """A short fingerprint of a tuple of numba types (what ``quadform.kcall.kcall``'s ``tag`` holds)."""
+    return hashlib.sha256(repr(tuple(str(t) for t in argtys)).encode()).hexdigest()[:16]
+
+
 def source_file(fn: Callable) -> str | None:
     """The kernel function's source file, or None if it has none (generated code)."""
     if getattr(fn, "__quadform_source__", None) is not None:
@@ -57,8 +62,11 @@ def source_file(fn: Callable) -> str | None:
 
 
 def can_call_by_address(fn: Callable) -> bool:
-    """Whether ``fn`` can be compiled and cached on its own (it has a source file)."""
-    return source_file(fn) is not None
+    """Whether ``fn`` can be compiled and cached on its own: a module-level function with a
+    source file (a closure's captured values are not in its source: two closures of one
+    ``def`` would share a cache entry)."""
+    return (source_file(fn) is not None and getattr(fn, "__closure__", None) is None
+            and "<locals>" not in getattr(fn, "__qualname__", "<locals>"))
 
 
 def dependencies(fn: Callable) -> list[str]:

@@ -65,7 +65,8 @@ def test_a_call_whose_types_differ_from_the_kernels_is_a_typing_error():
     import numba
     from numba.core.errors import TypingError
 
-    from quadform.kcall import kcall, type_tag
+    from quadform.kcall import kcall
+    from quadform.kernelcache import type_tag
 
     wrong = type_tag((numba.float64,))
 
@@ -174,3 +175,20 @@ def test_an_edit_of_a_helper_in_another_file_recompiles_the_kernel(tmp_path):
     t = 0.2
     assert results[0][-1] == pytest.approx(np.exp(-1.0 * t), rel=1e-8)  # RK4 at h = 0.01: error ~1e-10
     assert results[1][-1] == pytest.approx(np.exp(-2.0 * t), rel=1e-8)
+
+
+def test_only_module_level_kernels_with_a_source_file_are_called_by_address():
+    from blocks.proposed import proposed_kernel
+    from quadform.kernelcache import can_call_by_address
+
+    def make(k):
+        def closure_output(t, x, P, y):
+            y[0] = k
+            return 0
+        return closure_output
+
+    assert can_call_by_address(proposed_kernel)
+    assert not can_call_by_address(make(1.0))  # two closures of one def: one source, other values
+    namespace: dict = {}
+    exec("def generated(t, x, P, y):\n    return 0\n", namespace)
+    assert not can_call_by_address(namespace["generated"])  # no source file (as the FMU kernels)
