@@ -96,7 +96,7 @@ from .errors import SimulationError, Terminated
 from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
 from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
-from .kernelcache import address, can_call_by_address, trampoline, type_tag
+from .kernelcache import address, can_call_by_address, load_cached, trampoline, type_tag
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -776,37 +776,15 @@ def load(plan: Plan) -> tuple[Callable, Path, str]:
 
 
 def fast_load(fn: Any, args: tuple) -> bool:
-    """Load the machine code numba cached for ``fn(*args)`` without numba's full initialisation.
-
-    A numba dispatcher loading from its disk cache first refreshes its target context
-    (``BaseContext.refresh``: imports and installs every typing and lowering registry of numba,
-    about 0.3 s of a fresh process, needed to *compile*, not to run cached code). This looks up
-    the cached overload itself (``FunctionCache._load_overload``, what ``Dispatcher.compile``
-    calls after the refresh) with only the runtime the code needs (NRT), and adds it to ``fn``.
-    True if ``fn`` now has the overload; False on a cache miss or if numba's internals differ
-    from those known here -- the ordinary call then compiles or loads as usual.
-    """
+    """Load the machine code numba cached for ``fn(*args)`` without numba's full initialisation
+    (``quadform.kernelcache.load_cached``). True if ``fn`` now has the overload; False on a
+    cache miss or if numba's internals differ from those known there -- the ordinary call then
+    compiles or loads as usual."""
     try:
-        from numba.core.compiler_lock import global_compiler_lock
-        from numba.core.runtime import rtsys
-
-        sig = tuple(fn.typeof_pyval(a) for a in args)
-        with global_compiler_lock:
-            if sig in fn.overloads:
-                return True
-            cache, ctx = fn._cache, fn.targetctx
-            if not getattr(cache, "_enabled", False):
-                return False
-            rtsys.initialize(ctx)
-            cres = cache._load_overload(sig, ctx)
-            _preload_blas()
-            if cres is None or cres.objectmode:
-                return False
-            ctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
-            fn.add_overload(cres)
-            return True
-    except Exception:  # noqa: BLE001 - an optimisation only: the ordinary path follows
+        sig = tuple(fn.typeof_pyval(a) for a in args)  # the key a call's compile caches under
+    except Exception:  # noqa: BLE001 - an optimisation only
         return False
+    return load_cached(fn, sig, _preload_blas) is not None
 
 
 def _preload_blas() -> None:

@@ -183,7 +183,7 @@ def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None]) ->
             return addr
         d = _dispatcher(fn)
         sig = types.int64(*argtys)
-        cres = _fast_load(d, sig)
+        cres = load_cached(d, sig)
         if cres is None:
             prepare()
             d.compile(sig)
@@ -197,26 +197,37 @@ def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None]) ->
         return addr
 
 
-def _fast_load(d: Any, sig: Any) -> Any:
-    """The cached compile result of ``d`` for ``sig`` without numba's full initialisation (as
-    ``quadform.compiled.fast_load``), added to ``d``; None on a miss or any surprise."""
+def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> Any:
+    """The compile result of dispatcher ``d`` for ``sig`` from its disk cache, added to ``d``,
+    without numba's full initialisation; None on a miss or any surprise (the ordinary call then
+    compiles or loads as usual).
+
+    A numba dispatcher loading from its disk cache first refreshes its target context
+    (``BaseContext.refresh``: imports and installs every typing and lowering registry of numba,
+    about 0.3 s of a fresh process, needed to *compile*, not to run cached code). This looks up
+    the cached overload itself (``FunctionCache._load_overload``, what ``Dispatcher.compile``
+    calls after the refresh) with only the runtime the code needs (NRT). ``before`` runs after
+    the load, before the code is installed (``quadform.compiled``: BLAS for np.dot)."""
     try:
         from numba.core.compiler_lock import global_compiler_lock
         from numba.core.runtime import rtsys
 
-        with global_compiler_lock:
-            got = d.overloads.get(tuple(sig.args))
+        with global_compiler_lock:  # sig: a Signature, or the argument types (what a call compiles for)
+            got = d.overloads.get(tuple(sig.args) if hasattr(sig, "args") else tuple(sig))
             if got is not None:
                 return got
-            ctx = d.targetctx
+            cache, ctx = d._cache, d.targetctx
+            if not getattr(cache, "_enabled", False):
+                return None
             rtsys.initialize(ctx)
-            cres = d._cache._load_overload(sig, ctx)
+            cres = cache._load_overload(sig, ctx)
+            before()
             if cres is None or cres.objectmode:
                 return None
             ctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
             d.add_overload(cres)
             return cres
-    except Exception:  # noqa: BLE001 - an optimisation only: the ordinary compile follows
+    except Exception:  # noqa: BLE001 - an optimisation only
         return None
 
 
