@@ -96,7 +96,7 @@ from .errors import SimulationError, Terminated
 from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
 from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
-from .kernelcache import address, can_call_by_address, load_cached, trampoline, type_tag
+from .kernelcache import address, can_call_by_address, load_cached, trampoline, type_tag, write_source
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -756,13 +756,7 @@ def load(plan: Plan) -> tuple[Callable, Path, str]:
         fn = _loaded.get(key)
         if fn is not None:
             return fn, cache_dir() / f"qf_{key}.py", key
-        d = cache_dir()
-        d.mkdir(parents=True, exist_ok=True)
-        path = d / f"qf_{key}.py"
-        if not path.exists() or path.read_text() != plan.source:
-            tmp = d / f".qf_{key}.{os.getpid()}.{threading.get_ident()}.tmp"
-            tmp.write_text(plan.source)
-            os.replace(tmp, path)  # atomic: concurrent processes write the same bytes
+        path = write_source(cache_dir() / f"qf_{key}.py", plan.source)
         name = f"quadform_generated_{key}"
         spec = importlib.util.spec_from_file_location(name, path)
         assert spec is not None and spec.loader is not None
@@ -964,10 +958,14 @@ class CompiledRun:
         """The trampolines' table: the address and length of each view they read (Plan.table)."""
         sim = self.sim
         bufs = {"S": sim.S, "Xe": sim.Xe, "XD": sim.XD, "D": self.D, "Z": self.Z, "W": self.W}
+        base = {}
+        for name, a in bufs.items():
+            assert a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous, name
+            base[name] = (a.__array_interface__["data"][0], a.size)
         for i, (buf, start, n) in enumerate(self.plan.table):
-            a = bufs[buf]
-            assert a.dtype == np.float64 and a.flags.c_contiguous and 0 <= start and start + n <= a.size, (buf, start, n)
-            self.T[2 * i] = a.ctypes.data + 8 * start
+            addr, size = base[buf]
+            assert 0 <= start and start + n <= size, (buf, start, n)
+            self.T[2 * i] = addr + 8 * start
             self.T[2 * i + 1] = n
 
     def _call(self, k0: int, k1: int, n: int | None = None) -> None:

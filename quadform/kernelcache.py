@@ -18,9 +18,9 @@ The loop does not call a kernel itself but its *trampoline* (``trampoline``): a 
 function, one per (kernel, argument layout), with the kernel's body inlined, that takes the
 loop's floats, the address of the call's entries in a table of (address, length) of every array
 argument (views of the run's buffers) and the block's parameters. Calling the kernel itself by
-address would pass every view's seven fields and run ~20 % slower than the kernels compiled into
-the loop (where LLVM strips the unused fields); through the trampolines IV-A runs as fast or
-faster, with the same bits.
+address passes every view's seven fields: IV-A ran 11-13 % slower than with the kernels compiled
+into the loop (where LLVM strips the unused fields); through the trampolines it runs as fast or
+faster (0.90-0.92x in interleaved runs), with the same bits.
 
 ``solver.kernels: by_address`` (the default); ``inline`` compiles the kernels into the loop as
 before. What cannot be cached here (a function without a source file, e.g. the generated FMU
@@ -275,13 +275,7 @@ def trampoline(fn: Callable, layout: str) -> Callable:
             f"    return {kname}({', '.join(args)})",
             ""])
         tag = hashlib.sha256(f"{name}|{layout}|{src}".encode()).hexdigest()[:20]
-        d = _kernel_dir()
-        d.mkdir(parents=True, exist_ok=True)
-        path = d / f"qft_{tag}.py"
-        if not path.exists() or path.read_text() != src:
-            tmp = d / f".qft_{tag}.{os.getpid()}.{threading.get_ident()}.tmp"
-            tmp.write_text(src)
-            os.replace(tmp, path)
+        path = write_source(_kernel_dir() / f"qft_{tag}.py", src)
         modname = f"quadform_trampoline_{tag}"
         spec = importlib.util.spec_from_file_location(modname, path)
         assert spec is not None and spec.loader is not None
@@ -296,6 +290,17 @@ def trampoline(fn: Callable, layout: str) -> Callable:
         module.tramp.__quadform_kernel__ = f"{fn.__qualname__}[{layout}]"
         _trampolines[key] = module.tramp
         return module.tramp
+
+
+def write_source(path: Path, text: str) -> Path:
+    """``path`` holding ``text`` (a generated module), written atomically if it does not already:
+    concurrent processes write the same bytes."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.exists() or path.read_text() != text:
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    return path
 
 
 def _kernel_dir() -> Path:
