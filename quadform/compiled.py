@@ -184,7 +184,7 @@ class _Slot:
     kernel: Kernel
     kind: str  # continuous | discrete | sampled | cosim
     ins: list[str] = field(default_factory=list)  # argument expressions
-    in_scalar: list[bool] = field(default_factory=list)  # a scalar input (a float) or a vector (a view)
+    in_kinds: str = ""  # per input: f (a scalar port: a float) or a (a vector port: a view)
     outs: list[str] = field(default_factory=list)  # names of output views
     x: str = ""  # name of the state view
     d: str = ""  # name of the derivative view (continuous with states)
@@ -287,7 +287,7 @@ class Plan:
                 src = sim.diagram.drivers[f"{s.path}.{q.name}"]
                 sl = offsets[src]
                 slot.ins.append(f"S[{sl.start}]" if q.shape == () else view("S", sl))
-                slot.in_scalar.append(q.shape == ())
+                slot.in_kinds += "f" if q.shape == () else "a"
                 if k.fused and order[src.rsplit(".", 1)[0]] >= i:
                     slot.fused_in_eval = False  # an input changes after this block's call
             slot.outs = [view("S", sl) for sl in s.out]
@@ -313,7 +313,7 @@ class Plan:
         # solver.kernels = by_address: kernels with a source file are called by address (compiled
         # and cached on their own: quadform.kernelcache, quadform.kcall); the others -- all of them
         # with solver.kernels = inline -- are compiled into the loop
-        linked = getattr(self.sim.opt, "kernels", "inline") == "by_address"
+        linked = self.sim.opt.kernels == "by_address"
 
         def by_address(fn: Callable) -> bool:
             return linked and can_call_by_address(fn)
@@ -363,7 +363,7 @@ class Plan:
             if s.py:  # the block's Python method, called back (PyCalls)
                 return f"ccall(pycb, ({s.index}, {PY_WHAT.index(what)}, {tvar}))  # Python"
             args = [tvar, x, *s.ins, P(s), *outs]
-            kinds = "fa" + "".join("f" if sc else "a" for sc in s.in_scalar) + "P" + "a" * len(outs)
+            kinds = "fa" + s.in_kinds + "P" + "a" * len(outs)
             return invoke(s, what, args, kinds)
 
         def fail(ind: str, s: _Slot, what: int) -> list[str]:
@@ -517,7 +517,7 @@ class Plan:
                     continue
                 if s.kind == "cosim":
                     args = ["ts", f"{s.period} * h", *s.ins, P(s)]
-                    kinds = "ff" + "".join("f" if sc else "a" for sc in s.in_scalar) + "P"
+                    kinds = "ff" + s.in_kinds + "P"
                     L += [f"{J}st_ = {invoke(s, 'do_step', args, kinds)}",
                           f"{J}if st_ == {TERMINATE}:  # asks to end the run: finish the step, then return",
                           f"{J}    if term_ < 0:",
@@ -943,8 +943,7 @@ class CompiledRun:
         self.py = PyCalls(self)
         self.fast_load = fast_load(self.fn, self._args(0, 0))
         if not self.fast_load:
-            with _lock:
-                _register_jitables()  # what numba needs to compile the kernels' helpers
+            _prepare_compile()  # what numba needs to compile the kernels' helpers
         self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing
         self.load_time = _time.perf_counter() - t0
 
