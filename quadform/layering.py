@@ -517,6 +517,42 @@ def _where_short(f: str | None, line: int | None) -> str:
 
 
 def _flow(v: Any) -> str:
+    """``v`` in YAML flow style, as ``yaml.safe_dump`` writes it (``_flow_yaml``); the plain
+    scalars and flat lists of them that make up most of a scenario without the emitter, which
+    costs ~30 us a value (``tests/scenario/test_layering.py`` checks the two agree)."""
+    fast = _flow_fast(v)
+    return fast if fast is not None else _flow_yaml(v)
+
+
+_YAML_STR = "tag:yaml.org,2002:str"
+_resolver = yaml.resolver.Resolver()
+
+
+def _flow_fast(v: Any) -> str | None:
+    """What ``yaml.safe_dump`` writes for a bool, None, int, finite float, identifier-like string
+    that YAML reads back as a string, or a flat list of those; None for anything else."""
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if v != v or v in (float("inf"), float("-inf")):
+            return None
+        text = repr(v).lower()  # yaml's SafeRepresenter.represent_float
+        return text.replace("e", ".0e", 1) if "." not in text and "e" in text else text
+    if isinstance(v, str):
+        if v.isidentifier() and v.isascii() and _resolver.resolve(yaml.ScalarNode, v, (True, False)) == _YAML_STR:
+            return v
+        return None
+    if isinstance(v, list) and v:
+        items = [_flow_fast(x) if not isinstance(x, (list, dict)) else None for x in v]
+        return None if None in items else "[" + ", ".join(items) + "]"  # type: ignore[arg-type]
+    return None
+
+
+def _flow_yaml(v: Any) -> str:
     text = yaml.safe_dump(_plain(v), default_flow_style=True, width=10_000, sort_keys=False).strip()
     return text[:-4].strip() if text.endswith("\n...") or text.endswith(" ...") else text.removesuffix("...").strip()
 

@@ -29,7 +29,7 @@ import re
 import sys
 import traceback
 from dataclasses import dataclass
-from importlib.metadata import entry_points
+from importlib.metadata import distributions
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -91,7 +91,8 @@ def refresh() -> None:
 
 
 def _installed_refs(group: str) -> dict[str, Ref]:
-    """The installed entry points of ``group``, read once per ``sys.path`` (a scan costs ~10 ms).
+    """The installed entry points of ``group``, read once per ``sys.path`` for every group at
+    once (a scan of the installed distributions costs ~4-10 ms, whatever it selects).
 
     A distribution's name is read once, from its ``.dist-info`` folder's name where it has one
     (``_normalized_name``): parsing its metadata costs ~1 ms per entry point, and more on first use.
@@ -99,17 +100,19 @@ def _installed_refs(group: str) -> dict[str, Ref]:
     global _installed
     key = tuple(sys.path)
     if _installed is None or _installed[0] != key:
-        _installed = (key, {})
-    refs = _installed[1]
-    if group not in refs:
-        refs[group] = {}
-        dist_names: dict[int, str] = {}
-        for ep in sorted(entry_points(group=group), key=lambda e: e.name):
-            dist = getattr(ep, "dist", None)
-            if id(dist) not in dist_names:
-                dist_names[id(dist)] = getattr(dist, "_normalized_name", None) or getattr(dist, "name", "") or ""
-            refs[group].setdefault(ep.name, Ref(group, ep.name, ep.value, dist_names[id(dist)]))
-    return refs[group]
+        refs: dict[str, dict[str, Ref]] = {g: {} for g in GROUPS}
+        found: list[Ref] = []
+        seen: set[str] = set()
+        for dist in distributions():  # the first of a name wins, as in ``entry_points()``
+            name = getattr(dist, "_normalized_name", None) or dist.name or ""
+            if name in seen:
+                continue
+            seen.add(name)
+            found += [Ref(ep.group, ep.name, ep.value, name) for ep in dist.entry_points if ep.group in refs]
+        for ref in sorted(found, key=lambda r: r.name):
+            refs[ref.group].setdefault(ref.name, ref)
+        _installed = (key, refs)
+    return _installed[1].get(group, {})
 
 
 def load(group: str, name: str) -> Any:

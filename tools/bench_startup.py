@@ -35,7 +35,7 @@ def mark(name):
 from quadform import cli; mark("import quadform.cli")
 cli.before_start()  # as quadform.cli.main does, before numpy is loaded
 import numpy; mark("import numpy")
-args = cli.build_parser().parse_args(["run", sys.argv[1], "--quiet"]); mark("argument parser (verbs)")
+argv = ["run", sys.argv[1], "--quiet"]; args = cli.build_parser(argv).parse_args(argv); mark("argument parser (verbs)")
 from quadform.scenario import load_scenario, summarize
 sc = load_scenario(args.scenario); mark("load scenario (YAML, plugins, blocks)")
 import numba; mark("import numba")

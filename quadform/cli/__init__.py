@@ -31,9 +31,11 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def verbs() -> dict[str, Any]:
-    """Every verb by its ``NAME``: the engine's, then the registered ones (sorted by name)."""
-    out: dict[str, Any] = {name: importlib.import_module(f"{__name__}.{name}") for name in ENGINE_VERBS}
+def verbs(only: str | None = None) -> dict[str, Any]:
+    """Every verb by its ``NAME``: the engine's, then the registered ones (sorted by name); with
+    ``only`` (an engine verb) of the engine's that one alone."""
+    engine = (only,) if only in ENGINE_VERBS else ENGINE_VERBS
+    out: dict[str, Any] = {name: importlib.import_module(f"{__name__}.{name}") for name in engine}
     for name in plugins.names(plugins.VERBS):
         try:
             verb = plugins.load(plugins.VERBS, name)
@@ -57,14 +59,20 @@ def _unavailable(name: str, why: str) -> Any:
     return SimpleNamespace(NAME=name, HELP=f"(unavailable: {why})", add_arguments=lambda parser: None, run=run)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``quadform`` parser with a sub-parser per verb; ``args.verb_run(args)`` runs the verb."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``quadform`` parser with a sub-parser per verb; ``args.verb_run(args)`` runs the verb.
+
+    Given the ``argv`` it will parse, and that names an engine verb first, of the engine's verbs
+    only that one's module is imported and its sub-parser built (what it parses is the same;
+    ``quadform --help`` builds them all): the other verbs' imports are start-up time of every
+    ``quadform run``."""
     parser = _Parser(prog="quadform", description="Typed-port block diagrams and FMU co-simulation from scenario files. "
                                                   "'quadform <verb> --help' describes a verb.")
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="verb", metavar="<verb>", parser_class=_Parser)
     sub.required = True
-    for verb in verbs().values():
+    first = argv[0] if argv else None
+    for verb in verbs(first).values():
         p = sub.add_parser(verb.NAME, help=verb.HELP, description=getattr(verb, "DESCRIPTION", None) or verb.HELP)
         verb.add_arguments(p)
         p.set_defaults(verb_run=verb.run)
@@ -116,7 +124,8 @@ def _before_exit() -> None:
 
 
 def _main(argv: Sequence[str] | None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.verb_run(args) or 0)
     except SimulationError as e:

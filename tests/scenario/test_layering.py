@@ -229,3 +229,31 @@ def test_layered_files_are_reloaded_when_any_of_them_changes(tmp_path, base):
     assert load_scenario(top).built.block("k").p.k == 6.0
     (tmp_path / "base.yaml").write_text(BASE.replace("k: 3.0", "k: 4.0"))
     assert load_scenario(tmp_path / "base.yaml").built.block("k2").p.k == 4.0
+
+
+@pytest.mark.parametrize("value", [
+    None, True, False, 0, -3, 10**20, 1.0, 0.5, 1e-05, 1e20, -2.5e-300, 0.1 + 0.2, float("inf"), float("nan"),
+    "a", "type", "k_1", "_x", "yes", "No", "null", "on", "OFF", "Null", "y", "e1", "0x1", "a.b", "ñ", "",
+    [1, 2.0, "a"], [None, True], ["yes", "no"], [], [[1]], {"a": 1},
+])
+def test_the_resolved_texts_fast_scalars_are_what_yaml_writes(value):
+    """``layering._flow`` writes common scalars without the YAML emitter: byte for byte what
+    ``yaml.safe_dump`` gives (the quoted YAML 1.1 words included), or it defers to it."""
+    from quadform import layering
+
+    fast = layering._flow_fast(value)
+    assert fast is None or fast == layering._flow_yaml(value)
+    if value in ("a", "k_1", 1e-05, 10**20) or value is None:
+        assert fast is not None  # the shortcut does apply to these
+
+
+def test_the_resolved_text_of_every_shipped_scenario_is_unchanged_by_the_shortcut(monkeypatch):
+    from quadform import layering
+    from quadform.shipped import find_scenario
+
+    for path in sorted((ROOT / "scenarios").glob("*.yaml")):
+        doc = layering.load_layers(path, find_scenario)
+        fast = format_resolved(doc, with_origins=False)
+        with monkeypatch.context() as m:
+            m.setattr(layering, "_flow_fast", lambda v: None)
+            assert format_resolved(doc, with_origins=False) == fast, path.name
