@@ -12,7 +12,10 @@ not include them.
 Invalidation: numba's cache checks only the function's own source file. The index here is
 stamped with a hash of every source file the kernel may use (``dependencies``: the files of
 the functions it calls, transitively) and of the numba / numpy / Python versions, so that an
-edit of a helper in another file recompiles the kernels that call it.
+edit of a helper in another file recompiles the kernels that call it. The stamp hashes the
+files' contents, not their paths (a moved checkout or another venv with the same sources hits
+the cache), and it names the index file: two versions of the sources (two installs sharing
+one cache, or before and after an edit) keep an index each instead of rewriting one in turn.
 
 The loop does not call a kernel itself but its *trampoline* (``trampoline``): a generated
 function, one per (kernel, argument layout), with the kernel's body inlined, that takes the
@@ -118,9 +121,11 @@ def _stamp_of(fn: Callable) -> str:
     from . import ccall, kcall
 
     h = hashlib.sha256(f"{numba.__version__}|{np.__version__}|{sys.version}".encode())
-    for f in sorted({*dependencies(fn), ccall.__file__, kcall.__file__}):
-        h.update(f.encode())
-        h.update(Path(f).read_bytes())
+    # the files' contents, not their paths: a moved checkout, a venv elsewhere or a cache
+    # shared by two installs of the same sources hit the same entries
+    for digest in sorted(hashlib.sha256(Path(f).read_bytes()).digest()
+                         for f in {*dependencies(fn), ccall.__file__, kcall.__file__}):
+        h.update(digest)
     return h.hexdigest()
 
 
@@ -144,8 +149,10 @@ def _cache_class() -> type:
             return self._stamp
 
         def get_disambiguator(self) -> str:
-            # one index per function: the module's dotted name keeps two blocks/x.py apart
-            return hashlib.sha256(self._py_file.encode()).hexdigest()[:10]
+            # one index per function and stamp: the sources of two installs (or before and after
+            # an edit) each keep their own index, where one index would be rewritten by each
+            # in turn, and every run of either would compile again
+            return hashlib.sha256(f"{Path(self._py_file).name}|{self._stamp}".encode()).hexdigest()[:10]
 
         @classmethod
         def from_function(cls, py_func: Callable, py_file: str) -> Any:

@@ -78,7 +78,10 @@ def main() -> None:
     env = dict(os.environ)
     envs = {"": env}
     if args.against:
-        envs["against: "] = {**env, "PYTHONPATH": os.pathsep.join(p for p in (args.against, env.get("PYTHONPATH")) if p)}
+        # its own cache, warmed by its own run
+        cache = os.path.join(env.get("QUADFORM_CACHE") or os.path.expanduser("~/.cache/quadform"), "against")
+        envs["against: "] = {**env, "PYTHONPATH": os.pathsep.join(p for p in (args.against, env.get("PYTHONPATH")) if p),
+                             "QUADFORM_CACHE": cache}
     run_cmd = [*quadform_command(), "run", args.scenario, "--quiet"]
     for e in envs.values():
         subprocess.run(run_cmd, env=e, check=True)  # warm the cache

@@ -177,6 +177,29 @@ def test_an_edit_of_a_helper_in_another_file_recompiles_the_kernel(tmp_path):
     assert results[1][-1] == pytest.approx(np.exp(-2.0 * t), rel=1e-8)
 
 
+def test_the_cache_follows_the_sources_contents_not_their_paths(tmp_path):
+    """The same sources elsewhere (a moved checkout, another venv) hit the cached kernel, and two
+    versions of a helper keep their own entries: neither evicts the other."""
+    cache = str(tmp_path / "cache")
+
+    def sources(folder: str, factor: float) -> str:
+        mods = tmp_path / folder
+        mods.mkdir()
+        (mods / "qf_dep_kernel.py").write_text(KERNEL)
+        (mods / "qf_dep_helper.py").write_text(HELPER.format(factor=factor))
+        (mods / "scenario.yaml").write_text(SCENARIO.format())
+        return str(mods)
+
+    here, moved, edited = sources("here", 1.0), sources("moved", 1.0), sources("edited", 2.0)
+    first = child(f"{here}/scenario.yaml", cache, here)
+    assert first["compiled"] > 0
+    assert child(f"{moved}/scenario.yaml", cache, moved)["compiled"] == 0
+    other = child(f"{edited}/scenario.yaml", cache, edited)
+    assert other["compiled"] > 0 and other["data"] != first["data"]
+    back = child(f"{here}/scenario.yaml", cache, here)
+    assert back["compiled"] == 0 and back["data"] == first["data"]
+
+
 def test_only_module_level_kernels_with_a_source_file_are_called_by_address():
     from blocks.proposed import proposed_kernel
     from quadform.kernelcache import can_call_by_address
