@@ -34,9 +34,9 @@ methods, on the same buffers, as the Python path calls them), the rest runs comp
    which are passed in as a tuple: a sweep over parameters reuses one compiled function.
 3. **Cache.** The source is written to ``$QUADFORM_CACHE`` (default ``~/.cache/quadform``) as
    ``qf_<hash>.py``, the hash covering the source, the source files of every module with kernels,
-   and the numba / numpy / Python versions, and compiled with ``numba.njit(cache=True)``: numba
-   keeps the machine code next to it (``__pycache__``), so a second process loads it instead of
-   compiling.
+   and the numba / numpy / Python versions; numba keeps its machine code next to it
+   (``__pycache__``, the index stamped with that hash: ``kernelcache.cache_for``), so a second
+   process loads it instead of compiling, and a wheel may ship it (``quadform.precompile``).
 4. **Run in chunks** of ``CHUNK_SECONDS`` of simulation time: between chunks the logged rows go
    to the sinks (the in-memory recorder, MCAP...), the progress callback moves and a SIGINT
    (which numba code does not see) stops the run; a SIGKILL leaves what the sinks had flushed.
@@ -96,7 +96,7 @@ from .errors import SimulationError, Terminated
 from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
 from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
-from .kernelcache import address, can_call_by_address, load_cached, trampoline, type_tag, write_source
+from .kernelcache import address, cache_for, can_call_by_address, load_cached, trampoline, type_tag, write_source
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -120,7 +120,7 @@ PY_FAILED = 1
 #: what a Python call from the loop does (its argument ``what``; info[5] of a failure)
 PY_WHAT = ("output", "derivatives", "update", "", "indicators", "step_completed")
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 10
+GENERATOR_VERSION = 11
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -377,7 +377,7 @@ class Plan:
         bufs_b = bufs if not linked else bufs.replace(" P,", "")
         head = ["import math", "import numpy as np", "import numba", "from quadform.borrow import borrowed",
                 "from quadform.ccall import ccall", "from quadform.kcall import kcall", "",
-                "", "@numba.njit(cache=True, error_model='numpy', nogil=True)",
+                "", "@numba.njit(error_model='numpy', nogil=True)  # cached by quadform.compiled.load",
                 f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}, pycb, Ta):",
                 "    # pycb: the address of the Python calls of the blocks without kernels (quadform.compiled.PyCalls)",
                 "    # A: the addresses of the kernels called by address (quadform.kernelcache), Ta: the address of",
@@ -741,11 +741,16 @@ def cache_key(plan: Plan) -> str:
         if callable(fn):
             h.update(f"{name}={fn.__module__}.{fn.__qualname__}".encode())
             h.update(getattr(fn, "__quadform_source__", "").encode())
+    # the files' contents in an order of their own, not their paths': a checkout, a wheel's
+    # install (blocks/ is quadform_blocks/ there) and a moved venv give one key
+    digests = []
     for f in _module_sources(plan):
         try:
-            h.update(Path(f).read_bytes())
+            digests.append(hashlib.sha256(Path(f).read_bytes()).digest())
         except OSError:
-            h.update(f.encode())
+            digests.append(f.encode())
+    for d in sorted(digests):
+        h.update(d)
     return h.hexdigest()[:24]
 
 
@@ -765,6 +770,9 @@ def load(plan: Plan) -> tuple[Callable, Path, str]:
         sys.modules[name] = module
         spec.loader.exec_module(module)
         fn = module.chunk
+        # numba's cache, stamped with the key (the source's and its modules' contents), found
+        # in a shipped cache too (quadform.kernelcache.cache_for)
+        fn._cache = cache_for(fn.py_func, "__pycache__", key)
         _loaded[key] = fn
         return fn, path, key
 

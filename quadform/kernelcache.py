@@ -32,6 +32,7 @@ kernels of ``quadform.fmu.kernel``) is compiled into the loop either way:
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import inspect
@@ -45,7 +46,7 @@ _lock = threading.RLock()
 _dispatchers: dict[Callable, Any] = {}
 _addresses: dict[tuple[Callable, tuple], int] = {}
 #: kernels of this process: loaded from the disk cache / compiled (for tests and benchmarks)
-stats: dict[str, Any] = {"loaded": 0, "compiled": 0, "compiled_names": []}
+stats: dict[str, Any] = {"loaded": 0, "compiled": 0, "compiled_names": [], "shipped": 0}
 
 
 def type_tag(argtys: Sequence[Any]) -> str:
@@ -129,15 +130,25 @@ def _stamp_of(fn: Callable) -> str:
     return h.hexdigest()
 
 
+def cache_for(fn: Callable, where: str = "kernels", stamp: str | None = None) -> Any:
+    """numba's FunctionCache for ``fn`` in ``cache_dir()/where``, its index stamped with ``stamp``
+    (default ``_stamp_of(fn)``, see the module docstring) and named by it; a miss there is looked
+    up in the shipped caches (``shipped``) before numba compiles."""
+    fn.__quadform_cache__ = (where, stamp if stamp is not None else _stamp_of(fn))
+    return _cache_class()(fn)
+
+
+@functools.cache
 def _cache_class() -> type:
-    """numba's FunctionCache, located in ``$QUADFORM_CACHE/kernels`` and stamped as above."""
     from numba.core import caching
+
+    from .compiled import cache_dir
 
     class Locator(caching._CacheLocator):
         def __init__(self, py_func: Callable, py_file: str) -> None:
             self._py_file = py_file
-            self._path = str(_kernel_dir())
-            self._stamp = _stamp_of(py_func)
+            self.where, self._stamp = py_func.__quadform_cache__
+            self._path = str(cache_dir() / self.where)
 
         def ensure_cache_path(self) -> None:
             os.makedirs(self._path, exist_ok=True)
@@ -164,7 +175,67 @@ def _cache_class() -> type:
     class KernelCache(caching.FunctionCache):
         _impl_class = Impl
 
+        def _load_overload(self, sig: Any, target_context: Any) -> Any:
+            data = super()._load_overload(sig, target_context)
+            if data is None and self._enabled:
+                data = _load_shipped(self, sig, target_context)
+            return data
+
     return KernelCache
+
+
+# -- shipped machine code -----------------------------------------------------------------------
+#: the environment variable naming the shipped caches (``os.pathsep``-separated folders); set,
+#: even empty, it replaces the package's own ``quadform/precompiled``
+SHIPPED_ENV = "QUADFORM_PRECOMPILED"
+MANIFEST = "manifest.json"
+
+
+def shipped() -> list[tuple[Path, tuple]]:
+    """The shipped caches this process can use: (folder, the codegen tuple their code was
+    compiled for), from each folder's ``manifest.json`` (``quadform.precompile`` writes them).
+    A folder is used when its numba version is this one's and its code was compiled for a
+    generic CPU of this process's target triple (or for exactly this process's CPU)."""
+    global _shipped
+    if _shipped is None:
+        import json
+
+        import numba
+        from numba.core.registry import cpu_target
+
+        env = os.environ.get(SHIPPED_ENV)
+        roots = [Path(r) for r in env.split(os.pathsep) if r] if env is not None else [Path(__file__).parent / "precompiled"]
+        host = cpu_target.target_context.codegen().magic_tuple()
+        _shipped = []
+        for root in roots:
+            try:
+                m = json.loads((root / MANIFEST).read_text())
+                magic = tuple(m["magic"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+            if m.get("numba") == numba.__version__ and (magic == host or magic == (host[0], "generic", "")):
+                _shipped.append((root, magic))
+    return _shipped
+
+
+_shipped: list[tuple[Path, tuple]] | None = None
+
+
+def _load_shipped(cache: Any, sig: Any, ctx: Any) -> Any:
+    """The compile result for ``sig`` from a shipped cache (the same index name and stamp as in
+    ``cache``'s own folder, the shipped codegen tuple in the key), or None."""
+    from numba.core import caching
+
+    where = cache._impl.locator.where
+    sig_key, _, code_key = cache._index_key(sig, ctx.codegen())
+    for root, magic in shipped():
+        index = caching.IndexDataCacheFile(str(root / where), cache._impl.filename_base,
+                                           cache._impl.locator.get_source_stamp())
+        data = index.load((sig_key, magic, code_key))
+        if data is not None:
+            stats["shipped"] += 1
+            return cache._impl.rebuild(ctx, data)
+    return None
 
 
 def _dispatcher(fn: Callable) -> Any:
@@ -173,7 +244,7 @@ def _dispatcher(fn: Callable) -> Any:
         import numba
 
         d = numba.njit(nogil=True)(fn)  # the options register_jitable gives a helper
-        d._cache = _cache_class()(fn)
+        d._cache = cache_for(fn)
         _dispatchers[fn] = d
     return d
 
@@ -313,4 +384,4 @@ def write_source(path: Path, text: str) -> Path:
 def _kernel_dir() -> Path:
     from .compiled import cache_dir
 
-    return cache_dir() / "kernels"
+    return cache_dir() / "kernels"  # (where="kernels" of cache_for)

@@ -235,8 +235,10 @@ def test_generated_code_lives_in_the_cache_dir():
     path = Path(res.meta["engine_cache"])
     assert path.parent == cache_dir() and path.name.startswith("qf_") and path.suffix == ".py"
     src = path.read_text()
-    assert src == generated_source(sc.simulator()) and "def chunk(" in src and "cache=True" in src
+    assert src == generated_source(sc.simulator()) and "def chunk(" in src
     assert "plant" in src and "ctrl" in src  # block paths in comments
+    # numba's machine code beside it, its index named by the content-based key (kernelcache.cache_for)
+    assert list((path.parent / "__pycache__").glob(f"{path.stem}.chunk-*.nbi"))
 
 
 def test_parameters_do_not_change_the_generated_code():
