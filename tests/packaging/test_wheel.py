@@ -15,9 +15,11 @@ from tests.support.paths import ROOT
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
+    """The wheel as setup.py builds it with the dependencies at hand: with the machine code of
+    ``[tool.quadform] precompile`` (``required``: a failing precompile fails the build)."""
     out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(ROOT)],
-                   check=True, capture_output=True, text=True, timeout=600)
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(out), str(ROOT)],
+                   check=True, capture_output=True, text=True, timeout=1200, env={**os.environ, "QUADFORM_PRECOMPILE": "required"})
     (whl,) = out.glob("quadform-*.whl")
     return whl
 
@@ -51,6 +53,9 @@ def test_the_wheel_carries_scenarios_fmu_sources_and_the_layout(wheel):
     assert {"quadform/fmu/export/__init__.py", "quadform/fmu/sources/common/native_rt.c"} <= set(names)  # fmu export
     assert any(n.endswith("foxglove_layout.json") for n in names)
     assert not any(n.startswith("tests/") for n in names)  # no test helpers in the package
+    assert "quadform/precompiled/manifest.json" in names  # shipped machine code (quadform.precompile)
+    assert any(n.startswith("quadform/precompiled/kernels/qft_") and n.endswith(".nbc") for n in names)
+    assert any(n.startswith("quadform/precompiled/__pycache__/qf_") and n.endswith(".nbc") for n in names)
 
 
 def test_from_an_empty_folder(venv, tmp_path):
@@ -70,6 +75,14 @@ def test_from_an_empty_folder(venv, tmp_path):
     assert summary["completed"] and summary["followers"]["R1"]["safe"] and summary["followers"]["R2"]["safe"]
     assert 0.01 < summary["followers"]["R1"]["rms_e1_ss"] < 0.05  # Table 1, first row (paper: 0.0431)
     assert (tmp_path / "iv_a.mcap").stat().st_size > 100_000
+    # nothing was compiled (numba would have written its index files into the empty cache): the
+    # loop and the kernels came from the wheel, compiled for a generic CPU, and give the bits of
+    # a run compiled here
+    assert not list((tmp_path / ".cache").rglob("*.nbi"))
+    here = tmp_path / "checkout.mcap"
+    subprocess.run([sys.executable, "-m", "quadform.cli", "run", "paper_iv_a", "--quiet", "--out", str(here)],
+                   cwd=ROOT, check=True, capture_output=True, text=True, timeout=900)
+    assert (tmp_path / "iv_a.mcap").read_bytes() == here.read_bytes()
 
     built = quadform(venv, tmp_path, "fmu", "build")
     assert built.returncode == 0, built.stderr

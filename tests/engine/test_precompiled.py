@@ -1,0 +1,97 @@
+"""Shipped machine code (issue 14, cold start): ``quadform.precompile`` compiles a scenario's loop
+and kernel trampolines for a generic CPU into a folder with a manifest; a process with an empty
+cache loads them from there (``quadform.kernelcache.shipped``) instead of compiling, with the
+bits of a run compiled for this CPU. A folder for another numba version, a broken manifest or
+code compiled from other sources is not used. No timing assertions (tools/bench.py times it)."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadform
+from quadform.kernelcache import MANIFEST, SHIPPED_ENV
+from quadform.precompile import precompile
+from tests.engine.test_kernels_by_address import HELPER, KERNEL, SCENARIO
+from tests.support.paths import ROOT
+
+CHILD = """
+import json, sys
+import quadform
+from quadform import kernelcache
+res = quadform.run(sys.argv[1], ["time.stop=0.2"])
+print(json.dumps({"engine": res.meta["engine"], "data": res.data[-1].tolist(), **kernelcache.stats}))
+"""
+
+
+def child(name: str, cache: Path, shipped: Path | str, extra_path: str = "") -> dict:
+    env = {**os.environ, "QUADFORM_CACHE": str(cache), SHIPPED_ENV: str(shipped),
+           "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), extra_path) if p)}
+    out = subprocess.run([sys.executable, "-c", CHILD, name], capture_output=True, text=True, check=True, cwd=ROOT, env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def shipped(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("precompiled")
+    manifest = precompile(out, ["hover_pd"])
+    assert manifest["magic"][1] == "generic" and manifest["magic"][2] == ""  # code any CPU of the platform runs
+    assert manifest["kernels_compiled"] > 0 and manifest["files"] > 0
+    return out
+
+
+def test_an_empty_cache_loads_the_shipped_code_and_gets_the_same_bits(shipped, tmp_path):
+    got = child("hover_pd", tmp_path / "cache", shipped)
+    assert got["engine"] == "compiled" and got["compiled"] == 0 and got["shipped"] > 1  # the kernels and the loop
+    assert not list((tmp_path / "cache").rglob("*.nbi"))  # numba compiled nothing, saved nothing
+    here = quadform.run("hover_pd", ["time.stop=0.2"])  # compiled for this CPU (or from this checkout's cache)
+    assert np.array_equal(np.array(got["data"]), here.data[-1])
+
+
+def test_a_folder_for_another_numba_or_without_a_manifest_is_not_used(shipped, tmp_path):
+    other = tmp_path / "other"
+    shutil.copytree(shipped, other)
+    m = json.loads((other / MANIFEST).read_text())
+    (other / MANIFEST).write_text(json.dumps({**m, "numba": "0.1.0"}))
+    assert child("hover_pd", tmp_path / "a", other)["compiled"] > 0
+    (other / MANIFEST).write_text("{not json")
+    got = child("hover_pd", tmp_path / "b", other)
+    assert got["compiled"] > 0 and got["shipped"] == 0
+
+
+def test_shipped_code_of_other_sources_is_not_used(tmp_path):
+    """Compiled from one version of a helper, then the helper edited: the shipped entries are
+    keyed by the sources' contents, so the edited kernel compiles and follows the edit."""
+    mods = tmp_path / "mods"
+    mods.mkdir()
+    (mods / "qf_dep_kernel.py").write_text(KERNEL)
+    (mods / "scenario.yaml").write_text(SCENARIO.format())
+    (mods / "qf_dep_helper.py").write_text(HELPER.format(factor=1.0))
+    env_path = os.environ.get("PYTHONPATH", "")
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), str(mods), env_path) if p)  # for the child
+    try:
+        precompile(tmp_path / "shipped", [str(mods / "scenario.yaml")])
+    finally:
+        os.environ["PYTHONPATH"] = env_path
+    same = child(str(mods / "scenario.yaml"), tmp_path / "c1", tmp_path / "shipped", str(mods))
+    assert same["compiled"] == 0 and same["shipped"] > 0
+    (mods / "qf_dep_helper.py").write_text(HELPER.format(factor=2.0))
+    edited = child(str(mods / "scenario.yaml"), tmp_path / "c2", tmp_path / "shipped", str(mods))
+    assert edited["compiled"] > 0
+    t = 0.2
+    assert same["data"][-1] == pytest.approx(np.exp(-1.0 * t), rel=1e-8)
+    assert edited["data"][-1] == pytest.approx(np.exp(-2.0 * t), rel=1e-8)
+
+
+def test_precompile_of_a_scenario_the_compiled_path_cannot_run_says_so(tmp_path):
+    layer = tmp_path / "adaptive.yaml"
+    layer.write_text("extends: hover_pd\nsolver: {method: solve_ivp}\n")
+    with pytest.raises(RuntimeError, match="adaptive.yaml: the compiled path does not run it: solver method 'solve_ivp'"):
+        precompile(tmp_path / "out", [str(layer)])
+    assert not (tmp_path / "out" / MANIFEST).exists()  # no folder that looks usable
