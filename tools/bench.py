@@ -6,8 +6,9 @@
 1. Section IV-A (leader + 2 followers, proposed controller, 20 s at 1 ms, logged at 100 Hz,
    summary computed): compiled path cold (a fresh process with an empty cache: numba compiles;
    with the kernels by address, the default, and compiled into the loop, ``solver.kernels:
-   inline``), IV-B cold and in a fresh process after IV-A (its kernels cached), first run of a
-   fresh process with the disk cache warm, warm runs (by address vs inline, interleaved); the
+   inline``), IV-B cold and in a fresh process after IV-A (its kernels cached), both cold with
+   the machine code a wheel ships (``quadform.precompile``) and IV-B with only IV-A's shipped,
+   first run of a fresh process with the disk cache warm, warm runs (by address vs inline, interleaved); the
    Python path; with the MCAP log (wall time, its share, the same with the rows on the main
    thread, CPU time).
 2. The proposed controller: one evaluation of its kernel inside a compiled loop, and in Python.
@@ -55,6 +56,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import quadform  # noqa: E402
+from quadform.kernelcache import SHIPPED_ENV  # noqa: E402
 
 IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
 IV_B = ROOT / "scenarios" / "paper_iv_b.yaml"
@@ -105,8 +107,10 @@ print(time.perf_counter() - t0, r.meta["engine"])
 """
 
 
-def fresh_process(path: Path, cache: str | None, overrides: tuple[str, ...] = ()) -> float:
-    env = dict(os.environ)
+def fresh_process(path: Path, cache: str | None, overrides: tuple[str, ...] = (), shipped: str = "") -> float:
+    """Seconds of a new process's ``quadform.run(path)``, import included; ``shipped``: the
+    folders of shipped machine code it may use (default none, as from a checkout)."""
+    env = {**os.environ, SHIPPED_ENV: shipped}
     if cache is not None:
         env["QUADFORM_CACHE"] = cache
     out = subprocess.run([sys.executable, "-c", _COLD.format(root=str(ROOT), path=str(path), overrides=list(overrides))],
@@ -135,6 +139,7 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
     row("Section IV-B, cold (new process, empty cache)", f"{cold_b:.2f} s", f"(target <= 4 s); inline: {cold_b_inline:.2f} s")
     row("Section IV-B, new process, the kernels cached by IV-A (a new diagram of known block types)", f"{then_b:.2f} s",
         "compiles IV-B's loop and the one kernel IV-A lacks (RB-SMC)")
+    bench_shipped()
     quadform.run(IV_A)  # make sure the default cache is warm
     first = fresh_process(IV_A, None)
     row("compiled, first run of a new process (disk cache warm)", f"{first:.2f} s", "includes `import quadform`")
@@ -153,6 +158,29 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
         note = ""
     row("Python path", f"{py:.2f} s", f"{note} compiled is {py / warm:.0f}x faster")
     bench_log_share(sc, repeats)
+
+
+def bench_shipped() -> None:
+    """Cold starts with the machine code a wheel ships (``quadform.precompile``, built here
+    first, not timed): an empty cache, as a wheel's first run."""
+    from quadform.precompile import precompile
+
+    with tempfile.TemporaryDirectory() as both, tempfile.TemporaryDirectory() as only_a:
+        t0 = time.perf_counter()
+        precompile(both, ["paper_iv_a", "paper_iv_b"])
+        build = time.perf_counter() - t0
+        precompile(only_a, ["paper_iv_a"])
+        with tempfile.TemporaryDirectory() as empty:
+            a = fresh_process(IV_A, empty, shipped=both)
+        with tempfile.TemporaryDirectory() as empty:
+            b = fresh_process(IV_B, empty, shipped=both)
+        with tempfile.TemporaryDirectory() as empty:
+            b_new = fresh_process(IV_B, empty, shipped=only_a)
+    row("Section IV-A, cold with the wheel's shipped code (new process, empty cache)", f"{a:.2f} s",
+        f"target <= 2 s; the generic-CPU code of `quadform.precompile` (IV-A + IV-B built in {build:.0f} s)")
+    row("Section IV-B, cold with the wheel's shipped code", f"{b:.2f} s", "target <= 4 s")
+    row("Section IV-B, cold, only IV-A's code shipped (a new diagram of known blocks)", f"{b_new:.2f} s",
+        "compiles IV-B's loop and its one kernel IV-A lacks")
 
 
 def bench_kernel_links(sc: Any, repeats: int) -> None:
