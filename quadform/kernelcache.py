@@ -25,6 +25,12 @@ address passes every view's seven fields: IV-A ran 11-13 % slower than with the 
 into the loop (where LLVM strips the unused fields); through the trampolines it runs as fast or
 faster (0.90-0.92x in interleaved runs), with the same bits.
 
+Shipped code: a cache miss is looked up in the folders ``shipped`` names (the package's
+``quadform/precompiled``, which a wheel built by ``setup.py`` holds, or ``$QUADFORM_PRECOMPILED``)
+before numba compiles: numba's cache files written by ``quadform.precompile`` for a generic CPU,
+under the same index names, stamps and keys (but the codegen tuple), so only the very code they
+were compiled from finds them. The generated loops use the same cache (``cache_for``).
+
 ``solver.kernels: by_address`` (the default); ``inline`` compiles the kernels into the loop as
 before. What cannot be cached here (a function without a source file, e.g. the generated FMU
 kernels of ``quadform.fmu.kernel``) is compiled into the loop either way:
@@ -189,6 +195,7 @@ def _cache_class() -> type:
 #: even empty, it replaces the package's own ``quadform/precompiled``
 SHIPPED_ENV = "QUADFORM_PRECOMPILED"
 MANIFEST = "manifest.json"
+_shipped: list[tuple[Path, tuple]] | None = None  # (folder, codegen tuple), read once per process
 
 
 def shipped() -> list[tuple[Path, tuple]]:
@@ -218,9 +225,6 @@ def shipped() -> list[tuple[Path, tuple]]:
     return _shipped
 
 
-_shipped: list[tuple[Path, tuple]] | None = None
-
-
 def _load_shipped(cache: Any, sig: Any, ctx: Any) -> Any:
     """The compile result for ``sig`` from a shipped cache (the same index name and stamp as in
     ``cache``'s own folder, the shipped codegen tuple in the key), or None."""
@@ -231,10 +235,15 @@ def _load_shipped(cache: Any, sig: Any, ctx: Any) -> Any:
     for root, magic in shipped():
         index = caching.IndexDataCacheFile(str(root / where), cache._impl.filename_base,
                                            cache._impl.locator.get_source_stamp())
-        data = index.load((sig_key, magic, code_key))
+        try:
+            data = index.load((sig_key, magic, code_key))
+            if data is not None:
+                data = cache._impl.rebuild(ctx, data)
+        except Exception:  # noqa: BLE001 - a damaged shipped file: numba compiles as without it
+            data = None
         if data is not None:
             stats["shipped"] += 1
-            return cache._impl.rebuild(ctx, data)
+            return data
     return None
 
 

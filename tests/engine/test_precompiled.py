@@ -65,6 +65,16 @@ def test_a_folder_for_another_numba_or_without_a_manifest_is_not_used(shipped, t
     assert got["compiled"] > 0 and got["shipped"] == 0
 
 
+def test_a_damaged_shipped_file_is_compiled_again(shipped, tmp_path):
+    damaged = tmp_path / "damaged"
+    shutil.copytree(shipped, damaged)
+    for f in damaged.rglob("*.nbc"):
+        f.write_bytes(f.read_bytes()[:100])
+    got = child("hover_pd", tmp_path / "cache", damaged)
+    assert got["engine"] == "compiled" and got["compiled"] > 0 and got["shipped"] == 0
+    assert np.array_equal(np.array(got["data"]), quadform.run("hover_pd", ["time.stop=0.2"]).data[-1])
+
+
 def test_shipped_code_of_other_sources_is_not_used(tmp_path):
     """Compiled from one version of a helper, then the helper edited: the shipped entries are
     keyed by the sources' contents, so the edited kernel compiles and follows the edit."""
