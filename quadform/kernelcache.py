@@ -297,7 +297,6 @@ def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> 
     the load, before the code is installed (``quadform.compiled``: BLAS for np.dot)."""
     try:
         from numba.core.compiler_lock import global_compiler_lock
-        from numba.core.runtime import rtsys
 
         with global_compiler_lock:  # sig: a Signature, or the argument types (what a call compiles for)
             got = d.overloads.get(tuple(sig.args) if hasattr(sig, "args") else tuple(sig))
@@ -306,7 +305,7 @@ def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> 
             cache, ctx = d._cache, d.targetctx
             if not getattr(cache, "_enabled", False):
                 return None
-            rtsys.initialize(ctx)
+            initialize_runtime(ctx)
             cres = cache._load_overload(sig, ctx)
             before()
             if cres is None or cres.objectmode:
@@ -316,6 +315,57 @@ def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> 
             return cres
     except Exception:  # noqa: BLE001 - an optimisation only
         return None
+
+
+def initialize_runtime(ctx: Any) -> None:
+    """numba's runtime (NRT) initialised as ``rtsys.initialize(ctx)`` does, with its library of
+    helper functions loaded from ``$QUADFORM_CACHE`` instead of compiled: numba compiles that
+    library from LLVM IR in every process (~45 ms of a fresh process's ~0.5 s). Cached as numba
+    caches a function (object code and bitcode), keyed by the numba version and the codegen
+    tuple (and LLVM's version); any surprise leaves it to numba."""
+    import pickle
+
+    import numba
+    from numba.core import config
+    from numba.core.compiler_lock import global_compiler_lock
+    from numba.core.runtime import rtsys
+
+    if rtsys._init or config.NRT_STATS:
+        rtsys.initialize(ctx)
+        return
+    from .compiled import cache_dir
+
+    try:
+        from llvmlite import binding as ll
+        from numba.core.runtime import _nrt_python, nrtdynmod
+
+        codegen = ctx.codegen()
+        tag = hashlib.sha256(repr((numba.__version__, ll.llvm_version_info, codegen.magic_tuple())).encode()).hexdigest()[:16]
+        path = cache_dir() / f"nrt_{tag}.pkl"
+        with global_compiler_lock:
+            if rtsys._init:
+                return
+            for name, addr in _nrt_python.c_helpers.items():  # as _Runtime.initialize
+                ll.add_symbol(name if name.startswith("_") else f"NRT_{name}", addr)
+            try:
+                library = codegen.unserialize_library(pickle.loads(path.read_bytes()))
+            except (OSError, pickle.UnpicklingError, EOFError, ValueError, TypeError):
+                ir_mod, library = nrtdynmod.create_nrt_module(ctx)  # as compile_nrt_functions
+                library.enable_object_caching()
+                library.add_ir_module(ir_mod)
+                library.finalize()
+                _write_bytes(path, pickle.dumps(library.serialize_using_object_code(), protocol=pickle.HIGHEST_PROTOCOL))
+            rtsys._library = library
+            rtsys._init = True
+    except Exception:  # noqa: BLE001 - an optimisation only
+        rtsys.initialize(ctx)
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
 
 
 # -- trampolines -----------------------------------------------------------------------------

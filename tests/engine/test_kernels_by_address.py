@@ -97,6 +97,7 @@ def test_a_second_process_and_another_diagram_compile_no_kernel(tmp_path):
     first = child("paper_iv_a", str(tmp_path))
     assert first["compiled"] > 0 and first["loaded"] == 0
     assert list((tmp_path / "kernels").glob("*.nbi"))  # numba's index files, in $QUADFORM_CACHE
+    assert list(tmp_path.glob("nrt_*.pkl"))  # numba's runtime library, loaded by the next process (initialize_runtime)
     again = child("paper_iv_a", str(tmp_path))
     assert again == {**first, "compiled": 0, "loaded": first["compiled"], "compiled_names": []}
     other = child("paper_iv_b", str(tmp_path))  # a new diagram: the kernels IV-A compiled are loaded
