@@ -4,10 +4,11 @@ After the packages are copied into the build folder, ``quadform.precompile`` com
 and kernel trampolines of the scenarios listed under ``[tool.quadform] precompile`` into
 ``quadform/precompiled`` (for a generic CPU), so that their first run from the wheel loads
 instead of compiling. It runs the built packages themselves, with their entry points, in a
-child process; it needs quadform's dependencies importable, which an isolated build does not
-have (``pip wheel --no-build-isolation .`` in an environment with them): without them the
-wheel is built without the folder (first runs then compile, as from a checkout) and says so.
-``QUADFORM_PRECOMPILE=required`` makes that an error, ``=skip`` skips the step.
+child process of the building interpreter with its own installed packages (numba, numpy, ...;
+not pip's isolated build environment, which holds only setuptools): ``pip wheel --no-deps .``
+in an environment where quadform's dependencies are installed. Where they are not, the wheel is
+built without the folder (first runs then compile, as from a checkout) and the build says so.
+``QUADFORM_BUILD_PRECOMPILE=required`` makes that an error, ``=skip`` skips the step.
 """
 from __future__ import annotations
 
@@ -27,13 +28,14 @@ HERE = Path(__file__).parent
 class BuildWithPrecompiled(build_py):
     def run(self) -> None:
         super().run()
-        mode = os.environ.get("QUADFORM_PRECOMPILE", "auto")
+        mode = os.environ.get("QUADFORM_BUILD_PRECOMPILE", "auto")
         if self.editable_mode or mode == "skip":
             return
         config = tomllib.loads((HERE / "pyproject.toml").read_text())
         scenarios = config["tool"]["quadform"]["precompile"]
         with tempfile.TemporaryDirectory(prefix="quadform-build-") as meta:
             _dist_info(Path(meta), config["project"])  # the built packages' entry points
+            # PYTHONPATH replaced: the built packages first, then the interpreter's own site-packages
             env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.abspath(self.build_lib), meta])}
             out = Path(self.build_lib) / "quadform" / "precompiled"
             proc = subprocess.run([sys.executable, "-m", "quadform.precompile", str(out), *scenarios], env=env,

@@ -15,11 +15,12 @@ from tests.support.paths import ROOT
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    """The wheel as setup.py builds it with the dependencies at hand: with the machine code of
-    ``[tool.quadform] precompile`` (``required``: a failing precompile fails the build)."""
+    """The wheel as ``pip wheel`` builds it in an environment with quadform's dependencies: with
+    the machine code of ``[tool.quadform] precompile`` (``required``: a failing precompile fails
+    the build, where it would otherwise only warn)."""
     out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(out), str(ROOT)],
-                   check=True, capture_output=True, text=True, timeout=1200, env={**os.environ, "QUADFORM_PRECOMPILE": "required"})
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(ROOT)],
+                   check=True, capture_output=True, text=True, timeout=1200, env={**os.environ, "QUADFORM_BUILD_PRECOMPILE": "required"})
     (whl,) = out.glob("quadform-*.whl")
     return whl
 
