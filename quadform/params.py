@@ -75,43 +75,45 @@ class Param:
 
     def coerce(self, value: Any, where: str) -> Any:
         """Return ``value`` converted to this parameter's type, or raise ParamError."""
-        bad = ParamError(f"{where}: parameter {self.name!r} expects {self.expected()}, got {show(value)}")
+        def bad() -> ParamError:  # built only when raised: a value's repr costs more than the checks
+            return ParamError(f"{where}: parameter {self.name!r} expects {self.expected()}, got {show(value)}")
+
         if self.kind == "any":
             return value
         if self.kind == "bool":
             if not isinstance(value, (bool, np.bool_)):
-                raise bad
+                raise bad()
             return bool(value)
         if self.kind == "str":
             if not isinstance(value, str):
-                raise bad
+                raise bad()
             out: Any = value
         elif self.kind == "int":
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise bad
+                raise bad()
             out = int(value)
         elif self.kind == "float":
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise bad
+                raise bad()
             out = float(value)
             if not math.isfinite(out):
-                raise bad
+                raise bad()
         else:  # vector / matrix
             out = self._coerce_array(value, bad)
         if self.choices is not None and out not in self.choices:
-            raise bad
+            raise bad()
         for v in np.atleast_1d(out) if self.kind in ("float", "int", "vector", "matrix") else ():
             if (self.positive and not v > 0) or (self.low is not None and v < self.low) or (
                 self.high is not None and v > self.high
             ):
-                raise bad
+                raise bad()
         if self.check is not None:
             problem = self.check(out)
             if problem:
                 raise ParamError(f"{where}: parameter {self.name!r}: {problem}")
         return out
 
-    def _coerce_array(self, value: Any, bad: ParamError) -> np.ndarray:
+    def _coerce_array(self, value: Any, bad: Callable[[], ParamError]) -> np.ndarray:
         def is_num(x: Any) -> bool:
             return not isinstance(x, bool) and isinstance(x, (int, float, np.number))
 
@@ -121,19 +123,19 @@ class Param:
             arr = value.astype(float)
         else:
             if not isinstance(value, (list, tuple)):
-                raise bad
+                raise bad()
             flat = value if self.kind == "vector" else [x for row in value for x in (row if isinstance(row, (list, tuple)) else [row])]
             if not all(is_num(x) for x in flat):
-                raise bad
+                raise bad()
             try:
                 arr = np.array(value, dtype=float)
             except (ValueError, TypeError):
-                raise bad from None
+                raise bad() from None
         ndim = 1 if self.kind == "vector" else 2
         if arr.ndim != ndim or (self.shape is not None and arr.shape != tuple(self.shape)):
-            raise bad
+            raise bad()
         if not np.all(np.isfinite(arr)):
-            raise bad
+            raise bad()
         arr.setflags(write=False)
         return arr
 
