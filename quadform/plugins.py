@@ -101,18 +101,24 @@ def _installed_refs(group: str) -> dict[str, Ref]:
     key = tuple(sys.path)
     if _installed is None or _installed[0] != key:
         refs: dict[str, dict[str, Ref]] = {g: {} for g in GROUPS}
-        found: list[Ref] = []
-        seen: set[str] = set()
-        for dist in distributions():  # the first of a name wins, as in ``entry_points()``
-            name = getattr(dist, "_normalized_name", None) or dist.name or ""
-            if name in seen:
-                continue
-            seen.add(name)
-            found += [Ref(ep.group, ep.name, ep.value, name) for ep in dist.entry_points if ep.group in refs]
-        for ref in sorted(found, key=lambda r: r.name):
+        for ref in sorted(_scan(), key=lambda r: r.name):
             refs[ref.group].setdefault(ref.name, ref)
         _installed = (key, refs)
     return _installed[1].get(group, {})
+
+
+def _scan() -> list[Ref]:
+    """Every entry point of the hook groups, of every installed distribution (the first of a
+    name wins, as in ``importlib.metadata.entry_points``)."""
+    found: list[Ref] = []
+    seen: set[str] = set()
+    for dist in distributions():
+        name = getattr(dist, "_normalized_name", None) or dist.name or ""
+        if name in seen:
+            continue
+        seen.add(name)
+        found += [Ref(ep.group, ep.name, ep.value, name) for ep in dist.entry_points if ep.group in GROUPS]
+    return found
 
 
 def load(group: str, name: str) -> Any:

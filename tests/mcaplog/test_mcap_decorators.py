@@ -12,8 +12,8 @@ from tests.support.mcap import bodies, run
 @pytest.fixture
 def no_scene_plugins(monkeypatch):
     """No scene decorator registered: the paper's entry point (installed in the venv) hidden."""
-    real = plugins.entry_points
-    monkeypatch.setattr(plugins, "entry_points", lambda group: [] if group == plugins.SCENE else real(group=group))
+    real = plugins._scan
+    monkeypatch.setattr(plugins, "_scan", lambda: [r for r in real() if r.group != plugins.SCENE])
     plugins.refresh()
     assert plugins.names(plugins.SCENE) == {}
     yield
