@@ -354,18 +354,14 @@ def initialize_runtime(ctx: Any) -> None:
                 library.enable_object_caching()
                 library.add_ir_module(ir_mod)
                 library.finalize()
-                _write_bytes(path, pickle.dumps(library.serialize_using_object_code(), protocol=pickle.HIGHEST_PROTOCOL))
+                try:
+                    _write_atomic(path, pickle.dumps(library.serialize_using_object_code(), protocol=pickle.HIGHEST_PROTOCOL))
+                except OSError:  # a cache that cannot be written: compiled again next time
+                    pass
             rtsys._library = library
             rtsys._init = True
     except Exception:  # noqa: BLE001 - an optimisation only
         rtsys.initialize(ctx)
-
-
-def _write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 # -- trampolines -----------------------------------------------------------------------------
@@ -432,12 +428,17 @@ def trampoline(fn: Callable, layout: str) -> Callable:
 def write_source(path: Path, text: str) -> Path:
     """``path`` holding ``text`` (a generated module), written atomically if it does not already:
     concurrent processes write the same bytes."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     if not path.exists() or path.read_text() != text:
-        tmp = path.with_name(f".{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        _write_atomic(path, text.encode())
     return path
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    """``path`` holding ``data``, through a temporary file and a rename (no reader sees half of it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
 
 
 def _kernel_dir() -> Path:
