@@ -45,7 +45,8 @@ def precompile(out: str | Path, scenarios: Sequence[str]) -> dict:
         manifest = json.loads(proc.stdout.strip().splitlines()[-1])
         files = 0
         for folder in FOLDERS:
-            (out / folder).mkdir(parents=True, exist_ok=True)
+            shutil.rmtree(out / folder, ignore_errors=True)  # nothing of an earlier build (setuptools reuses build/)
+            (out / folder).mkdir(parents=True)
             for f in sorted((Path(tmp) / folder).glob("*.nb[ic]")):
                 shutil.copyfile(f, out / folder / f.name)
                 files += 1

@@ -105,3 +105,13 @@ def test_precompile_of_a_scenario_the_compiled_path_cannot_run_says_so(tmp_path)
     with pytest.raises(RuntimeError, match="adaptive.yaml: the compiled path does not run it: solver method 'solve_ivp'"):
         precompile(tmp_path / "out", [str(layer)])
     assert not (tmp_path / "out" / MANIFEST).exists()  # no folder that looks usable
+
+
+def test_precompile_into_a_used_folder_keeps_nothing_of_the_earlier_build(shipped, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(shipped, out)
+    stale = out / "kernels" / "qft_0000.tramp-0000000000.py311.1.nbc"
+    stale.write_bytes(b"an earlier build's")
+    manifest = precompile(out, ["hover_pd"])
+    assert not stale.exists()
+    assert manifest["files"] == sum(1 for _ in out.rglob("*.nb[ic]"))
