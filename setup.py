@@ -13,6 +13,7 @@ built without the folder (first runs then compile, as from a checkout) and the b
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -38,6 +39,7 @@ class BuildWithPrecompiled(build_py):
             # PYTHONPATH replaced: the built packages first, then the interpreter's own site-packages
             env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.abspath(self.build_lib), meta])}
             out = Path(self.build_lib) / "quadform" / "precompiled"
+            shutil.rmtree(out, ignore_errors=True)  # no earlier build's folder in a wheel whose precompile fails
             proc = subprocess.run([sys.executable, "-m", "quadform.precompile", str(out), *scenarios], env=env,
                                   capture_output=True, text=True)
         if proc.returncode == 0:
