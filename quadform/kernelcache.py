@@ -293,7 +293,7 @@ def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> 
     (``BaseContext.refresh``: imports and installs every typing and lowering registry of numba,
     about 0.3 s of a fresh process, needed to *compile*, not to run cached code). This looks up
     the cached overload itself (``FunctionCache._load_overload``, what ``Dispatcher.compile``
-    calls after the refresh) with only the runtime the code needs (NRT). ``before`` runs after
+    calls after the refresh) with only the runtime the code needs (NRT: ``initialize_runtime``). ``before`` runs after
     the load, before the code is installed (``quadform.compiled``: BLAS for np.dot)."""
     try:
         from numba.core.compiler_lock import global_compiler_lock
