@@ -66,12 +66,8 @@ def load_layers_cached(path: Path, find: Finder | None, text: Callable[[LDict], 
     global _reading
     key = str(path.resolve())
     hit = _CACHE.get(key)
-    if hit is not None:
-        try:
-            if all(_digest(Path(f).read_bytes()) == h for f, h in hit[0]):
-                return copy_doc(hit[1]), hit[2]
-        except OSError:
-            pass
+    if hit is not None and _unchanged(hit[0]):
+        return copy_doc(hit[1]), hit[2]
     outer, _reading = _reading, []
     try:
         doc = load_layers(path, find)
@@ -83,6 +79,19 @@ def load_layers_cached(path: Path, find: Finder | None, text: Callable[[LDict], 
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[key] = (files, copy_doc(doc), out)
     return doc, out
+
+
+def cached_unchanged(path: str | Path) -> bool:
+    """Whether ``load_layers_cached`` holds ``path`` and none of the files it was read from has changed."""
+    hit = _CACHE.get(str(Path(path).resolve()))
+    return hit is not None and _unchanged(hit[0])
+
+
+def _unchanged(files: tuple[tuple[str, bytes], ...]) -> bool:
+    try:
+        return all(_digest(Path(f).read_bytes()) == h for f, h in files)
+    except OSError:
+        return False
 
 
 def copy_doc(node: Any) -> Any:

@@ -102,7 +102,8 @@ class Param:
             out = self._coerce_array(value, bad)
         if self.choices is not None and out not in self.choices:
             raise bad()
-        for v in np.atleast_1d(out) if self.kind in ("float", "int", "vector", "matrix") else ():
+        bounded = self.positive or self.low is not None or self.high is not None
+        for v in np.atleast_1d(out) if bounded and self.kind in ("float", "int", "vector", "matrix") else ():
             if (self.positive and not v > 0) or (self.low is not None and v < self.low) or (
                 self.high is not None and v > self.high
             ):
@@ -134,10 +135,20 @@ class Param:
         ndim = 1 if self.kind == "vector" else 2
         if arr.ndim != ndim or (self.shape is not None and arr.shape != tuple(self.shape)):
             raise bad()
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             raise bad()
         arr.setflags(write=False)
         return arr
+
+    def coerced_default(self, where: str) -> Any:
+        """``coerce(default)``, computed once per declaration (the values are immutable: numbers,
+        strings, read-only arrays; an ``any`` default is passed as it is, as ``coerce`` does)."""
+        try:
+            return self.__dict__["_coerced_default"]
+        except KeyError:
+            out = self.coerce(self.default, where)
+            object.__setattr__(self, "_coerced_default", out)
+            return out
 
 
 def params_type(block_type: str, specs: Sequence[Param]) -> type:
@@ -165,5 +176,5 @@ def resolve_params(specs: Sequence[Param], values: dict[str, Any], where: str, p
         elif s.required:
             raise ParamError(f"{where}: parameter {s.name!r} is required ({s.expected()})")
         else:
-            out[s.name] = s.coerce(s.default, where) if s.default is not None else None
+            out[s.name] = s.coerced_default(where) if s.default is not None else None
     return ptype(**out)

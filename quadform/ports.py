@@ -23,6 +23,7 @@ _DIMENSIONLESS = {"", "1", "-", "none"}
 KINDS = ("real", "integer", "boolean", "enumeration")
 #: an input of this kind accepts any kind (the input of a ``convert`` block)
 ANY = "any"
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def canonical_unit(unit: str) -> str:
@@ -55,7 +56,7 @@ class Port:
     enum: str = ""
 
     def __post_init__(self) -> None:
-        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.name):
+        if not _IDENTIFIER.fullmatch(self.name):
             raise PortError(f"port name {self.name!r} is not an identifier")
         if len(self.shape) > 2 or any(n < 1 for n in self.shape):
             raise PortError(f"port {self.name!r}: shape must be (), (n,) or (r, c), got {self.shape}")

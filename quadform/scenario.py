@@ -31,7 +31,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, NamedTuple, Sequence
 
 import numpy as np
 import yaml
@@ -66,11 +66,31 @@ class Scenario:
     log_ports: list[str]
     sections: dict[str, Any] = field(default_factory=dict)  # each registered section's loaded value, by key
     meta: dict = field(default_factory=dict)
+    #: how the loader built the leaf blocks (a sweep's case rebuilds some with other values: ``sweep.patch``)
+    build: "BuildRecord | None" = None
 
     def simulator(self, sinks: Sequence[Sink] = ()) -> Simulator:
         sim = Simulator(self.built, self.options, sinks)
         _check_memory(sim, self.options, self.file)
         return sim
+
+
+class Recipe(NamedTuple):
+    """How the loader built one leaf block: ``cls(name, **kwargs)``, wrapped by ``sampled`` when
+    ``sample_time`` is given, labelled ``type_label``."""
+
+    cls: type
+    kwargs: dict
+    sample_time: float | None
+    type_label: str
+
+
+@dataclass
+class BuildRecord:
+    """The loader's context (file, base folder: what sections load with) and each leaf block's Recipe."""
+
+    ctx: Any
+    recipes: dict[str, Recipe]
 
 
 def _check_memory(sim: Simulator, opt: SolverOptions, file: str) -> None:
@@ -233,7 +253,7 @@ def _build_scenario(doc: dict, ctx: _Ctx, text: str) -> Scenario:
     _check_log_ports(log_ports, built, doc, ctx)
     options.log_every = log_every
     loaded = sections.load_all(doc, ctx, built, reserved=TOP_KEYS)
-    sc = Scenario(name, ctx.file, text, doc, diagram, built, options, log_ports, loaded)
+    sc = Scenario(name, ctx.file, text, doc, diagram, built, options, log_ports, loaded, build=BuildRecord(ctx, builder.recipes))
     sc.meta = _meta(sc)
     return sc
 
@@ -318,6 +338,8 @@ class _Builder:
         self.ctx, self.templates = ctx, templates
         #: leaf block path -> where it is declared ("file:line", its sample_time's line if given)
         self.located: dict[str, str] = {}
+        #: leaf block path -> how it was built
+        self.recipes: dict[str, Recipe] = {}
 
     def fill(self, diagram: Diagram, spec: dict, path: str, stack: tuple[str, ...]) -> None:
         ctx = self.ctx
@@ -408,6 +430,7 @@ class _Builder:
                 raise ctx.err(str(e), bspec, "sample_time") from None
         block.type_label = btype  # type: ignore[attr-defined]
         self.located[full] = ctx.where(bspec, "sample_time" if "sample_time" in bspec else "type")
+        self.recipes[full] = Recipe(cls, values, values_st, btype)
         return block
 
     def param_values(self, cls: type, params: dict, full: str) -> dict:
@@ -559,11 +582,14 @@ def _jsonable(v: Any) -> Any:
     return repr(v)
 
 
-def _meta(sc: Scenario) -> dict:
+def _meta(sc: Scenario, known: dict[str, dict] | None = None) -> dict:
+    """The run's metadata; ``known``: the ``params`` entries of blocks that have not changed."""
     from . import __version__
 
+    known = known or {}
     blocks = {p: getattr(b, "type_label", b.type_name or type(b).__name__) for p, b in sc.built.blocks}
-    params = {p: {k: _jsonable(v) for k, v in b.p._asdict().items() if k != "base_dir"} for p, b in sc.built.blocks}
+    params = {p: known[p] if p in known else {k: _jsonable(v) for k, v in b.p._asdict().items() if k != "base_dir"}
+              for p, b in sc.built.blocks}
     guards = {p: _jsonable(b.guard_settings()) for p, b in sc.built.blocks if hasattr(b, "guard_settings")}
     return {
         "scenario": sc.name,

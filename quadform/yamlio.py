@@ -99,9 +99,19 @@ def _on_libyaml(loader: type[yaml.SafeLoader]) -> type | None:
 _CScalarLoader = _on_libyaml(_ScalarLoader)
 
 
+#: a float as ``repr`` writes it (with the dot PyYAML's YAML 1.1 resolver needs, ``values._yaml_float``),
+#: or a flow list of them: what a sweep's draws are written as, read without the parser
+_REPR_FLOAT = r"-?(?:0|[1-9][0-9]*)\.[0-9]+(?:e[-+][0-9]+)?"
+_REPR_FLOATS = re.compile(rf"(?P<one>{_REPR_FLOAT})|\[(?P<list>{_REPR_FLOAT}(?:, {_REPR_FLOAT})*)\]")
+
+
 def parse_value(text: str) -> Any:
     """A value written on the command line, read as YAML (1.2 booleans). Raises yaml.YAMLError
-    (the Python parser's: a text libyaml rejects is parsed again by it)."""
+    (the Python parser's: a text libyaml rejects is parsed again by it). A float or a flow list
+    of floats as ``repr`` writes them is read by ``float`` (the same values: tests/engine/test_yamlio.py)."""
+    m = _REPR_FLOATS.fullmatch(text)
+    if m is not None:
+        return float(m["one"]) if m["one"] is not None else [float(x) for x in m["list"].split(", ")]
     if _CScalarLoader is not None:
         try:
             return yaml.load(text, Loader=_CScalarLoader)  # noqa: S506 - a SafeLoader's resolvers and constructors

@@ -92,11 +92,16 @@ def draw_case(sweep: Sweep, k: int, seed: int, det: list[str] | None = None) -> 
         if not sweep.constraints:
             return drawn
         sc = _patched(sweep, det, drawn) if FAST_CONSTRAINTS else None
+        try:
+            ok = sc is not None and all(_satisfied(c, sc, sweep) for c in sweep.constraints)
+        except _Refused:
+            sc = None
         if sc is None:
             sc = _load_or_none(sweep.scenario, tuple(det + [f"{key}={format_value(v)}" for key, v in drawn.items()]))
-        if sc is None:  # the run will fail and be recorded with the loader's error
-            return drawn
-        if all(_satisfied(c, sc, sweep) for c in sweep.constraints):
+            if sc is None:  # the run will fail and be recorded with the loader's error
+                return drawn
+            ok = all(_satisfied(c, sc, sweep) for c in sweep.constraints)
+        if ok:
             return drawn
     failing = next(c for c in sweep.constraints if not _satisfied(c, sc, sweep))
     raise SweepError(f"case {k}: no draw in {sweep.max_tries} tries satisfied the constraint {failing.text}", sweep.file, failing.line)
@@ -106,20 +111,35 @@ def draw_case(sweep: Sweep, k: int, seed: int, det: list[str] | None = None) -> 
 FAST_CONSTRAINTS = True
 
 
+class _Refused(Exception):
+    """A drawn block that its parameters cannot rebuild: the draw is checked on a whole load."""
+
+
 class _Patched:
     """The base scenario (the case's deterministic overrides) with the blocks that the drawn keys
-    set rebuilt from their parameters plus the drawn values: what a constraint reads (a block's
-    parameter, or an output that depends on no input, at the start time) is the same as in the
-    fully loaded scenario, without loading it once per redraw (tests/sweep: same draws)."""
+    set rebuilt, when a constraint reads them, from their recipe plus the drawn values (as
+    ``patch.py`` rebuilds a case's blocks): what a constraint reads (a block's parameter, or an
+    output that depends on no input, at the start time) is the same as in the fully loaded
+    scenario, without loading it once per redraw (tests/sweep: same draws)."""
 
-    def __init__(self, base: Any, rebuilt: dict[str, Any]) -> None:
-        self.options, self._base, self._rebuilt = base.options, base.built, rebuilt
+    def __init__(self, base: Any, values: dict[str, dict[str, Any]]) -> None:
+        self.options, self._base, self._values = base.options, base, values
+        self._rebuilt: dict[str, Any] = {}
         self.built = self
         self.aliases = base.built.aliases
-        self.blocks = [(p, rebuilt.get(p, b)) for p, b in base.built.blocks]
+        self.blocks = base.built.blocks  # the paths (what the constraints' globs bind to) are the base's
 
     def block(self, path: str) -> Any:
-        return self._rebuilt[path] if path in self._rebuilt else self._base.block(path)
+        if path not in self._values:
+            return self._base.built.block(path)
+        if path not in self._rebuilt:
+            from .patch import rebuild
+
+            try:
+                self._rebuilt[path] = rebuild(self._base, path, self._values[path])
+            except Exception as e:  # noqa: BLE001 - whatever the block refuses, the full load reports
+                raise _Refused(path) from e
+        return self._rebuilt[path]
 
 
 def _patched(sweep: Sweep, det: list[str], drawn: dict[str, Any]) -> _Patched | None:
@@ -129,25 +149,26 @@ def _patched(sweep: Sweep, det: list[str], drawn: dict[str, Any]) -> _Patched | 
         base = _base(sweep, det)
     except QuadformError:
         return None
-    params: dict[str, dict[str, Any]] = {}
-    blocks = dict(base.built.blocks)
+    values: dict[str, dict[str, Any]] = {}
     for key, value in drawn.items():
-        path, _, name = key.rpartition(".")
-        head, dot, rest = path.partition(".")
-        hits = [p for p, b in blocks.items() if name in b.p._fields and fnmatch.fnmatchcase(p.partition(".")[0], head)
-                and p.partition(".")[2] == rest and bool(p.partition(".")[1]) == bool(dot)]
-        if not hits or any(type(blocks[p]).__module__.startswith("quadform.fmu") for p in hits):
+        hits = None if isinstance(value, dict) else _drawn_targets(sweep.scenario, tuple(det), key)
+        if hits is None:
             return None
-        for p in hits:
-            params.setdefault(p, {})[name] = value
-    rebuilt = {}
-    for p, new in params.items():
-        b = blocks[p]
-        try:
-            rebuilt[p] = type(b)(b.name, **{**{k: v for k, v in b.p._asdict().items() if v is not None}, **new})
-        except Exception:  # noqa: BLE001 - whatever the block refuses, the full load reports
-            return None
-    return _Patched(base, rebuilt)
+        for p, name in hits:
+            values.setdefault(p, {})[name] = value
+    return _Patched(base, values)
+
+
+@functools.lru_cache(maxsize=256)
+def _drawn_targets(scenario: str, det: tuple[str, ...], key: str) -> tuple[tuple[str, str], ...] | None:
+    """The (native leaf block, parameter) pairs a drawn ``key`` sets in the base, else None."""
+    from .patch import param_targets
+
+    base = _load_cached(scenario, det)
+    hits = param_targets(key, 0.0, base)
+    if hits is None or any(type(base.built.block(p)).__module__.startswith("quadform.fmu") for p, _ in hits):
+        return None
+    return hits
 
 
 def _design_row(sweep: Sweep, k: int, det: list[str]) -> Any:

@@ -23,14 +23,15 @@ def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: st
     with a ``table`` hook, its rows of this case; a failed run keeps the metrics of its partial
     result where there is one.
     """
-    from ..scenario import load_scenario, run
+    from ..scenario import run
+    from .patch import load_case
 
     t0 = time.perf_counter()
     out: dict[str, Any] = {"case": case, "seed": seed, "status": "ok", "error": ""}
     summary: dict[str, Any] = {}
     sc = None
     try:
-        sc = load_scenario(scenario, overrides)
+        sc = load_case(scenario, overrides)
         if solo:
             summary = _run_solo(scenario, overrides, sc, mcap, out)
         else:
@@ -59,13 +60,14 @@ def run_case(scenario: str, overrides: list[str], case: int, seed: int, mcap: st
 def _run_solo(scenario: str, overrides: list[str], full: Any, mcap: str | None, out: dict) -> dict[str, Any]:
     """The summary of one solo run per follower, merged: ``followers`` from each follower's own run;
     a follower's failure marks the case failed (its error prefixed with the follower's name)."""
-    from ..scenario import load_scenario, parse_override, run
+    from ..scenario import parse_override, run
+    from .patch import load_case
     from .solo import solo_layers
 
     merged: dict[str, Any] = {"followers": {}, "safety": {}, "t_end": 0.0, "samples": 0}
     errors = []
     for name, layer in solo_layers(full.sections.get("formation") or [], [parse_override(o) for o in overrides]):
-        sc = load_scenario(scenario, layer)
+        sc = load_case(scenario, layer)
         path = None if not mcap else str(Path(mcap).with_name(f"{Path(mcap).stem}_{name}.mcap"))
         try:
             s = run(sc, out=path).summary or {}

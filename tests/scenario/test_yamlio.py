@@ -60,6 +60,30 @@ def test_a_command_line_value_reads_the_same_with_libyaml(text):
     assert got == ref or (isinstance(ref, float) and math.isnan(ref) and math.isnan(got))
 
 
+def test_floats_as_repr_writes_them_read_the_same_without_the_parser():
+    """parse_value's shortcut for a sweep's draws (a float or a flow list of floats, as repr and
+    sweep.values.format_value write them) gives exactly what PyYAML gives; near misses (no dot,
+    an unsigned exponent, other separators) still go through the parser."""
+    import numpy as np
+    import yaml
+
+    from quadform.sweep.values import format_value
+
+    rng = np.random.default_rng(7)
+    xs = [*rng.normal(0, 1, 200), *rng.normal(0, 1e-8, 100), *rng.normal(0, 1e12, 100), 0.0, -0.0, 1e-300, 5e-324, 1e300]
+    texts = [format_value(float(x)) for x in xs] + [format_value([float(x) for x in xs[i:i + 3]]) for i in range(0, 60, 3)]
+    texts += ["1.0e5", "1.5e+10", "[0.1,0.2]", "[0.1, 2]", "01.5", "1.", "[1.0e5, 2.0]", "-0.0", "[ 0.5, 1.5 ]"]
+    hits = 0
+    for text in texts:
+        ref = yaml.load(text, Loader=yamlio._ScalarLoader)  # noqa: S506 - a SafeLoader subclass
+        got = yamlio.parse_value(text)
+        assert type(got) is type(ref) and repr(got) == repr(ref), text
+        hits += yamlio._REPR_FLOATS.fullmatch(text) is not None
+    assert hits >= 420  # the shortcut is taken for what format_value writes
+    assert yamlio._REPR_FLOATS.fullmatch("1.0e5") is None  # PyYAML: a string (YAML 1.1 wants e+5)
+    assert yamlio.parse_value("1.0e5") == "1.0e5"
+
+
 @pytest.mark.parametrize("text", ["[1, 2", "{a: 1", "a: b: c", "'open"])
 def test_a_malformed_command_line_value_raises_the_python_parsers_error(text):
     import yaml

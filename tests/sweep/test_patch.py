@@ -1,0 +1,123 @@
+"""A sweep's case patched from the worker's base load (quadform/sweep/patch.py): the same run
+and the same log as the whole load, and a whole load wherever that is not shown."""
+from __future__ import annotations
+
+import pytest
+
+from quadform.errors import ScenarioError
+from quadform.scenario import load_scenario, run
+from quadform.sweep import case_at, load_sweep
+from quadform.sweep import patch as P
+from quadform.sweep.worker import run_case
+from tests.support.paths import ROOT
+
+SCEN = ROOT / "scenarios"
+SHORT = "time.stop=0.4"  # a section's key: the same in every case, so cases stay patches
+
+
+@pytest.fixture
+def fresh_bases():
+    P._bases.__dict__.clear()
+    yield
+    P._bases.__dict__.clear()
+
+
+def _spy(monkeypatch) -> list[bool]:
+    """Whether each ``patched`` call gave a scenario (True) or sent the case to a whole load."""
+    seen: list[bool] = []
+    real = P.patched
+
+    def spy(base, items):
+        sc = real(base, items)
+        seen.append(sc is not None)
+        return sc
+    monkeypatch.setattr(P, "patched", spy)
+    return seen
+
+
+@pytest.mark.parametrize("name", ["montecarlo_safety.yaml", "montecarlo_safety_literal.yaml", "montecarlo_safety_rbsmc.yaml",
+                                  "montecarlo_fair.yaml"])
+def test_patched_cases_log_the_bytes_of_whole_loads(name, tmp_path, monkeypatch, fresh_bases):
+    """Cases 0-3 of a shipped Monte Carlo file (short runs; montecarlo_fair is solo: three loads
+    per case) through run_case: case 0 is loaded whole, the others are patches of it, and each
+    writes the same MCAP bytes and the same result as when every load is whole."""
+    sw = load_sweep(SCEN / name)
+    cases = [case_at(sw, k) for k in range(4)]
+    seen = _spy(monkeypatch)
+    patched = [run_case(sw.scenario, [*c.overrides, SHORT], c.index, c.seed, str(tmp_path / f"p{c.index}.mcap"), sw.solo)
+               for c in cases]
+    assert seen and all(seen), seen  # every case after the first was a patch
+    monkeypatch.setattr(P, "load_case", load_scenario)  # every load whole
+    whole = [run_case(sw.scenario, [*c.overrides, SHORT], c.index, c.seed, str(tmp_path / f"w{c.index}.mcap"), sw.solo)
+             for c in cases]
+    files = sorted(p.name for p in tmp_path.glob("p*.mcap"))
+    assert len(files) == (8 if sw.solo else 4)  # solo: one log per follower
+    for f in files:
+        assert (tmp_path / f).read_bytes() == (tmp_path / ("w" + f[1:])).read_bytes(), f
+    strip = lambda r: {k: v for k, v in r.items() if k not in ("wall_s", "mcap")}  # noqa: E731
+    assert [strip(r) for r in patched] == [strip(r) for r in whole]
+    assert len({str(r["tables"]) for r in whole}) == 4  # the cases differ (the patch does not just repeat the base)
+
+
+def _write(tmp_path, value="1.0") -> str:
+    f = tmp_path / "s.yaml"
+    f.write_text(f"""name: s
+time: {{stop: 0.01, step: 0.001}}
+blocks:
+  c: {{type: constant, params: {{value: {value}}}}}
+  g: {{type: gain, params: {{k: 2.0}}}}
+  gh: {{type: gain, params: {{k: 3.0}}}}
+connections:
+  - c.y -> g.u
+  - g.y -> gh.u
+""")
+    return str(f)
+
+
+def _y(sc) -> float:
+    return float(run(sc)["gh.y"][-1])
+
+
+def test_a_patch_is_taken_only_for_parameter_values(tmp_path, monkeypatch, fresh_bases):
+    src = _write(tmp_path)
+    seen = _spy(monkeypatch)
+    assert _y(P.load_case(src, ["c.value=1.0", "g.k=2.0"])) == 6.0  # the base
+    assert _y(P.load_case(src, ["c.value=1.5", "g.k=4.0"])) == 18.0 and seen == [True]
+    # another port shape: the whole load, and its error (gh.u is a scalar input)
+    with pytest.raises(ScenarioError, match="shape"):
+        P.load_case(src, ["c.value=[1.0, 2.0]", "g.k=2.0"])
+    assert seen == [True, False]
+    # a block replaced, by another value: whole
+    P.load_case(src, ["c={type: constant, params: {value: 1.0}}", "g.k=2.0"])
+    sc = P.load_case(src, ["c={type: constant, params: {value: 5.0}}", "g.k=2.0"])
+    assert _y(sc) == 30.0 and seen == [True, False, False]
+    # other keys: another base, no patch attempted
+    assert _y(P.load_case(src, ["g.k=1.0"])) == 3.0 and len(seen) == 3
+
+
+def test_a_later_override_of_the_same_parameter_sends_the_case_to_a_whole_load(tmp_path, monkeypatch, fresh_bases):
+    src = _write(tmp_path)
+    seen = _spy(monkeypatch)
+    P.load_case(src, ["g.k=2.0", "g*.k=5.0"])
+    sc = P.load_case(src, ["g.k=7.0", "g*.k=5.0"])  # 'g*.k' (later) still sets g.k: 1 * 5 * 5
+    assert seen == [False] and _y(sc) == 25.0
+    P.load_case(src, ["g*.k=5.0", "g.k=2.0"])
+    sc = P.load_case(src, ["g*.k=5.0", "g.k=7.0"])  # g.k last: a patch
+    assert seen == [False, True] and _y(sc) == 35.0
+
+
+def test_an_edited_scenario_file_is_loaded_again(tmp_path, monkeypatch, fresh_bases):
+    src = _write(tmp_path)
+    seen = _spy(monkeypatch)
+    P.load_case(src, ["g.k=2.0"])
+    _write(tmp_path, value="10.0")
+    sc = P.load_case(src, ["g.k=4.0"])
+    assert seen == [False] and _y(sc) == 120.0
+
+
+def test_a_diagram_with_an_fmu_block_is_not_patched(monkeypatch, fresh_bases):
+    seen = _spy(monkeypatch)
+    a = P.load_case("paper_iv_a_fmu", ["f1.ctrl.k2=3.0"])
+    b = P.load_case("paper_iv_a_fmu", ["f1.ctrl.k2=4.0"])
+    assert not seen and not P._bases.by_keys  # no base kept: every load whole
+    assert a.built.block("f1.ctrl").p.k2 == 3.0 and b.built.block("f1.ctrl").p.k2 == 4.0
