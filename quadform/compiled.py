@@ -90,6 +90,7 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
+from . import argtypes
 from .block import Block, CoSimBlock
 from .diagram import BuiltDiagram
 from .errors import SimulationError, Terminated
@@ -334,10 +335,10 @@ class Plan:
             fn = getattr(s.kernel, what)
             if not by_address(fn):
                 return f"{kern_names[(s.index, what)]}({', '.join(args)})"
-            from numba import float64, typeof, types
+            from numba import float64, types
 
             if s.index not in ptypes:
-                ptypes[s.index] = typeof(_freeze(s.kernel.params))
+                ptypes[s.index] = argtypes.typeof(_freeze(s.kernel.params))
             # the trampoline (quadform.kernelcache.trampoline) takes the floats, the address of this
             # call's entries in the table (each array argument: a view of a buffer) and P
             layout, floats, first = "", [], len(self.table)
@@ -783,10 +784,20 @@ def fast_load(fn: Any, args: tuple) -> bool:
     cache miss or if numba's internals differ from those known there -- the ordinary call then
     compiles or loads as usual."""
     try:
-        sig = tuple(fn.typeof_pyval(a) for a in args)  # the key a call's compile caches under
+        sig = tuple(argtypes.typeof(a) for a in args)  # the key a call's compile caches under
     except Exception:  # noqa: BLE001 - an optimisation only
         return False
     return load_cached(fn, sig, _preload_blas) is not None
+
+
+def entry_point(fn: Any, args: tuple) -> Callable:
+    """What calling ``fn(*args)`` runs: the machine code of its overload for these argument types,
+    called without the dispatcher typing every argument again (``quadform.argtypes``); ``fn``
+    itself where it has none (yet) or the types are not known."""
+    try:
+        return fn.overloads[tuple(argtypes.typeof(a) for a in args)].entry_point
+    except Exception:  # noqa: BLE001 - the dispatcher then types the arguments itself
+        return fn
 
 
 def _preload_blas() -> None:
@@ -952,7 +963,11 @@ class CompiledRun:
         self.fast_load = fast_load(self.fn, self._args(0, 0))
         if not self.fast_load:
             _prepare_compile()  # what numba needs to compile the kernels' helpers
+        # the overload fast_load found (every call's argument types are these), else the dispatcher
+        self.call = entry_point(self.fn, self._args(0, 0))
         self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing
+        if self.call is self.fn:
+            self.call = entry_point(self.fn, self._args(0, 0))
         self.load_time = _time.perf_counter() - t0
 
     def _args(self, k0: int, k1: int, n: int | None = None) -> tuple:
@@ -976,7 +991,7 @@ class CompiledRun:
             self.T[2 * i + 1] = n
 
     def _call(self, k0: int, k1: int, n: int | None = None) -> None:
-        self.fn(*self._args(k0, k1, n))
+        self.call(*self._args(k0, k1, n))
 
     def run(self, sinks: Sequence[Sink], progress: Callable[[float], None] | None) -> None:
         # a chunk's rows go to the sinks in a thread while the next chunk runs (quadform.handover),

@@ -317,3 +317,37 @@ def test_borrowed_passes_other_values_through():
 
     for _ in range(3):  # a reference miscount would free the string
         assert f((2, "ok", np.ones(1))) == (3.0, "ok!")
+
+
+def test_argument_types_are_numbas_own():
+    """quadform.argtypes.typeof (the loop's argument types without numba's typeof at every call)
+    gives numba.typeof's type for every kind it keys, and leaves the others to it: arrays of each
+    layout, dtype and write flag, ints at numba's bucket edges, (named) tuples; and for the
+    arguments of the shipped scenarios' compiled runs."""
+    from collections import namedtuple
+
+    import numba
+
+    from quadform import argtypes
+    from quadform.compiled import CompiledRun, _freeze
+    from quadform.scenario import load_scenario
+
+    a = np.arange(12.0).reshape(3, 4)
+    ro = np.ones(3)
+    ro.setflags(write=False)
+    NT = namedtuple("NT", "x y")
+    values = [1.5, True, False, 0, 2**31 - 1, 2**31, -2**31, -2**31 - 1, 2**63 - 1, 2**63, 2**64 - 1, -2**63,
+              a, a.T, a[:, ::2], a[0], ro, np.zeros(3, dtype=np.int64), np.zeros(2, dtype=bool), np.zeros((2, 2), dtype=np.int32),
+              (1.0, a), NT(a, 2.0), NT(NT(1, ro), (a.T, True)), (), "text", np.float64(2.0), None]
+    for v in values:
+        assert argtypes.typeof(v) == numba.typeof(v), v
+        assert argtypes.typeof(v) == numba.typeof(v), v  # from the memo
+    with pytest.raises(ValueError):
+        argtypes.typeof(2**64)  # numba's error for an int it cannot type
+    for name in ("paper_iv_a", "paper_iv_b", "hover_pd"):
+        run = CompiledRun(load_scenario(name).simulator())
+        args = run._args(0, 0)
+        assert [argtypes.typeof(x) for x in args] == [numba.typeof(x) for x in args], name
+        assert run.call is not run.fn  # later calls go straight to the overload's machine code
+        P = tuple(_freeze(s.kernel.params) for s in run.plan.slots)
+        assert argtypes.typeof(P) == numba.typeof(P)
