@@ -25,6 +25,7 @@ error names the layer at fault; ``format_resolved`` prints the merged scenario w
 """
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -537,9 +538,15 @@ _YAML_STR = "tag:yaml.org,2002:str"
 _resolver = yaml.resolver.Resolver()
 
 
-def _flow_fast(v: Any) -> str | None:
-    """What ``yaml.safe_dump`` writes for a bool, None, int, finite float, identifier-like string
-    that YAML reads back as a string, or a flat list of those; None for anything else."""
+#: strings the emitter writes plain (and YAML reads back as strings, ``_resolver``): in a flow list
+#: (no flow indicators such as ","), and as a value of its own (spaces between words, "->", ",")
+_PLAIN_IN_LIST = re.compile(r"[A-Za-z_][A-Za-z0-9_./*-]{0,200}")
+_PLAIN_VALUE = re.compile(r"[A-Za-z_](?:[A-Za-z0-9_./*>,-]| (?! )){0,200}(?<! )")
+
+
+def _flow_fast(v: Any, in_list: bool = False) -> str | None:
+    """What ``yaml.safe_dump`` writes for a bool, None, int, finite float, a string of the plain
+    forms above that YAML reads back as a string, or a flat list of those; None for anything else."""
     if v is None:
         return "null"
     if isinstance(v, bool):
@@ -552,11 +559,12 @@ def _flow_fast(v: Any) -> str | None:
         text = repr(v).lower()  # yaml's SafeRepresenter.represent_float
         return text.replace("e", ".0e", 1) if "." not in text and "e" in text else text
     if isinstance(v, str):
-        if v.isidentifier() and v.isascii() and _resolver.resolve(yaml.ScalarNode, v, (True, False)) == _YAML_STR:
+        plain = _PLAIN_IN_LIST if in_list else _PLAIN_VALUE
+        if plain.fullmatch(v) and _resolver.resolve(yaml.ScalarNode, v, (True, False)) == _YAML_STR:
             return v
         return None
     if isinstance(v, list) and v:
-        items = [_flow_fast(x) if not isinstance(x, (list, dict)) else None for x in v]
+        items = [_flow_fast(x, True) if not isinstance(x, (list, dict)) else None for x in v]
         return None if None in items else "[" + ", ".join(items) + "]"  # type: ignore[arg-type]
     return None
 
@@ -589,8 +597,10 @@ def _emit(node: Any, indent: int, lines: list[tuple[str, str]], with_origins: bo
 
 
 def _short_flow(v: Any) -> bool:
-    if isinstance(v, list):
-        return all(not isinstance(x, (dict, list)) for x in v) and len(_flow(v)) <= 60
+    if isinstance(v, list):  # (strings written flow are never shorter than they are: no emitter needed for long ones)
+        if not all(not isinstance(x, (dict, list)) for x in v):
+            return False
+        return sum(len(x) for x in v if isinstance(x, str)) + 2 * len(v) <= 60 and len(_flow(v)) <= 60
     if isinstance(v, dict):
         return False
     return True

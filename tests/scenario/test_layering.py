@@ -235,6 +235,9 @@ def test_layered_files_are_reloaded_when_any_of_them_changes(tmp_path, base):
     None, True, False, 0, -3, 10**20, 1.0, 0.5, 1e-05, 1e20, -2.5e-300, 0.1 + 0.2, float("inf"), float("nan"),
     "a", "type", "k_1", "_x", "yes", "No", "null", "on", "OFF", "Null", "y", "e1", "0x1", "a.b", "ñ", "",
     [1, 2.0, "a"], [None, True], ["yes", "no"], [], [[1]], {"a": 1},
+    "sensor.l_d", "pi/2", "N*m", "plant.p -> sensor.p, ctrl.p", "a, b", "a  b", "a #b", "a: b", "a:b", "-x", "x-",
+    "x ", " x", "*x", "x*", "&x", "a >b", ">a", "a,", "Yes please", "on off", "e1.5", "nan", "inf", "x" * 300,
+    ["sensor.l_d", "ctrl.l_d"], [0, 0, "pi/2"], ["a, b"], ["x -> y"], ["a b"], ["-pi/3"],
 ])
 def test_the_resolved_texts_fast_scalars_are_what_yaml_writes(value):
     """``layering._flow`` writes common scalars without the YAML emitter: byte for byte what
@@ -243,7 +246,8 @@ def test_the_resolved_texts_fast_scalars_are_what_yaml_writes(value):
 
     fast = layering._flow_fast(value)
     assert fast is None or fast == layering._flow_yaml(value)
-    if value in ("a", "k_1", 1e-05, 10**20) or value is None:
+    if value in ("a", "k_1", 1e-05, 10**20, "sensor.l_d", "pi/2", "N*m", "plant.p -> sensor.p, ctrl.p",
+                 ["sensor.l_d", "ctrl.l_d"], [0, 0, "pi/2"]) or value is None:
         assert fast is not None  # the shortcut does apply to these
 
 
