@@ -31,7 +31,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, NamedTuple, Sequence
+from typing import Any, Callable, Collection, Iterable, NamedTuple, Sequence
 
 import numpy as np
 import yaml
@@ -582,15 +582,19 @@ def _jsonable(v: Any) -> Any:
     return repr(v)
 
 
-def _meta(sc: Scenario, known: dict[str, dict] | None = None) -> dict:
-    """The run's metadata; ``known``: the ``params`` entries of blocks that have not changed."""
+def _meta(sc: Scenario, same: tuple[dict, Collection[str]] | None = None) -> dict:
+    """The run's metadata; ``same``: (a metadata, the blocks whose ``params`` and ``guards``
+    entries it holds for this scenario too: blocks that have not changed)."""
     from . import __version__
 
-    known = known or {}
+    old, keep = same if same is not None else ({}, ())
+    kept = lambda entry: {p: v for p, v in old.get(entry, {}).items() if p in keep}  # noqa: E731
+    known_params, known_guards = kept("params"), kept("guards")
     blocks = {p: getattr(b, "type_label", b.type_name or type(b).__name__) for p, b in sc.built.blocks}
-    params = {p: known[p] if p in known else {k: _jsonable(v) for k, v in b.p._asdict().items() if k != "base_dir"}
+    params = {p: known_params[p] if p in known_params else {k: _jsonable(v) for k, v in b.p._asdict().items() if k != "base_dir"}
               for p, b in sc.built.blocks}
-    guards = {p: _jsonable(b.guard_settings()) for p, b in sc.built.blocks if hasattr(b, "guard_settings")}
+    guards = {p: known_guards[p] if p in known_guards else _jsonable(b.guard_settings())
+              for p, b in sc.built.blocks if hasattr(b, "guard_settings")}
     return {
         "scenario": sc.name,
         "scenario_file": Path(sc.file).name,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import fnmatch
 import functools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -122,8 +122,9 @@ class _Patched:
     output that depends on no input, at the start time) is the same as in the fully loaded
     scenario, without loading it once per redraw (tests/sweep: same draws)."""
 
-    def __init__(self, base: Any, values: dict[str, dict[str, Any]]) -> None:
+    def __init__(self, base: Any, values: dict[str, dict[str, Any]], key: tuple[str, tuple[str, ...]]) -> None:
         self.options, self._base, self._values = base.options, base, values
+        self.key = key  # (scenario, deterministic overrides): the base's, for _base_ref
         self._rebuilt: dict[str, Any] = {}
         self.built = self
         self.aliases = base.built.aliases
@@ -156,7 +157,7 @@ def _patched(sweep: Sweep, det: list[str], drawn: dict[str, Any]) -> _Patched | 
             return None
         for p, name in hits:
             values.setdefault(p, {})[name] = value
-    return _Patched(base, values)
+    return _Patched(base, values, (sweep.scenario, tuple(det)))
 
 
 @functools.lru_cache(maxsize=256)
@@ -193,7 +194,7 @@ def _draw(d: Dist, rng: np.random.Generator, sweep: Sweep, det: list[str]) -> An
         return d.args[int(rng.integers(len(d.args)))]
     if d.kind == "uniform_ball":
         center_ref, (r0, r1) = d.args
-        center = _ref_value(_base(sweep, det), center_ref, sweep, d.line) if isinstance(center_ref, str) else center_ref
+        center = _base_ref(sweep.scenario, tuple(det), center_ref, sweep.file, d.line) if isinstance(center_ref, str) else center_ref
         center = np.atleast_1d(np.asarray(center, dtype=float))
         u = rng.standard_normal(center.size)
         u /= np.linalg.norm(u) or 1.0
@@ -202,23 +203,41 @@ def _draw(d: Dist, rng: np.random.Generator, sweep: Sweep, det: list[str]) -> An
         return _tolist(center + r * u)
     a, b = d.args
     if d.kind == "factor":
-        nominal = _nominal(sweep, det, d)
+        nominal = _nominal(sweep.scenario, tuple(det), d.key, sweep.file, d.line)
         return _tolist(nominal * rng.uniform(a, b, size=np.shape(nominal) or None))
     shape: tuple[int, ...] | None = (d.size,) if d.size else np.broadcast_shapes(a.shape, b.shape) or None
     value = rng.uniform(a, b, size=shape) if d.kind == "uniform" else rng.normal(a, b, size=shape)
     return _tolist(value)
 
 
-def _nominal(sweep: Sweep, det: list[str], d: Dist) -> np.ndarray:
-    sc = _base(sweep, det)
-    path, _, name = d.key.rpartition(".")
+@functools.lru_cache(maxsize=256)
+def _nominal(scenario: str, det: tuple[str, ...], key: str, file: str, line: int) -> np.ndarray:
+    """The base's value of the parameter a ``factor`` draw scales (read-only; one per base and key)."""
+    sc = _load_cached(scenario, det)
+    path, _, name = key.rpartition(".")
     values = [getattr(b.p, name) for p, b in sc.built.blocks if fnmatch.fnmatchcase(p, path) and name in b.p._fields]
     if not values:
-        raise SweepError(f"random: {d.key}: factor needs a block parameter; no block matches {path!r} with a parameter {name!r}", sweep.file, d.line)
+        raise SweepError(f"random: {key}: factor needs a block parameter; no block matches {path!r} with a parameter {name!r}", file, line)
     arrays = [np.asarray(v, dtype=float) for v in values]
     if any(a.shape != arrays[0].shape or not np.array_equal(a, arrays[0]) for a in arrays):
-        raise SweepError(f"random: {d.key}: the matching blocks have different nominal values; give one key per block", sweep.file, d.line)
-    return arrays[0]
+        raise SweepError(f"random: {key}: the matching blocks have different nominal values; give one key per block", file, line)
+    return _read_only(arrays[0])
+
+
+class _File(NamedTuple):
+    file: str  # what _ref_value's messages need of a sweep
+
+
+@functools.lru_cache(maxsize=256)
+def _base_ref(scenario: str, det: tuple[str, ...], ref: str, file: str, line: int) -> np.ndarray:
+    """``_ref_value`` on the base scenario (read-only; one per base and reference)."""
+    return _read_only(_ref_value(_load_cached(scenario, det), ref, _File(file), line))  # type: ignore[arg-type]
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
 
 
 @functools.lru_cache(maxsize=8)
@@ -243,6 +262,8 @@ def _load_or_none(scenario: str, overrides: tuple[str, ...]) -> Any:
 
 def _ref_value(sc: Any, ref: str, sweep: Sweep, line: int) -> np.ndarray:
     """The value of ``block.output`` at the start time, or of ``block.param``."""
+    if isinstance(sc, _Patched) and sc.built.aliases.get(ref, ref).rpartition(".")[0] not in sc._values:
+        return _base_ref(*sc.key, ref, sweep.file, line)  # a block the draw leaves as it is
     ref = sc.built.aliases.get(ref, ref)
     path, _, name = ref.rpartition(".")
     try:

@@ -177,19 +177,18 @@ def _rebuilt(base: Scenario, values: dict[str, dict[str, Any]]) -> Scenario | No
     assert base.build is not None
     recipes = dict(base.build.recipes)
     blocks = dict(base.built.blocks)
-    diagram = base.diagram
     for path, new in values.items():
         block, recipes[path] = _built_block(path, recipes[path], new)
         if _shape(block) != _shape(blocks[path]):
             return None
         blocks[path] = block
-        diagram = _replaced(diagram, path.split("."), block)
+    diagram = _replaced(base.diagram, {tuple(path.split(".")): blocks[path] for path in values})
     built = BuiltDiagram(base.built.name, [(p, blocks[p]) for p, _ in base.built.blocks], dict(base.built.drivers),
                          dict(base.built.aliases))
     loaded = sections.load_all(base.doc, base.build.ctx, built, reserved=TOP_KEYS)
     sc = Scenario(base.name, base.file, base.text, base.doc, diagram, built, dataclasses.replace(base.options),
                   list(base.log_ports), loaded, build=BuildRecord(base.build.ctx, recipes))
-    sc.meta = _meta(sc, {p: v for p, v in base.meta["params"].items() if p not in values})
+    sc.meta = _meta(sc, (base.meta, {p for p, _ in built.blocks if p not in values}))
     return sc
 
 
@@ -200,9 +199,18 @@ def _shape(b: Any) -> tuple:
             b.indicator_names, b.needs_step_completed, b.has_time_events, b.events_at_start)
 
 
-def _replaced(d: Diagram, parts: list[str], block: Any) -> Diagram:
-    """A copy of ``d`` with the leaf at ``parts`` replaced (the diagrams along the way copied)."""
+def _replaced(d: Diagram, leaves: dict[tuple[str, ...], Any]) -> Diagram:
+    """A copy of ``d`` with the leaves at the given paths replaced (each diagram along the way copied once)."""
+    if not leaves:
+        return d
     out = copy.copy(d)
     out.elements = dict(d.elements)
-    out.elements[parts[0]] = block if len(parts) == 1 else _replaced(d.elements[parts[0]], parts[1:], block)
+    inner: dict[str, dict[tuple[str, ...], Any]] = {}
+    for parts, block in leaves.items():
+        if len(parts) == 1:
+            out.elements[parts[0]] = block
+        else:
+            inner.setdefault(parts[0], {})[parts[1:]] = block
+    for name, sub in inner.items():
+        out.elements[name] = _replaced(d.elements[name], sub)
     return out
