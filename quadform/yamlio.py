@@ -108,7 +108,7 @@ _REPR_FLOATS = re.compile(rf"(?P<one>{_REPR_FLOAT})|\[(?P<list>{_REPR_FLOAT}(?:,
 def parse_value(text: str) -> Any:
     """A value written on the command line, read as YAML (1.2 booleans). Raises yaml.YAMLError
     (the Python parser's: a text libyaml rejects is parsed again by it). A float or a flow list
-    of floats as ``repr`` writes them is read by ``float`` (the same values: tests/engine/test_yamlio.py)."""
+    of floats as ``repr`` writes them is read by ``float`` (the same values: tests/scenario/test_yamlio.py)."""
     m = _REPR_FLOATS.fullmatch(text)
     if m is not None:
         return float(m["one"]) if m["one"] is not None else [float(x) for x in m["list"].split(", ")]

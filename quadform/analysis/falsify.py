@@ -109,7 +109,7 @@ def search_space(sweep: Any) -> tuple[list[str], list[Dim]]:
             raise SweepError(f"random: {d.key}: falsify searches boxes; {d.kind} is not supported (use uniform, factor "
                              "or uniform_ball)", sweep.file, d.line)
         a, b = (np.asarray(v, dtype=float) for v in d.args)
-        nominal = _nominal(sweep, det, d) if d.kind == "factor" else None
+        nominal = _nominal(sweep.scenario, tuple(det), d.key, sweep.file, d.line) if d.kind == "factor" else None
         shape = (d.size,) if d.size else np.broadcast_shapes(a.shape, b.shape, () if nominal is None else nominal.shape)
         lo, hi = (np.broadcast_to(v, shape).reshape(-1).astype(float) for v in (a, b))
         dims.append(Dim(d.key, lo, hi, tuple(shape), None if nominal is None else np.broadcast_to(nominal, shape).reshape(-1)))
@@ -121,10 +121,10 @@ def search_space(sweep: Any) -> tuple[list[str], list[Dim]]:
 
 def _ball_dim(sweep: Any, det: list[str], d: Any) -> Dim:
     """The box of a ``uniform_ball``'s spherical coordinates (module docstring)."""
-    from ..sweep.draws import _base, _ref_value
+    from ..sweep.draws import _base_ref
 
     center_ref, (r0, r1) = d.args
-    center = _ref_value(_base(sweep, det), center_ref, sweep, d.line) if isinstance(center_ref, str) else center_ref
+    center = _base_ref(sweep.scenario, tuple(det), center_ref, sweep.file, d.line) if isinstance(center_ref, str) else center_ref
     center = np.atleast_1d(np.asarray(center, dtype=float)).reshape(-1)
     n = center.size
     if n == 1:

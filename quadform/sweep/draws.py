@@ -10,7 +10,7 @@ from __future__ import annotations
 import fnmatch
 import functools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -224,14 +224,10 @@ def _nominal(scenario: str, det: tuple[str, ...], key: str, file: str, line: int
     return _read_only(arrays[0])
 
 
-class _File(NamedTuple):
-    file: str  # what _ref_value's messages need of a sweep
-
-
 @functools.lru_cache(maxsize=256)
 def _base_ref(scenario: str, det: tuple[str, ...], ref: str, file: str, line: int) -> np.ndarray:
     """``_ref_value`` on the base scenario (read-only; one per base and reference)."""
-    return _read_only(_ref_value(_load_cached(scenario, det), ref, _File(file), line))  # type: ignore[arg-type]
+    return _read_only(_ref_value(_load_cached(scenario, det), ref, file, line))
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -260,22 +256,23 @@ def _load_or_none(scenario: str, overrides: tuple[str, ...]) -> Any:
         return None
 
 
-def _ref_value(sc: Any, ref: str, sweep: Sweep, line: int) -> np.ndarray:
-    """The value of ``block.output`` at the start time, or of ``block.param``."""
+def _ref_value(sc: Any, ref: str, file: str, line: int) -> np.ndarray:
+    """The value of ``block.output`` at the start time, or of ``block.param`` (errors located at
+    ``file``:``line``, the sweep file's)."""
     if isinstance(sc, _Patched) and sc.built.aliases.get(ref, ref).rpartition(".")[0] not in sc._values:
-        return _base_ref(*sc.key, ref, sweep.file, line)  # a block the draw leaves as it is
+        return _base_ref(*sc.key, ref, file, line)  # a block the draw leaves as it is
     ref = sc.built.aliases.get(ref, ref)
     path, _, name = ref.rpartition(".")
     try:
         block = sc.built.block(path)
     except KeyError:
         blocks = ", ".join(p for p, _ in sc.built.blocks)
-        raise SweepError(f"reference {ref!r}: no block {path!r}; blocks are: {blocks}", sweep.file, line) from None
+        raise SweepError(f"reference {ref!r}: no block {path!r}; blocks are: {blocks}", file, line) from None
     names = [q.name for q in block.outputs]
     if name in names:
         if block.depends_on(name):
             raise SweepError(f"reference {ref!r}: output {name!r} depends on the block's inputs; only outputs that do not "
-                             "(a leader's p, a plant's p) or parameters can be evaluated before the run", sweep.file, line)
+                             "(a leader's p, a plant's p) or parameters can be evaluated before the run", file, line)
         u = tuple(np.zeros(q.shape) for q in block.inputs)
         value = block.output(sc.options.t_start, block.x0.copy(), u, block.p)[names.index(name)]
         return np.asarray(value, dtype=float)
@@ -283,9 +280,9 @@ def _ref_value(sc: Any, ref: str, sweep: Sweep, line: int) -> np.ndarray:
         try:
             return np.asarray(getattr(block.p, name), dtype=float)
         except (TypeError, ValueError):
-            raise SweepError(f"reference {ref!r}: parameter {name!r} is not numeric", sweep.file, line) from None
+            raise SweepError(f"reference {ref!r}: parameter {name!r} is not numeric", file, line) from None
     raise SweepError(f"reference {ref!r}: block {path!r} has no output or parameter {name!r}; outputs: {', '.join(names)}; "
-                     f"parameters: {', '.join(block.p._fields)}", sweep.file, line)
+                     f"parameters: {', '.join(block.p._fields)}", file, line)
 
 
 def _bindings(c: Constraint, sc: Any) -> list[dict[str, str]]:
@@ -311,9 +308,9 @@ def _evaluate(c: Constraint, sc: Any, sweep: Sweep) -> list[tuple[float, float |
     if not bindings:
         raise SweepError(f"constraint {c.text}: no block matches its pattern", sweep.file, c.line)
     for b in bindings:
-        bound = [None if x is None else x if isinstance(x, float) else _scalar(sc, _bind(x, b), sweep, c.line)
+        bound = [None if x is None else x if isinstance(x, float) else _scalar(sc, _bind(x, b), sweep.file, c.line)
                  for x in (c.lo, c.hi)]
-        vals = [_ref_value(sc, _bind(r, b), sweep, c.line) for r in c.refs]
+        vals = [_ref_value(sc, _bind(r, b), sweep.file, c.line) for r in c.refs]
         if c.kind == "distance":
             if vals[0].shape != vals[1].shape:
                 raise SweepError(f"constraint {c.text}: the two references have different shapes", sweep.file, c.line)
@@ -326,10 +323,10 @@ def _evaluate(c: Constraint, sc: Any, sweep: Sweep) -> list[tuple[float, float |
     return out
 
 
-def _scalar(sc: Any, ref: str, sweep: Sweep, line: int) -> float:
-    v = _ref_value(sc, ref, sweep, line)
+def _scalar(sc: Any, ref: str, file: str, line: int) -> float:
+    v = _ref_value(sc, ref, file, line)
     if v.size != 1:
-        raise SweepError(f"reference {ref!r}: a bound must be a number, but it has {v.size} values", sweep.file, line)
+        raise SweepError(f"reference {ref!r}: a bound must be a number, but it has {v.size} values", file, line)
     return float(v.reshape(-1)[0])
 
 

@@ -127,3 +127,18 @@ def test_finds_the_unsafe_part_of_a_ball_and_replays_it(tmp_path):
     assert len(doc["bounds"]) == 3 and doc["bounds"][0] == [1.0, 27.0]  # rho = r^3, cos polar, azimuth
     assert doc["replay"]["same"] is True
     assert "\nextends: paper_iv_a_rbsmc.yaml\n" in (tmp_path / "worst.yaml").read_text()  # a shipped base by name
+
+
+def test_a_factor_draw_searches_the_box_around_the_base_value(tmp_path):
+    """``factor: [a, b]`` of a block parameter: its box is the scenario's value (here plant.J of
+    Section IV-A) scaled by a..b, read from the base scenario as the sweep's draws read it."""
+    from quadform.analysis.falsify import search_space
+    from quadform.sweep import load_sweep
+
+    f = tmp_path / "factor.yaml"
+    f.write_text(f"scenario: {SCENARIOS / 'paper_iv_a.yaml'}\nrandom:\n  n: 2\n  f1.plant.J: {{factor: [0.9, 1.1]}}\n")
+    _, dims = search_space(load_sweep(f))
+    (dim,) = dims
+    assert dim.key == "f1.plant.J" and dim.shape == (3,)
+    assert np.array_equal(dim.factor, [0.082, 0.0845, 0.1377])  # followers.yaml's J
+    assert np.array_equal(dim.lo, [0.9] * 3) and np.array_equal(dim.hi, [1.1] * 3)
