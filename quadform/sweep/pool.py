@@ -11,7 +11,9 @@ No worker outlives the sweep: on Linux every worker asks the kernel to kill it w
 dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)``, which works even while the worker is stuck in C
 code); elsewhere, and as a fallback, a watchdog thread ends the worker once its parent process
 is gone. The parent kills its workers on any exit from ``WorkerPool.results`` (end, error,
-Ctrl-C). Workers ignore SIGINT: Ctrl-C stops the parent, which stops them.
+Ctrl-C). Workers ignore SIGINT: Ctrl-C stops the parent, which stops them. A Ctrl-C waits while
+the parent starts a worker or stops them (``held_interrupts``): a worker it has not recorded, or
+did not stop, would keep the parent's exit waiting for it.
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from .errors import SweepRunError
+from .interrupts import held_interrupts
 
 #: how often the fallback watchdog of a worker checks that its parent is alive (s)
 WATCH_PERIOD = 0.5
@@ -151,19 +154,24 @@ class WorkerPool:
         """Start a worker and add it to ``workers`` (Ctrl-C is held back while forking, then raised)."""
         parent, child = self.ctx.Pipe(duplex=True)
         proc = self.ctx.Process(target=_serve, args=(child, self.fn, os.getpid()), name="quadform-sweep-worker")
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if hasattr(signal, "pthread_sigmask") else None
-        try:
-            proc.start()
-            w = _Worker(proc, parent)
-            self.workers.append(w)
-        finally:
-            child.close()
-            if mask is not None:
-                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        with held_interrupts():  # the process is in ``workers`` before a Ctrl-C can stop the parent
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if hasattr(signal, "pthread_sigmask") else None
+            try:  # the child starts with SIGINT blocked, until it ignores it
+                proc.start()
+                w = _Worker(proc, parent)
+                self.workers.append(w)
+            finally:
+                child.close()
+                if mask is not None:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         return w
 
     def close(self) -> None:
-        """Stop every worker: idle ones are asked to exit, busy ones are killed."""
+        """Stop every worker: idle ones are asked to exit, busy ones are killed (a Ctrl-C waits for it)."""
+        with held_interrupts():
+            self._stop_all()
+
+    def _stop_all(self) -> None:
         for w in self.workers:
             try:
                 if w.task is None:

@@ -11,6 +11,7 @@ constraints, a grid point that violates one) is recorded as a failed case with t
 continued only with ``resume``: cases whose status is ok are skipped, failed and missing ones
 run (again). The journal must be this sweep's: every entry's seed and set/grid/zip overrides,
 and the drawn overrides of the first and the last case done, are checked before anything runs.
+However the sweep ends (Ctrl-C included, twice), the workers are stopped and the table written.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from ..errors import QuadformError
 from .draws import Case, _deterministic, case_at, seed_of
 from .errors import SweepError, SweepRunError
 from .executors import dask_results, local_results
+from .interrupts import held_interrupts
 from .spec import Sweep, load_sweep
 from .table import JOURNAL, MANIFEST, _atomic, read_journal, table_rows, write_table
 from .values import _one_line, _strict
@@ -104,14 +106,15 @@ def run_sweep(
                     bar.update(1)
                     bar.set_postfix(failed=failed, refresh=False)
     finally:
-        results.close()  # stops the workers, whatever stopped the loop
-        if bar is not None:
-            bar.close()
-        wall = time.perf_counter() - t0
-        entries = read_journal(journal)
-        rows = [row for k in sorted(entries) if k < n for row in table_rows(entries[k], sw.varied_keys)]
-        files = write_table(rows, out)
-        _write_manifest(out / MANIFEST, sw, n, ran, len(done), failed, wall, executor)
+        with held_interrupts():  # a second Ctrl-C (or a case's own) waits for the table
+            results.close()  # stops the workers, whatever stopped the loop
+            if bar is not None:
+                bar.close()
+            wall = time.perf_counter() - t0
+            entries = read_journal(journal)
+            rows = [row for k in sorted(entries) if k < n for row in table_rows(entries[k], sw.varied_keys)]
+            files = write_table(rows, out)
+            _write_manifest(out / MANIFEST, sw, n, ran, len(done), failed, wall, executor)
     return SweepOutcome(out, n, ran, len(done), failed, wall, executor, rows, files)
 
 
