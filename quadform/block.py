@@ -41,6 +41,27 @@ class Block:
     _ptype_cache: ClassVar[dict[type, type]] = {}
 
     def __init__(self, name: str, **params: Any) -> None:
+        ptype = Block._ptype_cache.get(type(self))
+        if ptype is None:  # (a setdefault would build the namedtuple class on every call)
+            ptype = Block._ptype_cache[type(self)] = params_type(self._kind_name(), self.params)
+        self._declare(name, resolve_params(self.params, params, f"block {name!r} ({self._kind_name()})", ptype))
+
+    @classmethod
+    def with_changed_params(cls, like: Block, name: str, changed: dict[str, Any]) -> Block:
+        """What ``cls(name, **kwargs)`` builds where ``like`` was built by ``cls(name, **old)`` and
+        ``kwargs`` is ``old`` with the ``changed`` entries: ``like``'s resolved parameters with only
+        the changed ones coerced (each checked as ``resolve_params`` checks it), then ``setup``.
+        For a class that keeps ``Block.__init__`` (else it is called with the keyword arguments the
+        caller gives; see ``sweep/patch.py``)."""
+        assert cls.__init__ is Block.__init__ and type(like) is cls, cls
+        specs = {s.name: s for s in cls.params}
+        where = f"block {name!r} ({cls._kind_name()})"
+        block = cls.__new__(cls)
+        block._declare(name, like.p._replace(**{k: specs[k].coerce(v, where) for k, v in changed.items()}))
+        return block
+
+    def _declare(self, name: str, p: Any) -> None:
+        """The instance's declarations from its resolved parameters ``p`` (``setup``)."""
         self.name = name
         self.inputs: list[Port] = []
         self.outputs: list[Port] = []
@@ -51,11 +72,8 @@ class Block:
         self.sample_time: float | None = None
         #: names of the zero-crossing functions (``declare_indicators``)
         self.indicator_names: list[str] = []
-        ptype = Block._ptype_cache.get(type(self))
-        if ptype is None:  # (a setdefault would build the namedtuple class on every call)
-            ptype = Block._ptype_cache[type(self)] = params_type(self._kind_name(), self.params)
-        self.p = resolve_params(self.params, params, f"block {name!r} ({self._kind_name()})", ptype)
-        self.setup(self.p)
+        self.p = p
+        self.setup(p)
 
     # -- declaration (called from setup) -------------------------------------------------
     def setup(self, p: Any) -> None:
@@ -64,7 +82,7 @@ class Block:
     def add_input(self, name: str, shape: Sequence[int] | int, unit: str, description: str = "",
                   kind: str = "real", enum: str = "") -> Port:
         """Declare an input; ``kind``/``enum``: what its float64 values mean (``quadform.ports``)."""
-        port = Port(name, _shape(shape), unit, description, kind, enum)
+        port = _port(name, _shape(shape), unit, description, kind, enum)
         if any(q.name == name for q in self.inputs):
             raise PortError(f"block {self.name!r}: duplicate input port {name!r}")
         self.inputs.append(port)
@@ -81,7 +99,7 @@ class Block:
         enum: str = "",
     ) -> Port:
         """Declare an output; ``depends`` lists the inputs it reads directly (feedthrough)."""
-        port = Port(name, _shape(shape), unit, description, kind, enum)
+        port = _port(name, _shape(shape), unit, description, kind, enum)
         if any(q.name == name for q in self.outputs):
             raise PortError(f"block {self.name!r}: duplicate output port {name!r}")
         self.outputs.append(port)
@@ -236,6 +254,25 @@ class CoSimBlock(Block):
 
     def do_step(self, t: float, h: float, u: tuple) -> None:
         raise NotImplementedError(f"{type(self).__name__}.do_step")
+
+
+def _port(name: str, shape: tuple[int, ...], unit: str, description: str, kind: str, enum: str) -> Port:
+    """``Port(...)``, one instance per distinct declaration (ports are frozen: every block of a type
+    declares the same ones, and a sweep builds blocks by the thousand)."""
+    key = (name, shape, unit, description, kind, enum)
+    try:
+        return _PORTS[key]
+    except KeyError:
+        port = _PORTS[key] = Port(*key)
+        if len(_PORTS) > _PORTS_MAX:
+            _PORTS.pop(next(iter(_PORTS)))
+        return port
+    except TypeError:  # an unhashable argument: Port says what is wrong with it
+        return Port(*key)
+
+
+_PORTS: dict[tuple, Port] = {}
+_PORTS_MAX = 4096
 
 
 def _shape(shape: Sequence[int] | int) -> tuple[int, ...]:

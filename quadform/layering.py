@@ -25,9 +25,11 @@ error names the layer at fault; ``format_resolved`` prints the merged scenario w
 """
 from __future__ import annotations
 
+import os
 import re
+import time
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, NamedTuple
 
 import yaml
 
@@ -46,11 +48,23 @@ MAX_DEPTH = 16
 Finder = Callable[[str], "Path | None"]
 
 
-#: while ``load_layers_cached`` loads: the files read, with the digest of what was parsed
-_reading: list[tuple[str, bytes]] | None = None
-#: ``load_layers_cached``: resolved path -> (files read with their content digests, doc, text)
-_CACHE: dict[str, tuple[tuple[tuple[str, bytes], ...], LDict, str]] = {}
+class _Read(NamedTuple):
+    """A file as ``read_file`` read it: the digest of its bytes, and its ``os.stat`` signature
+    taken before the read -- None when the file had changed less than ``RACY_NS`` before, when
+    an edit in the same tick of the file system's clock could leave the signature as it was."""
+
+    path: str
+    digest: bytes
+    stat: tuple[int, ...] | None
+
+
+#: while ``load_layers_cached`` loads: the files read
+_reading: list[_Read] | None = None
+#: ``load_layers_cached``: resolved path -> (files read, doc, text)
+_CACHE: dict[str, tuple[tuple[_Read, ...], LDict, str]] = {}
 _CACHE_MAX = 32
+#: a file changed within this long before it was read is checked by its bytes (as git's "racy" entries)
+RACY_NS = 2_000_000_000
 
 
 def _digest(data: bytes) -> bytes:
@@ -61,9 +75,12 @@ def _digest(data: bytes) -> bytes:
 
 def load_layers_cached(path: Path, find: Finder | None, text: Callable[[LDict], str]) -> tuple[LDict, str]:
     """``(load_layers(path, find), text(doc))``, the pair kept per process while none of the files
-    it was read from changes (the same bytes: reading and hashing a few kB costs far less than
-    parsing them, and no timestamp granularity can hide an edit): a sweep's cases and draws load
-    the same files over and over. The caller gets a deep copy of the document (the loader mutates it)."""
+    it was read from changes: a sweep's cases and draws load the same files over and over. A file
+    is unchanged when its ``os.stat`` signature (device, inode, size, modification and change
+    times) is the one taken before it was read, or else when it has the same bytes; the signature
+    is not trusted for a file changed less than ``RACY_NS`` before it was read (an edit within
+    the same tick of the file system's clock would keep it). The caller gets a deep copy of the
+    document (the loader mutates it)."""
     global _reading
     key = str(path.resolve())
     hit = _CACHE.get(key)
@@ -88,11 +105,25 @@ def cached_unchanged(path: str | Path) -> bool:
     return hit is not None and _unchanged(hit[0])
 
 
-def _unchanged(files: tuple[tuple[str, bytes], ...]) -> bool:
+def _unchanged(files: tuple[_Read, ...]) -> bool:
     try:
-        return all(_digest(Path(f).read_bytes()) == h for f, h in files)
+        return all((f.stat is not None and _signature(os.stat(f.path)) == f.stat) or _digest(Path(f.path).read_bytes()) == f.digest
+                   for f in files)
     except OSError:
         return False
+
+
+def _signature(st: os.stat_result) -> tuple[int, ...]:
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
+def _trusted_signature(path: Path) -> tuple[int, ...] | None:
+    """``path``'s stat signature, taken now (before its read); None where it changed within ``RACY_NS``."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return _signature(st) if time.time_ns() - max(st.st_mtime_ns, st.st_ctime_ns) > RACY_NS else None
 
 
 def copy_doc(node: Any) -> Any:
@@ -119,13 +150,14 @@ def read_file(path: Path, what: str = "scenario") -> LDict | Any:
     file = str(path)
     if not path.is_file():
         raise ScenarioError(f"no such {what} file" if not path.exists() else "not a file", file)
+    signature = _trusted_signature(path) if _reading is not None else None
     try:
         data = path.read_bytes()
         text = data.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")  # as read_text's universal newlines
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"cannot read: {e}", file) from None
     if _reading is not None:
-        _reading.append((str(path.resolve()), _digest(data)))
+        _reading.append(_Read(str(path.resolve()), _digest(data), signature))
     return load_yaml(text, file)
 
 

@@ -122,6 +122,8 @@ class Param:
             value = [value] * self.shape[0]
         if isinstance(value, np.ndarray):
             arr = value.astype(float)
+        elif type(value) is list and self.kind == "vector" and all(type(x) is float for x in value):
+            arr = np.array(value, dtype=float)  # a list of Python floats (a sweep's draw): numbers, one dimension
         else:
             if not isinstance(value, (list, tuple)):
                 raise bad()

@@ -291,9 +291,19 @@ def _bindings(c: Constraint, sc: Any) -> list[dict[str, str]]:
     heads = {s.split(".", 1)[0] for s in strings if any(ch in s.split(".", 1)[0] for ch in "*?[")}
     if not heads:
         return [{}]
-    tops = list(dict.fromkeys(p.split(".", 1)[0] for p, _ in sc.built.blocks))
+    tops = _base_tops(sc.key) if isinstance(sc, _Patched) else _top_names(sc.built.blocks)
     pattern = min(heads)
     return [{h: name for h in heads} for name in tops if fnmatch.fnmatchcase(name, pattern)]
+
+
+def _top_names(blocks: list[tuple[str, Any]]) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(p.split(".", 1)[0] for p, _ in blocks))
+
+
+@functools.lru_cache(maxsize=256)
+def _base_tops(key: tuple[str, tuple[str, ...]]) -> tuple[str, ...]:
+    """The top-level block names of a base (a ``_Patched`` scenario's paths are its base's)."""
+    return _top_names(_load_cached(*key).built.blocks)
 
 
 def _bind(ref: str, binding: dict[str, str]) -> str:

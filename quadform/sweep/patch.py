@@ -27,6 +27,7 @@ from collections import OrderedDict
 from typing import Any, NamedTuple
 
 from .. import sections
+from ..block import Block
 from ..diagram import BuiltDiagram, Diagram
 from ..layering import cached_unchanged
 from ..scenario import TOP_KEYS, BuildRecord, Recipe, Scenario, _meta, _numeric, load_scenario, parse_override
@@ -136,13 +137,20 @@ def rebuild(base: Scenario, path: str, values: dict[str, Any]) -> Any:
     """Leaf block ``path`` of ``base`` built again as the loader built it, with ``values`` over its
     recipe's keyword arguments (raises whatever the block raises)."""
     assert base.build is not None
-    return _built_block(path, base.build.recipes[path], values)[0]
+    return _built_block(path, base.build.recipes[path], values, base.built.block(path))[0]
 
 
-def _built_block(path: str, r: Recipe, new: dict[str, Any]) -> tuple[Any, Recipe]:
+def _built_block(path: str, r: Recipe, new: dict[str, Any], like: Any) -> tuple[Any, Recipe]:
+    """Leaf ``path`` built from recipe ``r`` with the ``new`` values; ``like``: the block built from
+    ``r`` itself, whose resolved parameters the unchanged ones are (``Block.with_changed_params``)."""
     specs = {s.name: s for s in r.cls.params}
-    kwargs = {**r.kwargs, **{k: _numeric(v, specs[k]) for k, v in new.items()}}
-    block = r.cls(path.rpartition(".")[2], **kwargs)
+    changed = {k: _numeric(v, specs[k]) for k, v in new.items()}
+    kwargs = {**r.kwargs, **changed}
+    name = path.rpartition(".")[2]
+    if r.sample_time is None and r.cls.__init__ is Block.__init__ and type(like) is r.cls and like.name == name:
+        block = r.cls.with_changed_params(like, name, changed)
+    else:
+        block = r.cls(name, **kwargs)
     if r.sample_time is not None:
         from ..sampled import sampled
 
@@ -178,7 +186,7 @@ def _rebuilt(base: Scenario, values: dict[str, dict[str, Any]]) -> Scenario | No
     recipes = dict(base.build.recipes)
     blocks = dict(base.built.blocks)
     for path, new in values.items():
-        block, recipes[path] = _built_block(path, recipes[path], new)
+        block, recipes[path] = _built_block(path, recipes[path], new, blocks[path])
         if _shape(block) != _shape(blocks[path]):
             return None
         blocks[path] = block

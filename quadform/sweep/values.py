@@ -11,6 +11,10 @@ import yaml
 
 def format_value(v: Any) -> str:
     """A value as ``--set`` text that parses back (YAML) to exactly the same value."""
+    if type(v) is float:  # the draws' values: floats and lists of them, first
+        return _yaml_float(v)
+    if type(v) is list and all(type(x) is float for x in v):
+        return "[" + ", ".join(map(_yaml_float, v)) + "]"
     if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
     if isinstance(v, (int, np.integer)):

@@ -231,6 +231,31 @@ def test_layered_files_are_reloaded_when_any_of_them_changes(tmp_path, base):
     assert load_scenario(tmp_path / "base.yaml").built.block("k2").p.k == 4.0
 
 
+def test_unchanged_layers_are_known_by_their_stat_unless_changed_just_before_the_read(tmp_path, base, monkeypatch):
+    """A file changed more than ``RACY_NS`` before it was read is known unchanged by its stat
+    signature, without reading it again; one changed just before (as every file here, written by
+    the test) is compared by its bytes, since an edit within the same tick of the file system's
+    clock keeps the signature (the test above: same size, same instant)."""
+    from quadform import layering
+
+    top = write(tmp_path, "top.yaml", "extends: base.yaml\nblocks:\n  k: {params: {k: 5.0}}\n")
+    hashed = []
+    real = layering._digest
+    monkeypatch.setattr(layering, "_digest", lambda data: hashed.append(len(data)) or real(data))
+    load_scenario(top)
+    hashed.clear()
+    assert load_scenario(top).built.block("k").p.k == 5.0
+    assert len(hashed) == 2  # just written: both files of the chain compared by their bytes
+    monkeypatch.setattr(layering, "RACY_NS", -10**19)  # as if both had been written long before
+    monkeypatch.setattr(layering, "_CACHE", {})  # read afresh
+    load_scenario(top, ["k.k=1.0"])
+    hashed.clear()
+    assert load_scenario(top).built.block("k").p.k == 5.0
+    assert hashed == []  # known unchanged by their stat
+    top.write_text(top.read_text().replace("5.0", "6.25"))  # another size: another signature at once
+    assert load_scenario(top).built.block("k").p.k == 6.25
+
+
 @pytest.mark.parametrize("value", [
     None, True, False, 0, -3, 10**20, 1.0, 0.5, 1e-05, 1e20, -2.5e-300, 0.1 + 0.2, float("inf"), float("nan"),
     "a", "type", "k_1", "_x", "yes", "No", "null", "on", "OFF", "Null", "y", "e1", "0x1", "a.b", "ñ", "",

@@ -121,3 +121,50 @@ def test_a_diagram_with_an_fmu_block_is_not_patched(monkeypatch, fresh_bases):
     b = P.load_case("paper_iv_a_fmu", ["f1.ctrl.k2=4.0"])
     assert not seen and not P._bases.by_keys  # no base kept: every load whole
     assert a.built.block("f1.ctrl").p.k2 == 3.0 and b.built.block("f1.ctrl").p.k2 == 4.0
+
+
+def _same_block(a, b) -> None:
+    import numpy as np
+
+    assert type(a) is type(b) and a.name == b.name
+    assert a.p._fields == b.p._fields
+    for k in a.p._fields:
+        x, y = getattr(a.p, k), getattr(b.p, k)
+        assert type(x) is type(y), k
+        assert (np.array_equal(x, y) and x.dtype == y.dtype and x.flags.writeable == y.flags.writeable) if isinstance(x, np.ndarray) else x == y, k
+    assert P._shape(a) == P._shape(b) and np.array_equal(a.x0, b.x0)
+
+
+@pytest.mark.parametrize("name", ["paper_iv_a.yaml", "paper_iv_b.yaml", "paper_iv_a_rbsmc.yaml"])
+def test_a_rebuilt_block_is_the_block_its_keyword_arguments_build(name):
+    """``Block.with_changed_params`` (the base block's resolved parameters, the changed ones
+    coerced) against ``cls(name, **kwargs)``, for every numeric parameter of every leaf block of
+    the scenario scaled by 1.25: the same parameters (values, types, read-only arrays), ports,
+    state, events -- or, where the value is refused, the same error."""
+    from quadform.errors import ParamError
+
+    sc = load_scenario(SCEN / name)
+    tried = refused = 0
+    for path, r in sc.build.recipes.items():
+        like = sc.built.block(path)
+        if r.sample_time is not None:
+            continue
+        for spec in r.cls.params:
+            v = getattr(like.p, spec.name)
+            if spec.kind not in ("float", "vector", "matrix") or v is None:
+                continue
+            scaled = (v * 1.25).tolist() if hasattr(v, "tolist") else v * 1.25
+            wrong = [*scaled, 1.0] if isinstance(scaled, list) else float("nan")  # one entry too many, a NaN
+            for new in ({spec.name: scaled}, {spec.name: wrong}):
+                leaf = path.rpartition(".")[2]
+                try:
+                    want = r.cls(leaf, **{**r.kwargs, **new})
+                except ParamError as e:
+                    with pytest.raises(ParamError) as got:
+                        P._built_block(path, r, new, like)
+                    assert str(got.value) == str(e)
+                    refused += 1
+                    continue
+                _same_block(P._built_block(path, r, new, like)[0], want)
+                tried += 1
+    assert tried > 50 and refused > 50
