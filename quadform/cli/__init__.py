@@ -86,12 +86,13 @@ def _version() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``quadform`` with ``argv`` (default: the command line); returns the exit code."""
+    """Run ``quadform`` with ``argv``, returning the exit code; without ``argv``, the command line:
+    the process is set up for it and ends with its exit code (``exit_now``)."""
     if argv is None:  # the command line: this process is ours to set up
         before_start()
     code = _main(argv)
     if argv is None:  # the command line: the process ends now
-        _before_exit()
+        exit_now(code)
     return code
 
 
@@ -110,17 +111,37 @@ def before_start() -> None:
     os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
 
 
-def _before_exit() -> None:
-    """Let the interpreter's shutdown skip its cyclic garbage collections.
+def exit_now(code: int) -> NoReturn:
+    """End the command line's process with ``code``, without the interpreter's teardown.
 
-    After a run the process holds some 10^5 objects (numpy, numba, llvmlite, scipy); the
-    collections of the shutdown visit them all, about 0.1 s of CPU time. ``gc.freeze`` moves
-    them out of the collector's reach; files and sinks are closed by then (standard streams
-    are flushed by the shutdown as usual).
+    The teardown clears every module and frees their objects one by one: with numpy, numba and
+    llvmlite loaded, some 40-60 ms of a ``quadform run`` that takes 0.4 s in all (issue 14). What
+    of it matters is done first, as the teardown would: the threads that are not daemons are
+    joined, the ``atexit`` handlers run (``weakref.finalize`` callbacks among them: an FMU's
+    unpacked folder is removed), Python's standard streams and C's stdio buffers (an FMU's
+    ``printf``) are flushed. Left out: the ``__del__`` of the objects still alive -- the verbs
+    close their files, logs and FMUs before they return.
     """
-    import gc
+    import atexit
+    import os
+    import threading
 
-    gc.freeze()
+    for t in threading.enumerate():
+        if t is not threading.main_thread() and not t.daemon:
+            t.join()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (``| head``) or stream: what it held is lost, as at shutdown
+            pass
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+    os._exit(code)
 
 
 def _main(argv: Sequence[str] | None) -> int:
