@@ -48,8 +48,7 @@ def timed_loop(self, *a):
 compiled.CompiledRun.__init__, compiled.CompiledRun.run = timed_init, timed_loop
 res = sc.simulator().run(sc.meta, summarize=summarize(sc)); mark("result, summary")
 print(json.dumps({"marks": marks, "engine": res.meta["engine"]}))
-import gc; gc.freeze()  # as quadform.cli.main does before the shutdown
-sys.stdout.flush()
+cli.exit_now(0)  # as quadform.cli.main ends the command line
 """
 
 
