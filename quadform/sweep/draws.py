@@ -126,6 +126,7 @@ class _Patched:
         self.options, self._base, self._values = base.options, base, values
         self.key = key  # (scenario, deterministic overrides): the base's, for _base_ref
         self._rebuilt: dict[str, Any] = {}
+        self.refs: dict[str, np.ndarray] = {}  # _ref_value of the rebuilt blocks, by reference (a draw's constraints read a plant's p twice)
         self.built = self
         self.aliases = base.built.aliases
         self.blocks = base.built.blocks  # the paths (what the constraints' globs bind to) are the base's
@@ -259,14 +260,23 @@ def _load_or_none(scenario: str, overrides: tuple[str, ...]) -> Any:
 def _ref_value(sc: Any, ref: str, file: str, line: int) -> np.ndarray:
     """The value of ``block.output`` at the start time, or of ``block.param`` (errors located at
     ``file``:``line``, the sweep file's)."""
-    if isinstance(sc, _Patched) and sc.built.aliases.get(ref, ref).rpartition(".")[0] not in sc._values:
-        return _base_ref(*sc.key, ref, file, line)  # a block the draw leaves as it is
-    ref = sc.built.aliases.get(ref, ref)
+    if isinstance(sc, _Patched):
+        if sc.built.aliases.get(ref, ref).rpartition(".")[0] not in sc._values:
+            return _base_ref(*sc.key, ref, file, line)  # a block the draw leaves as it is
+        if ref not in sc.refs:
+            v = sc.refs[ref] = _read_ref(sc.built, sc.options.t_start, ref, file, line)
+            v.setflags(write=False)  # shared by the constraints that read it
+        return sc.refs[ref]
+    return _read_ref(sc.built, sc.options.t_start, ref, file, line)
+
+
+def _read_ref(built: Any, t_start: float, ref: str, file: str, line: int) -> np.ndarray:
+    ref = built.aliases.get(ref, ref)
     path, _, name = ref.rpartition(".")
     try:
-        block = sc.built.block(path)
+        block = built.block(path)
     except KeyError:
-        blocks = ", ".join(p for p, _ in sc.built.blocks)
+        blocks = ", ".join(p for p, _ in built.blocks)
         raise SweepError(f"reference {ref!r}: no block {path!r}; blocks are: {blocks}", file, line) from None
     names = [q.name for q in block.outputs]
     if name in names:
@@ -274,7 +284,7 @@ def _ref_value(sc: Any, ref: str, file: str, line: int) -> np.ndarray:
             raise SweepError(f"reference {ref!r}: output {name!r} depends on the block's inputs; only outputs that do not "
                              "(a leader's p, a plant's p) or parameters can be evaluated before the run", file, line)
         u = tuple(np.zeros(q.shape) for q in block.inputs)
-        value = block.output(sc.options.t_start, block.x0.copy(), u, block.p)[names.index(name)]
+        value = block.output(t_start, block.x0.copy(), u, block.p)[names.index(name)]
         return np.asarray(value, dtype=float)
     if name in block.p._fields:
         try:

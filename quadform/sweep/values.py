@@ -37,11 +37,13 @@ def format_value(v: Any) -> str:
 
 
 def _yaml_float(x: float) -> str:
+    r = repr(x)
+    if "e" not in r and "n" not in r:  # digits and a dot ("nan", "inf" and exponents below)
+        return r
     if math.isnan(x):
         return ".nan"
     if math.isinf(x):
         return ".inf" if x > 0 else "-.inf"
-    r = repr(x)
     if "e" in r and "." not in r.split("e")[0]:  # PyYAML (YAML 1.1) wants a dot: 1.0e-05
         mant, exp = r.split("e")
         r = f"{mant}.0e{exp}"
