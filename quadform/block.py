@@ -51,8 +51,9 @@ class Block:
         """What ``cls(name, **kwargs)`` builds where ``like`` was built by ``cls(name, **old)`` and
         ``kwargs`` is ``old`` with the ``changed`` entries: ``like``'s resolved parameters with only
         the changed ones coerced (each checked as ``resolve_params`` checks it), then ``setup``.
-        For a class that keeps ``Block.__init__`` (else it is called with the keyword arguments the
-        caller gives; see ``sweep/patch.py``)."""
+        For a class that keeps ``Block.__init__`` and whose ``setup`` declares from ``p`` without
+        replacing ``self.p`` (every block of the library; else the caller builds the block from its
+        keyword arguments; see ``sweep/patch.py``)."""
         assert cls.__init__ is Block.__init__ and type(like) is cls, cls
         specs = {s.name: s for s in cls.params}
         where = f"block {name!r} ({cls._kind_name()})"
