@@ -15,7 +15,7 @@ from ..ports import canonical_unit
 REAL_TYPES = ("Real", "Float64")
 
 
-@dataclass
+@dataclass(frozen=True)
 class FmuFile:
     """A checked FMU: its path, FMI major version, model description and offered kinds."""
 
@@ -103,12 +103,41 @@ def resolve_path(path: str | Path, base_dir: str | Path | None = None) -> Path:
     return p
 
 
+#: resolved path -> (stat signature before the read, FmuFile): files read once while unchanged
+_OPENED: dict[str, tuple[tuple[int, ...], FmuFile]] = {}
+MAX_OPENED = 64
+
+
 def open_fmu(path: str | Path, base_dir: str | Path | None = None) -> FmuFile:
-    """Read and check an FMU file; QuadformError (one line, naming the file) if it is unusable."""
+    """Read and check an FMU file; QuadformError (one line, naming the file) if it is unusable.
+    A file read before and unchanged since (its stat signature, with the racy rule of
+    ``quadform.layering``) gives the same FmuFile again, which nothing modifies (issue 14: the
+    loads of a sweep's cases read each FMU's model description once)."""
+    from ..layering import _signature, _trusted_signature
+
+    p = resolve_path(path, base_dir)
+    key = str(p.absolute())
+    hit = _OPENED.get(key)
+    if hit is not None:
+        try:
+            if _signature(p.stat()) == hit[0]:
+                return hit[1]
+        except OSError:
+            pass
+        del _OPENED[key]
+    sig = _trusted_signature(p)
+    f = _read(p, path, base_dir)
+    if sig is not None:
+        if len(_OPENED) >= MAX_OPENED:
+            del _OPENED[next(iter(_OPENED))]
+        _OPENED[key] = (sig, f)
+    return f
+
+
+def _read(p: Path, path: str | Path, base_dir: str | Path | None) -> FmuFile:
     from fmpy import read_model_description
     from fmpy.model_description import ValidationError
 
-    p = resolve_path(path, base_dir)
     if not p.exists():
         where = f" (resolved against {base_dir})" if base_dir is not None and not Path(path).is_absolute() else ""
         raise QuadformError(f"FMU file not found: {p}{where}")

@@ -196,3 +196,23 @@ def test_failure_during_initialisation(fmus):
 def test_no_failure_before_fail_at_time(fmus):
     r = Simulator(point_mass_loop(fmus["pointmass_fmi3"], "cs", fail_at=10.0).build(), SolverOptions(t_stop=1.0, dt=1e-3)).run()
     assert np.isfinite(r["pm.r"]).all() and r.t[-1] == pytest.approx(1.0)
+
+
+# -- an FMU file is read once while unchanged (issue 14) ---------------------------------------
+def test_an_unchanged_fmu_file_is_read_once_an_edited_one_again(fmus, tmp_path, monkeypatch):
+    from quadform import layering
+    from quadform.fmu.loader import open_fmu
+
+    p = tmp_path / "m.fmu"
+    shutil.copy(fmus["quadrotor_fmi2"], p)
+    # just written: within the racy window its stat signature cannot vouch for it, so it is read again
+    assert open_fmu(p) is not open_fmu(p)
+    monkeypatch.setattr(layering, "RACY_NS", 0)
+    first = open_fmu(p)
+    assert open_fmu(str(p)) is first and open_fmu("m.fmu", base_dir=tmp_path) is first
+    shutil.copy(fmus["pointmass_fmi3"], p)  # another model under the same name
+    second = open_fmu(p)
+    assert second is not first and second.fmi == 3 and first.fmi == 2
+    p.unlink()
+    with pytest.raises(QuadformError, match="FMU file not found"):
+        open_fmu(p)
