@@ -255,7 +255,9 @@ class FmuBlock(FmuMeEvents, Block):
         self.event_inputs: tuple[str, ...] = tuple(s.name for s in self._in_specs if s.event)
         self._out_needs_u = any(self.feedthrough[s.name] is ALL_INPUTS or self.feedthrough[s.name] for s in self._out_specs)
         self._unzipdir = tempfile.mkdtemp(prefix="quadform-fmu-")
-        weakref.finalize(self, shutil.rmtree, self._unzipdir, True)
+        #: the block's fmpy object whose library stays loaded between instances (``_loaded``)
+        self._kept: list[Any] = []
+        weakref.finalize(self, _release, self._kept, self._unzipdir)
         import fmpy
 
         fmpy.extract(str(f.path), self._unzipdir)
@@ -469,7 +471,7 @@ class FmuBlock(FmuMeEvents, Block):
         try:
             x0 = self._read_states(fmu, 0.0)
         finally:
-            _free(fmu)
+            self._free(fmu)
         self.declare_state(x0, self._state_names)
 
     # -- FMU lifecycle -------------------------------------------------------------------------
@@ -481,11 +483,7 @@ class FmuBlock(FmuMeEvents, Block):
 
         f, kind = self.fmu_file, self.kind
         cls = {(2, "me"): FMU2Model, (2, "cs"): FMU2Slave, (3, "me"): FMU3Model, (3, "cs"): FMU3Slave}[(f.fmi, kind)]
-        try:
-            fmu = cls(guid=f.md.guid, unzipDirectory=self._unzipdir, modelIdentifier=f.interface(kind).modelIdentifier,
-                      instanceName=self.name)
-        except Exception as e:
-            raise QuadformError(f"{f.path}: cannot load the FMU's binary: {' '.join(str(e).split())}") from None
+        fmu = self._loaded(cls)
         debug = bool(self.p.debug_logging)
         call = "instantiate"
         try:
@@ -507,16 +505,41 @@ class FmuBlock(FmuMeEvents, Block):
                 call = f"fmi{f.fmi}EnterContinuousTimeMode"
                 fmu.enterContinuousTimeMode()
         except FMICallException as e:
-            _free(fmu)
+            self._free(fmu)
             raise self._failure(e.function, e.status, t0) from None
         except SimulationError:
-            _free(fmu)
+            self._free(fmu)
             raise
         except Exception as e:  # fmpy raises plain Exception when instantiate returns NULL
-            _free(fmu, instantiated=getattr(fmu, "component", None) is not None)
+            self._free(fmu, instantiated=getattr(fmu, "component", None) is not None)
             msg = f": {self._last_error}" if self._last_error else ""
             raise SimulationError(f"FMU {self._where}: {call} failed ({' '.join(str(e).split())}){msg}", t0) from None
         return fmu
+
+    def _loaded(self, cls: Any) -> Any:
+        """An fmpy object of ``cls`` with no instance: the block's kept one, its library loaded at
+        the block's first instance and unloaded when the block is collected (issue 14: setup,
+        then every run -- a sweep's cases -- instantiate again without loading the library and
+        its functions again, ~4 ms a time); a new one while the kept one holds an instance."""
+        kept = self._kept[0] if self._kept else None
+        if kept is not None and kept.component is None:
+            return kept
+        f = self.fmu_file
+        try:
+            fmu = cls(guid=f.md.guid, unzipDirectory=self._unzipdir, modelIdentifier=f.interface(self.kind).modelIdentifier,
+                      instanceName=self.name)
+        except Exception as e:
+            raise QuadformError(f"{f.path}: cannot load the FMU's binary: {' '.join(str(e).split())}") from None
+        if kept is None:
+            self._kept.append(fmu)
+        return fmu
+
+    def _free(self, fmu: Any, instantiated: bool = True) -> None:
+        """Terminate and free ``fmu``'s instance; its library stays loaded if it is the kept object."""
+        if self._kept and fmu is self._kept[0]:
+            _free_instance(fmu, instantiated)
+        else:
+            _free(fmu, instantiated)
 
     def _apply_parameters(self, fmu: Any) -> None:
         """The ``parameters`` values, one setter call per FMI type (FMI 3 structural parameters
@@ -624,7 +647,7 @@ class FmuBlock(FmuMeEvents, Block):
         self._valid[:] = 0
         if fmu is not None:
             self._read_strings(fmu, "final")
-            _free(fmu)
+            self._free(fmu)
         self._c_gin = self._c_gev = self._c_gout = ()
 
     # -- logging and failures ------------------------------------------------------------------
@@ -802,17 +825,35 @@ def _views(buf: np.ndarray, specs: list[_PortSpec]) -> list[np.ndarray]:
 
 def _free(fmu: Any, instantiated: bool = True) -> None:
     """Terminate (ignoring errors) and free an fmpy FMU object, unloading its library."""
+    _free_instance(fmu, instantiated)
     try:
-        if instantiated and getattr(fmu, "component", None) is not None:
-            try:
-                fmu.terminate()
-            except Exception:
-                pass
-            fmu.freeInstance()  # also unloads the library
-        else:
-            fmu.freeLibrary()
+        fmu.freeLibrary()
     except Exception:
         pass
+
+
+def _free_instance(fmu: Any, instantiated: bool = True) -> None:
+    """Terminate (ignoring errors) and free the instance of an fmpy FMU object; its library stays loaded."""
+    c = getattr(fmu, "component", None)
+    if instantiated and c is not None:
+        try:
+            fmu.terminate()
+        except Exception:
+            pass
+        try:
+            getattr(fmu, "fmi2FreeInstance" if hasattr(fmu, "fmi2FreeInstance") else "fmi3FreeInstance")(c)
+        except Exception:
+            pass
+    fmu.component = None
+
+
+def _release(kept: list[Any], unzipdir: str) -> None:
+    """A collected block's kept fmpy object: its instance (if any) freed, its library unloaded;
+    then its extracted files removed."""
+    for fmu in kept:
+        _free(fmu)
+    kept.clear()
+    shutil.rmtree(unzipdir, True)
 
 
 from .cosim import FmuCoSimBlock  # noqa: E402  (it subclasses FmuBlock; importable from here as before)
