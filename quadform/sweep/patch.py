@@ -13,9 +13,11 @@ the shipped Monte Carlo files, solo runs included).
 
 Whatever it cannot show to be the same as the whole load is loaded whole: other keys, a
 changed value that replaces a block (a mapping), an override after a changed one that replaces
-blocks or sets the same parameter, a block whose ports, state or events would change, an FMU
-block anywhere in the diagram (its instance is not shared between runs), or a file of the
-scenario edited since the base was loaded.
+blocks or sets the same parameter, a block whose ports, state or events would change, or a
+file of the scenario edited since the base was loaded. An FMU block the case leaves as it is
+is the base's own block, its FMU file read, extracted and its library loaded once for all the
+cases of the thread (each run instantiates it afresh, ``FmuBlock.start``; the runs of a thread
+follow one another, so no two share an instance).
 """
 from __future__ import annotations
 
@@ -86,7 +88,7 @@ def _value(token: Any) -> Any:
 
 def base_of(items: tuple[tuple[str, Any], ...], sc: Scenario) -> Base | None:
     """The Base of a whole load, or None where no case can be patched from it."""
-    if sc.build is None or any(type(b).__module__.startswith("quadform.fmu") for _, b in sc.built.blocks):
+    if sc.build is None:
         return None
     try:
         targets = tuple(_targets(k, _value(t), sc) for k, t in items)

@@ -36,7 +36,7 @@ def _spy(monkeypatch) -> list[bool]:
 
 
 @pytest.mark.parametrize("name", ["montecarlo_safety.yaml", "montecarlo_safety_literal.yaml", "montecarlo_safety_rbsmc.yaml",
-                                  "montecarlo_fair.yaml"])
+                                  "montecarlo_fair.yaml", "montecarlo_fmu.yaml"])
 def test_patched_cases_log_the_bytes_of_whole_loads(name, tmp_path, monkeypatch, fresh_bases):
     """Cases 0-3 of a shipped Monte Carlo file (short runs; montecarlo_fair is solo: three loads
     per case) through run_case: case 0 is loaded whole, the others are patches of it, and each
@@ -115,12 +115,34 @@ def test_an_edited_scenario_file_is_loaded_again(tmp_path, monkeypatch, fresh_ba
     assert seen == [False] and _y(sc) == 120.0
 
 
-def test_a_diagram_with_an_fmu_block_is_not_patched(monkeypatch, fresh_bases):
+def test_an_fmu_block_the_case_leaves_is_the_base_block_its_library_loaded_once(monkeypatch, fresh_bases):
+    """A case of an FMU diagram that changes a controller gain is a patch: the FMU plants are the
+    base's own blocks, whose library is not loaded again (no new fmpy object) -- and the run is
+    the whole load's, value for value."""
+    from fmpy.fmi2 import FMU2Model
+
     seen = _spy(monkeypatch)
-    a = P.load_case("paper_iv_a_fmu", ["f1.ctrl.k2=3.0"])
-    b = P.load_case("paper_iv_a_fmu", ["f1.ctrl.k2=4.0"])
-    assert not seen and not P._bases.by_keys  # no base kept: every load whole
+    short = "time.stop=0.05"
+    a = P.load_case("paper_iv_a_fmu", ["f1.ctrl.k2=3.0", short])
+    ra = run(a)
+    made: list[str] = []
+    real_init = FMU2Model.__init__
+
+    def counting_init(self, **kw):
+        made.append(kw.get("instanceName"))
+        real_init(self, **kw)
+    monkeypatch.setattr(FMU2Model, "__init__", counting_init)
+    b = P.load_case("paper_iv_a_fmu", ["f1.ctrl.k2=4.0", short])
+    rb = run(b)
+    assert seen == [True]
+    assert b.built.block("f1.plant") is a.built.block("f1.plant") and b.built.block("f1.ctrl") is not a.built.block("f1.ctrl")
     assert a.built.block("f1.ctrl").p.k2 == 3.0 and b.built.block("f1.ctrl").p.k2 == 4.0
+    assert made == []  # both plants instantiated again on their loaded libraries
+    monkeypatch.setattr(FMU2Model, "__init__", real_init)
+    whole = run(load_scenario("paper_iv_a_fmu", ["f1.ctrl.k2=4.0", short]))
+    for port in ("f1.plant.p", "f1.plant.q", "f2.plant.p", "f1.ctrl.F", "f1.ctrl.tau"):
+        assert (rb[port] == whole[port]).all(), port
+    assert not (ra["f1.ctrl.F"] == rb["f1.ctrl.F"]).all()  # the gain did change the run
 
 
 def _same_block(a, b) -> None:
