@@ -845,6 +845,16 @@ def _free_instance(fmu: Any, instantiated: bool = True) -> None:
         except Exception:
             pass
     fmu.component = None
+    # the callbacks fmpy keeps for the instance: an FMI 3 log callback is a method of the block,
+    # which the kept object (an argument of the block's finalizer) must not keep alive
+    for name in _INSTANCE_CALLBACKS:
+        if getattr(fmu, name, None) is not None:
+            setattr(fmu, name, None)
+
+
+#: the attributes where fmpy's instantiate keeps the instance's callbacks (fmi2.py, fmi3.py)
+_INSTANCE_CALLBACKS = ("callbacks", "logMessage", "intermediateUpdate", "clockUpdate", "lockPreemption",
+                       "unlockPreemption")
 
 
 def _release(kept: list[Any], unzipdir: str) -> None:

@@ -216,3 +216,25 @@ def test_an_unchanged_fmu_file_is_read_once_an_edited_one_again(fmus, tmp_path, 
     p.unlink()
     with pytest.raises(QuadformError, match="FMU file not found"):
         open_fmu(p)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("kind", ["me", "cs"])
+@pytest.mark.parametrize("fail_at", [10.0, 0.5])
+def test_a_dropped_fmu_block_is_collected_its_files_removed(fmus, fmi, kind, fail_at):
+    """The block keeps its loaded library between runs; that must not keep the block alive (an
+    FMI 3 instance's log callback is a method of the block), after a run or a failed one."""
+    import gc
+    import weakref
+
+    d = point_mass_loop(fmus[f"pointmass_fmi{fmi}"], kind, fail_at=fail_at)
+    block = d.elements["pm"]
+    ref, unzipdir = weakref.ref(block), Path(block._unzipdir)
+    try:
+        Simulator(d.build(), SolverOptions(t_stop=1.0, dt=1e-3)).run()
+    except SimulationError:
+        assert fail_at < 1.0
+    assert unzipdir.is_dir()
+    del d, block
+    gc.collect()
+    assert ref() is None and not unzipdir.exists()
