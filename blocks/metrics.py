@@ -66,9 +66,22 @@ def follower_summary(result: Any, f: dict, t_ss: float = 8.0) -> dict:
         out["max_tilt_deg"] = float(np.degrees(np.max(np.arccos(c)))) if c.size else float("nan")
     if f.get("saturation"):
         sat = np.asarray(result[f"{f['saturation']}.saturated"])
-        dt_log = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        dt_log = median(np.diff(t)) if t.size > 1 else 0.0
         out["thrust_saturated_s"] = float(np.count_nonzero(sat[:-1] > 0.5) * dt_log)
     return out
+
+
+def median(x: np.ndarray) -> float:
+    """``float(np.median(x))`` of a 1-D float array, the same bits (the middle element, or the
+    mean of the two middle ones as ``np.mean`` computes it: their sum halved), without the
+    import of ``numpy.ma`` that ``np.median`` brings (~9 ms of every fresh process's summary,
+    issue 14). NaN if ``x`` holds a NaN, as ``np.median``."""
+    x = np.asarray(x, dtype=float).reshape(-1)
+    n = x.size
+    if n == 0 or np.isnan(x).any():
+        return float("nan")
+    lo, hi = np.partition(x, ((n - 1) // 2, n // 2))[[(n - 1) // 2, n // 2]]
+    return float(lo) if n % 2 else float((lo + hi) / 2.0)
 
 
 def formation_summary(result: Any, formation: Sequence[dict], t_ss: float = 8.0) -> dict:

@@ -39,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from .metrics import median
+
 #: a saturation or guard counts as a cause when it acted at least this long before t_v [s]
 MIN_S = 0.05
 #: network 3's torque counts as a cause above this share of the peak |tau|
@@ -190,7 +192,7 @@ def follower_safety(result: Any, entry: dict, scenario: Any, t_violation: float 
     tv = t_violation if t_violation is not None else (float(t[-1]) if t.size else 0.0)
     upto = t <= tv + 1e-12
     upto_open = t < tv - 1e-12 if t_violation is not None else np.ones_like(t, dtype=bool)
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    dt = median(np.diff(t)) if t.size > 1 else 0.0
     out: dict[str, Any] = {}
     track = leader_track(scenario, entry, result)
     fm, tf, cm = forced(scenario, entry, track=track)

@@ -4,6 +4,7 @@ the ``quadform run`` table and the schema fragments."""
 from __future__ import annotations
 
 import jsonschema
+import numpy as np
 import pytest
 import yaml
 
@@ -96,3 +97,24 @@ def test_schema_fragments_accept_the_shipped_scenarios_and_reject_bad_entries():
         jsonschema.validate([{"name": "R1", "leader": "leader"}], FORMATION.schema)  # no plant
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({"t_s": 3}, SUMMARY.schema)
+
+
+def test_the_summaries_median_is_numpys_to_the_bit_without_numpy_ma():
+    """``metrics.median`` (the log step of the thrust-saturated time) gives np.median's bits:
+    odd and even sizes, repeated values, a NaN; and loading it does not import numpy.ma."""
+    import subprocess
+    import sys
+
+    from quadform_blocks.metrics import median
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 3, 4, 5, 10, 11, 2000, 2001):
+        for scale in (1e-9, 1.0, 1e7):
+            x = rng.normal(size=n) * scale
+            assert median(x).hex() == float(np.median(x)).hex(), (n, scale)
+    t = np.round(np.arange(0.0, 20.0, 0.01), 10)
+    assert median(np.diff(t)).hex() == float(np.median(np.diff(t))).hex()
+    assert np.isnan(median(np.array([1.0, np.nan, 2.0]))) and np.isnan(median(np.array([])))
+    code = ("import sys, numpy as np; from quadform_blocks.metrics import median; import quadform_blocks.safety; "
+            "median(np.arange(4.0)); print('numpy.ma' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
