@@ -11,9 +11,13 @@
 
 ``--against CHECKOUT`` times the commands of 1 also with another source checkout's ``quadform``
 first on ``PYTHONPATH`` (e.g. ``git worktree add /tmp/base <commit>``), interleaved with this
-one's, for a before/after. The cache (``$QUADFORM_CACHE``) is warmed by one run first. Bytecode caching is left as the
-environment has it (``PYTHONDONTWRITEBYTECODE`` set: every module compiled from source, not what
-an installed package does -- the figures say which). No assertions: a measurement only.
+one's, for a before/after. The cache (``$QUADFORM_CACHE``) is warmed by one run first.
+
+Bytecode: these machines set ``PYTHONDONTWRITEBYTECODE``, so a checkout without ``__pycache__``
+compiles its modules from source in every process, which an installed package does not (pip
+compiles them at install). The processes here run without it, so the warm-up run writes the
+checkout's bytecode as an install has it (``--bytecode env`` keeps the environment as it is).
+No assertions: a measurement only.
 """
 from __future__ import annotations
 
@@ -73,8 +77,12 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scenario", default="paper_iv_a")
     ap.add_argument("--against", metavar="CHECKOUT", help="also time another checkout's quadform (before/after)")
+    ap.add_argument("--bytecode", choices=["cached", "env"], default="cached",
+                    help="cached: run without PYTHONDONTWRITEBYTECODE (as installed; default); env: as the environment has it")
     args = ap.parse_args()
     env = dict(os.environ)
+    if args.bytecode == "cached":
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     envs = {"": env}
     if args.against:
         # its own cache, warmed by its own run
@@ -109,7 +117,8 @@ def main() -> None:
             prev = (name, t, c)
         # the child's own clock starts after the interpreter started: both ends go to "startup, exit"
         phases.setdefault("interpreter start-up and exit", []).append((wall - (prev[1] - marks[0][1]), cpu - (prev[2] - marks[0][2])))
-    print(f"\n# where `quadform run {args.scenario} --quiet` spends its time (engine {info.get('engine')})")
+    bytecode = "bytecode cached" if args.bytecode == "cached" else "bytecode as the environment has it"
+    print(f"\n# where `quadform run {args.scenario} --quiet` spends its time (engine {info.get('engine')}; {bytecode})")
     print(f"{'phase':<40} {'wall ms':>9} {'CPU ms':>9}")
     total_w = total_c = 0.0
     for name, vals in phases.items():
@@ -117,6 +126,9 @@ def main() -> None:
         total_w, total_c = total_w + w, total_c + c
         print(f"{name:<40} {w * 1e3:>9.0f} {c * 1e3:>9.0f}")
     print(f"{'sum of the medians':<40} {total_w * 1e3:>9.0f} {total_c * 1e3:>9.0f}")
+    loop = phases["run: the compiled loop"]
+    print(f"{'all but the compiled loop':<40} {(total_w - statistics.median(v[0] for v in loop)) * 1e3:>9.0f} "
+          f"{(total_c - statistics.median(v[1] for v in loop)) * 1e3:>9.0f}")
 
 
 if __name__ == "__main__":
