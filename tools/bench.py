@@ -257,7 +257,7 @@ def bench_startup(repeats: int) -> None:
     loop = wall.get("run: the compiled loop", 0.0)
     if total is not None:
         skip = ("python -c pass", "python -c 'import quadform'", "quadform run paper_iv_a --quiet",
-                "sum of the medians", "run: the compiled loop")
+                "sum of the medians", "run: the compiled loop", "all but the compiled loop")
         split = ", ".join(f"{k} {v:.0f}" for k, v in wall.items() if k not in skip and v >= 2)
         row("`quadform run paper_iv_a --quiet`, fresh process, warm cache", f"{total / 1e3:.2f} s",
             f"around the compiled loop ({loop:.0f} ms): {total - loop:.0f} ms (target <= 400 ms); ms: {split}")
