@@ -99,12 +99,10 @@ def test_schema_fragments_accept_the_shipped_scenarios_and_reject_bad_entries():
         jsonschema.validate({"t_s": 3}, SUMMARY.schema)
 
 
-def test_the_summaries_median_is_numpys_to_the_bit_without_numpy_ma():
+def test_the_summaries_median_is_numpys_to_the_bit_without_np_median(monkeypatch):
     """``metrics.median`` (the log step of the thrust-saturated time) gives np.median's bits:
-    odd and even sizes, repeated values, a NaN; and loading it does not import numpy.ma."""
-    import subprocess
-    import sys
-
+    odd and even sizes, several scales, a NaN, an empty array; and the summary computes without
+    calling np.median (whose first call imports numpy.ma, ~9 ms of a fresh process)."""
     from quadform_blocks.metrics import median
 
     rng = np.random.default_rng(7)
@@ -115,6 +113,13 @@ def test_the_summaries_median_is_numpys_to_the_bit_without_numpy_ma():
     t = np.round(np.arange(0.0, 20.0, 0.01), 10)
     assert median(np.diff(t)).hex() == float(np.median(np.diff(t))).hex()
     assert np.isnan(median(np.array([1.0, np.nan, 2.0]))) and np.isnan(median(np.array([])))
-    code = ("import sys, numpy as np; from quadform_blocks.metrics import median; import quadform_blocks.safety; "
-            "median(np.arange(4.0)); print('numpy.ma' in sys.modules)")
-    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
+
+    result = quadform.run(TINY, ["time.stop=0.6"])
+    links = formation_of(load_scenario(TINY))
+    assert all("saturation" in f for f in links)  # the branch that reads the log step
+
+    def refused(*a, **k):
+        raise AssertionError("np.median called")
+    monkeypatch.setattr(np, "median", refused)
+    followers = formation_summary(result, links, t_ss=0.5)["followers"]
+    assert set(followers) == {"R1", "R2"} and all("thrust_saturated_s" in m for m in followers.values())
