@@ -121,7 +121,7 @@ PY_FAILED = 1
 #: what a Python call from the loop does (its argument ``what``; info[5] of a failure)
 PY_WHAT = ("output", "derivatives", "update", "", "indicators", "step_completed")
 #: bump when the generated code changes meaning (part of the cache key)
-GENERATOR_VERSION = 11
+GENERATOR_VERSION = 12
 
 _lock = threading.Lock()
 _registered: set[int] = set()
@@ -320,9 +320,14 @@ class Plan:
             return linked and can_call_by_address(fn)
 
         self.linked = linked
-        #: the trampolines the loop calls by address: (kernel, layout, the trampoline's argument types)
-        self.addr_calls: list[tuple[Callable, str, tuple]] = []
-        addr_index: dict[tuple[Callable, str, tuple], int] = {}
+        #: the trampolines the loop calls by address: (kernel, layout, the trampoline's argument
+        #: types, the parameters' numba type if pinned -- quadform.pinned -- else None)
+        self.addr_calls: list[tuple[Callable, str, tuple, Any]] = []
+        addr_index: dict[tuple[Callable, str, tuple, Any], int] = {}
+        #: the slots whose parameters the loop passes by value (in P: an inlined kernel, or a type
+        #: quadform.pinned does not write) / pinned, by their numba type (their address in PA)
+        self.by_value: set[int] = set()
+        self.pinned: dict[int, Any] = {}
         #: the views the trampolines read, two int64 each in the run's table: (buffer, start, length)
         self.table: list[tuple[str, int, int]] = []
         self.kernel_globals = {name: getattr(self.slots[i].kernel, what) for (i, what), name in kern_names.items()
@@ -334,11 +339,15 @@ class Plan:
             """The call of kernel ``what`` of ``s``; ``kinds``: per argument, f (a float), a (an array), P."""
             fn = getattr(s.kernel, what)
             if not by_address(fn):
+                self.by_value.add(s.index)
                 return f"{kern_names[(s.index, what)]}({', '.join(args)})"
             from numba import float64, types
 
             if s.index not in ptypes:
                 ptypes[s.index] = argtypes.typeof(_freeze(s.kernel.params))
+            from . import pinned  # numba: only where a loop is generated
+
+            ptype = ptypes[s.index] if pinned.packable(ptypes[s.index]) else None
             # the trampoline (quadform.kernelcache.trampoline) takes the floats, the address of this
             # call's entries in the table (each array argument: a view of a buffer) and P
             layout, floats, first = "", [], len(self.table)
@@ -352,13 +361,20 @@ class Plan:
                     buf, start, stop = self.view_of[a]  # every array is a view (scratch ones of W)
                     layout += "v"
                     self.table.append((buf, start, stop - start))
-            tys = (*[float64] * len(floats), types.int64, ptypes[s.index])
-            key = (fn, layout, tys)
+            if ptype is None:  # P[index] passed by value
+                self.by_value.add(s.index)
+                tys = (*[float64] * len(floats), types.int64, ptypes[s.index])
+                last, code = str(s.index), "ip"
+            else:  # the address of the pinned parameters
+                self.pinned[s.index] = ptype
+                tys = (*[float64] * len(floats), types.int64, types.int64)
+                last, code = f"PA[{s.index}]", "ii"
+            key = (fn, layout, tys, ptype)
             if key not in addr_index:
                 addr_index[key] = len(self.addr_calls)
                 self.addr_calls.append(key)
-            return (f"kcall(A[{addr_index[key]}], {type_tag(tys)!r}, {'f' * len(floats) + 'ip'!r}, P, "
-                    f"{''.join(f + ', ' for f in floats)}Ta + {16 * first}, {s.index})")
+            return (f"kcall(A[{addr_index[key]}], {type_tag(tys)!r}, {'f' * len(floats) + code!r}, P, "
+                    f"{''.join(f + ', ' for f in floats)}Ta + {16 * first}, {last})")
 
         def call(s: _Slot, what: str, x: str, outs: Sequence[str], tvar: str = "ts") -> str:
             if s.py:  # the block's Python method, called back (PyCalls)
@@ -372,9 +388,10 @@ class Plan:
                     f"{ind}    fidx_ = {s.index}; fwhat_ = {what}  # info written at the end (_single_exit)",
                     f"{ind}    return"]
 
-        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P, A, W"
+        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P, A, PA, W"
         # P is borrowed where the loop takes its parameters out (inlined kernels); the trampolines
-        # get P itself (quadform.kcall: a plain argument, nothing counted)
+        # get P itself (quadform.kcall: a plain argument, nothing counted) or, where the block's
+        # parameters are pinned, their address PA[index] (quadform.pinned; P holds () for them)
         bufs_b = bufs if not linked else bufs.replace(" P,", "")
         head = ["import math", "import numpy as np", "import numba", "from quadform.borrow import borrowed",
                 "from quadform.ccall import ccall", "from quadform.kcall import kcall", "",
@@ -642,8 +659,22 @@ class Plan:
         return out
 
     # -- parameters -----------------------------------------------------------------------
-    def params(self) -> tuple:
-        return tuple(_freeze(s.kernel.params) for s in self.slots)
+    def params(self) -> tuple[tuple, np.ndarray, list[Any]]:
+        """What the loop gets of the blocks' parameters, each block's frozen once: ``P`` (the
+        parameters where the loop passes them by value, ``()`` elsewhere), ``PA`` (the address of
+        each block's pinned parameters, 0 where not pinned) and the pinned buffers
+        (``quadform.pinned.Pinned``), which the run keeps while it calls the loop."""
+        frozen = [_freeze(s.kernel.params) for s in self.slots]
+        P = tuple(frozen[s.index] if s.index in self.by_value else () for s in self.slots)
+        PA = np.zeros(max(1, len(self.slots)), dtype=np.int64)
+        held = []
+        if self.pinned:
+            from . import pinned
+
+            for i, ty in sorted(self.pinned.items()):
+                held.append(pinned.pack(frozen[i], ty))
+                PA[i] = held[-1].address
+        return P, PA, held
 
 
 def _unused_removed(lines: list[str], names: set[str]) -> list[str]:
@@ -936,7 +967,7 @@ class CompiledRun:
         self.plan = Plan(sim)
         t0 = _time.perf_counter()
         self.fn, self.path, self.key = load(self.plan)
-        self.P = self.plan.params()
+        self.P, self.PA, self._pinned = self.plan.params()
         opt = sim.opt
         nx, ns, nxd = sim.X0.size, sim.S.size, sim.XD.size
         self.X = sim.X0.copy()
@@ -954,8 +985,8 @@ class CompiledRun:
         else:
             self.Z, self.Zp = np.zeros(0), np.zeros(0)
         self.ev = np.array([-1, 0], dtype=np.int64)
-        self.A = np.array([address(trampoline(fn, layout), tys, _prepare_compile) for fn, layout, tys in self.plan.addr_calls]
-                          or [0], dtype=np.int64)
+        self.A = np.array([address(trampoline(fn, layout, ptype), tys, _prepare_compile)
+                           for fn, layout, tys, ptype in self.plan.addr_calls] or [0], dtype=np.int64)
         self.W = np.zeros(self.plan.scratch_size)
         self.T = np.zeros(2 * len(self.plan.table) or 1, dtype=np.int64)
         self._fill_table()
@@ -974,7 +1005,7 @@ class CompiledRun:
         sim, opt = self.sim, self.sim.opt
         return (k0, k1, opt.n_steps if n is None else n, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X,
                 sim.Xe, sim.XD, sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info,
-                self.Z, self.Zp, self.ev, self.P, self.A, self.W, self.py.address, self.T.ctypes.data)
+                self.Z, self.Zp, self.ev, self.P, self.A, self.PA, self.W, self.py.address, self.T.ctypes.data)
 
     def _fill_table(self) -> None:
         """The trampolines' table: the address and length of each view they read (Plan.table)."""

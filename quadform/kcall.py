@@ -22,6 +22,8 @@ letter per kernel argument:
   ``quadform.borrow``), the same data, shape and stride as numba's slice;
 * ``p`` -- an element of the tuple ``P`` (one argument: its constant index). ``P`` itself is a
   plain argument of the call: not packed with the others, nothing counted or copied for it.
+  The generated loop uses it only for parameters ``quadform.pinned`` does not write; the others
+  go as ``i``, the address of the block's pinned parameters, which its trampoline reads back.
 
 Views and parameters made in the call are not variables of the caller: numba has nothing to
 count or release for them (a generated loop with ~150 views as variables spent most of its

@@ -1,0 +1,135 @@
+"""Parameters pinned for the trampolines (``quadform.pinned``, issue 14): written from Python in
+numba's data model, read back by compiled code. The layout is checked against llvmlite's own
+offsets for every parameter type of the shipped scenarios; the values against the Python ones,
+read in numba; a type it does not write falls back to the parameters passed by value, with the
+same bits as the Python path."""
+from __future__ import annotations
+
+from collections import namedtuple
+from typing import Any
+
+import numba
+import numpy as np
+import pytest
+from llvmlite import ir
+from numba import types
+from numba.core.registry import cpu_target
+
+import quadform
+from quadform import Block, Diagram, Simulator, SolverOptions, argtypes, pinned
+from quadform.compiled import Plan, _freeze, generated_source
+from quadform.kernel import Kernel, jitable
+
+SCENARIOS = ["paper_iv_a", "paper_iv_b", "paper_iv_a_rbsmc", "hover_pd", "hover_lqr", "swarm_pd"]
+
+
+def _structs(llty: Any):
+    """``llty`` and every struct or array type inside it."""
+    if isinstance(llty, (ir.LiteralStructType, ir.ArrayType)):
+        yield llty
+        for el in (llty.elements if isinstance(llty, ir.LiteralStructType) else [llty.element]):
+            yield from _structs(el)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_the_layout_of_every_shipped_parameter_type_is_llvms(name):
+    ctx = cpu_target.target_context
+    plan = Plan(quadform.load_scenario(name).simulator([]))
+    assert plan.pinned, "no block of the scenario has its parameters pinned"
+    assert not plan.by_value & set(plan.pinned)  # every shipped kernel is called by address
+    for ty in plan.pinned.values():
+        llty = ctx.data_model_manager[ty].get_data_type()
+        assert pinned._size_align(llty)[0] == llty.get_abi_size(ctx.target_data), ty
+        for st in _structs(llty):
+            if isinstance(st, ir.LiteralStructType):
+                llvm = [st.get_element_offset(ctx.target_data, i) for i in range(len(st.elements))]
+            else:  # an array: its elements' size apart
+                llvm = [i * st.element.get_abi_size(ctx.target_data) for i in range(st.count)]
+            assert pinned.element_offsets(st) == llvm, st
+            assert pinned._size_align(st)[0] == st.get_abi_size(ctx.target_data), st
+
+
+Params = namedtuple("Params", "a flag n M v work")
+
+
+def _params() -> Params:
+    return _freeze(Params(2.5, True, -7, np.arange(6.0).reshape(2, 3), np.array([1.0, -2.0, 0.5]), np.zeros(2)))
+
+
+PTY = argtypes.typeof(_params())
+
+
+@numba.njit
+def _read_back(addr):
+    P = pinned.params_at(addr, PTY)
+    P.work[0] = P.a * P.v.sum()  # written through the borrowed array: the caller's memory
+    P.work[1] = P.M[1, 2] + P.M.shape[1]
+    return P.flag, P.n, P.M.sum(), P.v[1], P.v.size
+
+
+def test_pinned_parameters_read_back_in_numba_are_the_values_written():
+    p = _params()
+    held = pinned.pack(p, PTY)
+    flag, n, msum, v1, size = _read_back(held.address)
+    assert (flag, n, msum, v1, size) == (True, -7, 15.0, -2.0, 3)
+    assert p.work.tolist() == [2.5 * -0.5, 5.0 + 3]  # the kernel wrote into the frozen array the run holds
+
+
+def test_types_it_does_not_write_are_not_packable():
+    assert pinned.packable(PTY)
+    assert not pinned.packable(types.Tuple((types.float64, types.complex128)))
+    assert not pinned.packable(types.Tuple((types.unicode_type,)))
+    with pytest.raises(pinned.NotPackable, match="complex128"):
+        pinned.pack((1.0, 1j), types.Tuple((types.float64, types.complex128)))
+
+
+# -- a block whose parameters hold a complex number: passed by value, the same bits -----------
+@jitable
+def spin_output(t, x, P, y):
+    y[0] = x[0] * P[0].real + P[1]
+    return 0
+
+
+@jitable
+def spin_derivatives(t, x, P, dx):
+    dx[0] = -P[0].imag * x[0]
+    return 0
+
+
+class Spin(Block):
+    """x' = -Im(c) x, y = Re(c) x + b: a parameter type ``quadform.pinned`` does not write."""
+
+    type_name = "test_spin"
+
+    def setup(self, p: Any) -> None:
+        self.add_output("y", (), "1", depends=())
+        self.declare_state([1.0], ["x"])
+
+    def output(self, t: float, x: np.ndarray, u: tuple, p: Any) -> tuple:
+        y = np.empty(1)
+        spin_output(t, x, (0.5 + 2.0j, 0.25), y)
+        return (y[0],)
+
+    def derivatives(self, t: float, x: np.ndarray, u: tuple, p: Any) -> np.ndarray:
+        dx = np.empty(1)
+        spin_derivatives(t, x, (0.5 + 2.0j, 0.25), dx)
+        return dx
+
+    def kernel(self) -> Kernel:
+        return Kernel((0.5 + 2.0j, 0.25), output=spin_output, derivatives=spin_derivatives)
+
+
+def test_parameters_it_does_not_write_are_passed_by_value_with_the_same_bits():
+    d = Diagram("spin")
+    d.add(Spin("s"))
+    built = d.build()
+    compiled = Simulator(built, SolverOptions(t_stop=0.5, dt=1e-3, engine="compiled")).run()
+    python = Simulator(d.build(), SolverOptions(t_stop=0.5, dt=1e-3, engine="python")).run()
+    assert compiled.meta["engine"] == "compiled"
+    assert np.array_equal(compiled.data, python.data)
+    x_end = compiled.data[-1, 0]
+    assert x_end == pytest.approx(0.5 * np.exp(-2.0 * 0.5) + 0.25, rel=1e-12)  # RK4 at 1 ms: ~1e-14
+    sim = Simulator(built, SolverOptions(t_stop=0.5, dt=1e-3, engine="compiled"))
+    plan = Plan(sim)
+    assert plan.by_value == {0} and not plan.pinned
+    assert "kcall(A[0]" in generated_source(sim) and "PA[" not in generated_source(sim)
