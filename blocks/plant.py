@@ -25,14 +25,21 @@ def coriolis(dq: np.ndarray, J: np.ndarray, form: str = "physical") -> np.ndarra
     """C(q') of (2). ``form="as_printed"`` uses the paper's first entry (Jx - Jz) th' psi';
     ``"physical"`` uses (Jy - Jz) th' psi' (ERRATA 6), the only choice for which the torque-free
     motion conserves the kinetic energy 1/2 q'^T J q' (see tests/test_blocks_physics.py)."""
-    Jx, Jy, Jz = J
-    dphi, dth, dpsi = dq
-    c1 = ((Jy - Jz) if form == "physical" else (Jx - Jz)) * dth * dpsi
-    return np.array([c1, (Jz - Jx) * dphi * dpsi, (Jx - Jy) * dphi * dth])
+    return coriolis_coded(dq, J, CORIOLIS_PHYSICAL if form == "physical" else CORIOLIS_AS_PRINTED)
 
 
 #: integer codes of ``coriolis`` for the kernel
 CORIOLIS_PHYSICAL, CORIOLIS_AS_PRINTED = 0, 1
+
+
+@jitable
+def coriolis_coded(dq: np.ndarray, J: np.ndarray, form: int) -> np.ndarray:
+    """``coriolis`` with the form as its integer code, for kernels: a string compared in a
+    kernel makes numba compile its unicode support (~2.5 s of a cold RB-SMC compile)."""
+    Jx, Jy, Jz = J
+    dphi, dth, dpsi = dq
+    c1 = ((Jy - Jz) if form == CORIOLIS_PHYSICAL else (Jx - Jz)) * dth * dpsi
+    return np.array([c1, (Jz - Jx) * dphi * dpsi, (Jx - Jy) * dphi * dth])
 
 
 @jitable

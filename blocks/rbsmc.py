@@ -82,7 +82,7 @@ import numpy as np
 from quadform import Block, Param
 from quadform.kernel import Kernel, jitable
 
-from .plant import coriolis
+from .plant import CORIOLIS_PHYSICAL, coriolis_coded
 
 _PI = math.pi
 
@@ -171,7 +171,7 @@ def attitude_loop(q: np.ndarray, dq: np.ndarray, q_d: np.ndarray, dq_d: np.ndarr
     s_q = e_w + c * e_q
     tau = J_n * (ddq_d - c * e_w - e_q - k * s_q - eta * sat(s_q / boundary))
     if compensate_coriolis:
-        tau = tau - coriolis(dq, J_n, "physical")
+        tau = tau - coriolis_coded(dq, J_n, CORIOLIS_PHYSICAL)
     return tau
 
 
