@@ -216,3 +216,79 @@ def test_only_module_level_kernels_with_a_source_file_are_called_by_address():
     namespace: dict = {}
     exec("def generated(t, x, P, y):\n    return 0\n", namespace)
     assert not can_call_by_address(namespace["generated"])  # no source file (as the FMU kernels)
+
+
+# -- the kernel's body transplanted into its trampoline, or inlined by numba where it does not fit --
+def leak_output(t, x, P, y):
+    """y = x: a kernel whose local name is one of the trampoline's own (qf_T)."""
+    qf_T = x[0]
+    y[0] = qf_T
+    return 0
+
+
+def leak_derivatives(t, x, P, dx):
+    """x' = -k x (a local named as the trampoline's floats: not transplanted either)."""
+    qf_f0 = P[0]
+    dx[0] = -qf_f0 * x[0]
+    return 0
+
+
+class Leak(quadform.Block):
+    type_name = "test_leak"
+
+    def setup(self, p):
+        self.add_output("y", (), "1", depends=())
+        self.declare_state([1.0], ["x"])
+
+    def output(self, t, x, u, p):
+        y = np.empty(1)
+        leak_output(t, x, (0.7,), y)
+        return (y[0],)
+
+    def derivatives(self, t, x, u, p):
+        dx = np.empty(1)
+        leak_derivatives(t, x, (0.7,), dx)
+        return dx
+
+    def kernel(self):
+        from quadform.kernel import Kernel
+
+        return Kernel((0.7,), output=leak_output, derivatives=leak_derivatives)
+
+
+def _trampoline_header(fn, layout):
+    from quadform import kernelcache
+
+    tramp = kernelcache.trampoline(fn, layout)
+    with open(tramp.__code__.co_filename) as f:
+        return f.readline()
+
+
+def test_the_shipped_kernels_bodies_are_their_trampolines_own():
+    from quadform import kernelcache
+    from quadform.compiled import Plan
+
+    for name in ("paper_iv_a", "paper_iv_a_rbsmc", "paper_iv_b"):
+        plan = Plan(quadform.load_scenario(name).simulator([]))
+        assert {"proposed_kernel", "rbsmc_kernel"} & {fn.__qualname__ for fn, *_ in plan.addr_calls}
+        for fn, layout, _, ptype in plan.addr_calls:
+            tramp = kernelcache.trampoline(fn, layout, ptype)
+            with open(tramp.__code__.co_filename) as f:
+                src = f.read()
+            assert "the kernel's body transplanted" in src.splitlines()[0], (name, fn.__qualname__)
+            assert "/" not in src.split("\n\n\n")[0].split("(tag")[-1]  # no path in the header: the stamp hashes the text
+
+
+def test_a_kernel_that_does_not_fit_is_inlined_by_numba_with_the_same_bits():
+    assert "the kernel inlined" in _trampoline_header(leak_output, "fvPv")
+    assert "the kernel inlined" in _trampoline_header(leak_derivatives, "fvPv")
+    from blocks.proposed import proposed_kernel
+
+    assert "the kernel's body transplanted" in _trampoline_header(proposed_kernel, "fvfffvvfffvvvvPvvvvvvvvvvvvv")
+    d = quadform.Diagram("leak")
+    d.add(Leak("b"))
+    opts = {"t_stop": 0.5, "dt": 1e-3}
+    compiled = quadform.Simulator(d.build(), SolverOptions(engine="compiled", **opts)).run()
+    python = quadform.Simulator(d.build(), SolverOptions(engine="python", **opts)).run()
+    assert compiled.meta["engine"] == "compiled" and np.array_equal(compiled.data, python.data)
+    assert compiled.data[-1, 0] == pytest.approx(np.exp(-0.7 * 0.5), rel=1e-12)
