@@ -419,9 +419,9 @@ def trampoline(fn: Callable, layout: str, ptype: Any = None) -> Callable:
         # the kernel module's names (what its transplanted body reads), then ours
         module.__dict__.update((k, v) for k, v in fn.__globals__.items() if not k.startswith("__"))
         module.__dict__.update(qf_view_at=view_at, qf_load_i64=load_i64, qf_params_at=params_at, qf_PTY=ptype)
-        # for a kernel inlined by numba (numba IR): one function, the views built in it
-        module.__dict__[kname] = numba.njit(inline="always")(fn)
         spec.loader.exec_module(module)
+        if kname in module.tramp.__code__.co_names:  # a kernel inlined by numba (numba IR): one
+            module.__dict__[kname] = numba.njit(inline="always")(fn)  # function, the views built in it
         module.tramp.__quadform_kernel__ = f"{fn.__qualname__}[{layout}]"
         _trampolines[key] = module.tramp
         return module.tramp
