@@ -49,6 +49,36 @@ def test_the_layout_of_every_shipped_parameter_type_is_llvms(name):
             assert pinned._size_align(st)[0] == st.get_abi_size(ctx.target_data), st
 
 
+def test_the_layout_of_other_member_types_is_llvms():
+    """Members the shipped blocks do not use: a 0-d array, integer and boolean arrays, small
+    integers and float32 between doubles (padding), nested and homogeneous tuples."""
+    ctx = cpu_target.target_context
+    assert pinned.packable(MIXED_TY)
+    llty = ctx.data_model_manager[MIXED_TY].get_data_type()
+    assert pinned._size_align(llty)[0] == llty.get_abi_size(ctx.target_data)
+    for st in _structs(llty):
+        if isinstance(st, ir.LiteralStructType):
+            assert pinned.element_offsets(st) == [st.get_element_offset(ctx.target_data, i) for i in range(len(st.elements))]
+
+
+MIXED = (np.int8(-3), 2.5, np.array(7.25), False, np.arange(4, dtype=np.uint8), np.int32(-70000), (1.0, 2.0, 3.0),
+         (True, np.arange(24, dtype=np.int64).reshape(2, 3, 4)), np.float32(0.5), np.int16(-300))
+MIXED_TY = types.Tuple((types.int8, types.float64, types.Array(types.float64, 0, "C"), types.boolean,
+                        types.Array(types.uint8, 1, "C"), types.int32, types.UniTuple(types.float64, 3),
+                        types.Tuple((types.boolean, types.Array(types.int64, 3, "C"))), types.float32, types.int16))
+
+
+@numba.njit
+def _read_mixed(addr):
+    P = pinned.params_at(addr, MIXED_TY)
+    return (P[0], P[1], P[2][()], P[3], P[4].sum(), P[5], P[6][2], P[7][0], P[7][1][1, 2, 3], P[8], P[9])
+
+
+def test_other_member_types_read_back_in_numba():
+    held = pinned.pack(MIXED, MIXED_TY)
+    assert _read_mixed(held.address) == (-3, 2.5, 7.25, False, 6, -70000, 3.0, True, 23, 0.5, -300)
+
+
 Params = namedtuple("Params", "a flag n M v work")
 
 
