@@ -60,7 +60,7 @@ def _size_align(llty: Any) -> tuple[int, int]:
         size, align = _size_align(llty.element)
         return size * llty.count, align
     elif isinstance(llty, ir.LiteralStructType) and not llty.packed:
-        offsets, size, align = _struct_layout(llty)
+        _, size, align = _struct_layout(llty)
         return size, align
     raise NotPackable(f"no layout for the LLVM type {llty}")
 
@@ -86,15 +86,12 @@ def element_offsets(llty: Any) -> list[int]:
     return _struct_layout(llty)[0]
 
 
-_SCALAR = {(types.Float, 64): "<d", (types.Float, 32): "<f"}
-
-
 def _writer(ty: Any, llty: Any) -> Any:
     """A function ``write(buf, offset, value)`` for numba type ``ty`` with data type ``llty``."""
     if isinstance(ty, types.Boolean):
         return lambda buf, at, v: struct.pack_into("<B", buf, at, 1 if v else 0)
-    if isinstance(ty, types.Float) and (types.Float, ty.bitwidth) in _SCALAR:
-        fmt = _SCALAR[(types.Float, ty.bitwidth)]
+    if isinstance(ty, types.Float) and ty.bitwidth in (32, 64):
+        fmt = "<d" if ty.bitwidth == 64 else "<f"
         return lambda buf, at, v: struct.pack_into(fmt, buf, at, float(v))
     if isinstance(ty, types.Integer) and ty.bitwidth in (8, 16, 32, 64):
         fmt = "<" + {8: "b", 16: "h", 32: "i", 64: "q"}[ty.bitwidth]

@@ -276,7 +276,7 @@ def test_the_shipped_kernels_bodies_are_their_trampolines_own():
             with open(tramp.__code__.co_filename) as f:
                 src = f.read()
             assert "the kernel's body transplanted" in src.splitlines()[0], (name, fn.__qualname__)
-            assert "/" not in src.split("\n\n\n")[0].split("(tag")[-1]  # no path in the header: the stamp hashes the text
+            assert "/" not in src.split("\n\n\n")[0]  # no path in the header: the stamp hashes the text
 
 
 def test_a_kernel_that_does_not_fit_is_inlined_by_numba_with_the_same_bits():
