@@ -36,7 +36,9 @@ methods, on the same buffers, as the Python path calls them), the rest runs comp
    ``qf_<hash>.py``, the hash covering the source, the source files of every module with kernels,
    and the numba / numpy / Python versions; numba keeps its machine code next to it
    (``__pycache__``, the index stamped with that hash: ``kernelcache.cache_for``), so a second
-   process loads it instead of compiling, and a wheel may ship it (``quadform.precompile``).
+   process loads it instead of compiling, and a wheel may ship it (``quadform.precompile``). A
+   cold run compiles the loop and the trampolines it misses side by side with a helper process
+   where that is worth it (``quadform.compilejobs``).
 4. **Run in chunks** of ``CHUNK_SECONDS`` of simulation time: between chunks the logged rows go
    to the sinks (the in-memory recorder, MCAP...), the progress callback moves and a SIGINT
    (which numba code does not see) stops the run; a SIGKILL leaves what the sinks had flushed.
@@ -92,12 +94,13 @@ import numpy as np
 
 from . import argtypes
 from .block import Block, CoSimBlock
+from .compilejobs import compile_all
 from .diagram import BuiltDiagram
 from .errors import SimulationError, Terminated
 from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
 from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
-from .kernelcache import address, cache_for, can_call_by_address, load_cached, trampoline, type_tag, write_source
+from .kernelcache import cache_for, can_call_by_address, load_cached, type_tag, write_source
 from .result import SignalInfo
 from .sampled import SampledBlock
 
@@ -985,13 +988,23 @@ class CompiledRun:
         else:
             self.Z, self.Zp = np.zeros(0), np.zeros(0)
         self.ev = np.array([-1, 0], dtype=np.int64)
-        self.A = np.array([address(trampoline(fn, layout, ptype), tys, _prepare_compile)
-                           for fn, layout, tys, ptype in self.plan.addr_calls] or [0], dtype=np.int64)
+        calls = self.plan.addr_calls
+        self.A = np.zeros(len(calls) or 1, dtype=np.int64)  # the trampolines' addresses, below
         self.W = np.zeros(self.plan.scratch_size)
         self.T = np.zeros(2 * len(self.plan.table) or 1, dtype=np.int64)
         self._fill_table()
         self.py = PyCalls(self)
         self.fast_load = fast_load(self.fn, self._args(0, 0))
+        # a cold run compiles the loop and the trampolines its cache misses, with a helper
+        # process where that is worth it (quadform.compilejobs); the loop's compile needs no address
+        self.A[: len(calls)] = compile_all(calls, None if self.fast_load else self._compile, len(self.plan.source),
+                                           _prepare_compile)
+        if self.fast_load:
+            self._compile()
+        self.load_time = _time.perf_counter() - t0
+
+    def _compile(self) -> None:
+        """The loop compiled (or loaded from numba's cache) and its entry point found."""
         if not self.fast_load:
             _prepare_compile()  # what numba needs to compile the kernels' helpers
         # the overload fast_load found (every call's argument types are these), else the dispatcher
@@ -999,7 +1012,6 @@ class CompiledRun:
         self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing
         if self.call is self.fn:
             self.call = entry_point(self.fn, self._args(0, 0))
-        self.load_time = _time.perf_counter() - t0
 
     def _args(self, k0: int, k1: int, n: int | None = None) -> tuple:
         sim, opt = self.sim, self.sim.opt

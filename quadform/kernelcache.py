@@ -31,6 +31,9 @@ before numba compiles: numba's cache files written by ``quadform.precompile`` fo
 under the same index names, stamps and keys (but the codegen tuple), so only the very code they
 were compiled from finds them. The generated loops use the same cache (``cache_for``).
 
+A cold run's trampolines are compiled by this process and a helper process side by side
+(``quadform.compilejobs``), each into this cache; the helper's are then loaded from it.
+
 ``solver.kernels: by_address`` (the default); ``inline`` compiles the kernels into the loop as
 before. What cannot be cached here (a function without a source file, e.g. the generated FMU
 kernels of ``quadform.fmu.kernel``) is compiled into the loop either way:
@@ -52,7 +55,8 @@ _lock = threading.RLock()
 _dispatchers: dict[Callable, Any] = {}
 _addresses: dict[tuple[Callable, tuple], int] = {}
 #: kernels of this process: loaded from the disk cache / compiled (for tests and benchmarks)
-stats: dict[str, Any] = {"loaded": 0, "compiled": 0, "compiled_names": [], "shipped": 0}
+#: ("helper": compiled by ``quadform.compilejobs``'s helper process, counted in "compiled" too)
+stats: dict[str, Any] = {"loaded": 0, "compiled": 0, "compiled_names": [], "shipped": 0, "helper": 0}
 
 
 def type_tag(argtys: Sequence[Any]) -> str:
@@ -79,13 +83,12 @@ def can_call_by_address(fn: Callable) -> bool:
             and "<locals>" not in getattr(fn, "__qualname__", "<locals>"))
 
 
-def dependencies(fn: Callable) -> list[str]:
-    """The source files of ``fn`` and of every Python function it may call, transitively (the
-    names its code reads from its globals, attributes of modules it reads, its closure)."""
+def reachable(fn: Callable) -> list[Any]:
+    """``fn`` and every Python function it may call, transitively (the names its code reads from
+    its globals, attributes of modules it reads, its closure)."""
     import types as pytypes
 
-    seen: set[int] = set()
-    files: set[str] = set()
+    found: dict[int, Any] = {}
 
     def codes(code: Any) -> Any:
         yield code
@@ -95,12 +98,9 @@ def dependencies(fn: Callable) -> list[str]:
 
     def visit(f: Any) -> None:
         f = getattr(f, "py_func", f)  # a numba dispatcher: its Python function
-        if not isinstance(f, pytypes.FunctionType) or id(f) in seen:
+        if not isinstance(f, pytypes.FunctionType) or id(f) in found:
             return
-        seen.add(id(f))
-        src = source_file(f)
-        if src:
-            files.add(src)
+        found[id(f)] = f
         g = f.__globals__
         names = [n for c in codes(f.__code__) for n in c.co_names]
         for n in names:
@@ -117,7 +117,29 @@ def dependencies(fn: Callable) -> list[str]:
                 pass
 
     visit(fn)
-    return sorted(files)
+    return list(found.values())
+
+
+def dependencies(fn: Callable) -> list[str]:
+    """The source files of ``fn`` and of every Python function it may call (``reachable``)."""
+    return sorted({src for f in reachable(fn) if (src := source_file(f))})
+
+
+def weight(fn: Callable) -> int:
+    """How much numba compiles for kernel ``fn``, roughly: the characters of the source of ``fn``
+    and of every function it may call (``quadform.compilejobs`` orders its jobs by it)."""
+    total = 0
+    for f in reachable(fn):
+        try:
+            total += len(inspect.getsource(f))
+        except (OSError, TypeError):
+            pass
+    return total
+
+
+def label(fn: Callable, layout: str) -> str:
+    """How ``stats["compiled_names"]`` names kernel ``fn``'s trampoline for ``layout``."""
+    return f"{fn.__qualname__}[{layout}]"
 
 
 def _stamp_of(fn: Callable) -> str:
@@ -258,9 +280,27 @@ def _dispatcher(fn: Callable) -> Any:
     return d
 
 
-def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None]) -> int:
+def cached_address(fn: Callable, argtys: Sequence[Any]) -> int | None:
+    """The address of ``fn`` compiled for ``argtys`` if this process or the disk cache has it
+    (nothing is compiled), else None."""
+    with _lock:
+        key = (fn, tuple(argtys))
+        if key not in _addresses:
+            from numba import types
+
+            cres = load_cached(_dispatcher(fn), types.int64(*argtys))
+            if cres is None:
+                return None
+            stats["loaded"] += 1
+            _addresses[key] = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+        return _addresses[key]
+
+
+def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None], compiled_elsewhere: bool = False) -> int:
     """The address of ``fn`` compiled for ``argtys`` (returning int64): loaded from the disk cache,
-    else compiled (``prepare`` first: what numba needs to compile, e.g. registering helpers)."""
+    else compiled (``prepare`` first: what numba needs to compile, e.g. registering helpers).
+    ``compiled_elsewhere``: it was compiled for this run by ``quadform.compilejobs``'s helper
+    process, so loading it counts in ``stats`` as compiled (and under ``"helper"``)."""
     from numba import types
 
     key = (fn, tuple(argtys))
@@ -271,12 +311,17 @@ def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None]) ->
         d = _dispatcher(fn)
         sig = types.int64(*argtys)
         cres = load_cached(d, sig)
+        name = getattr(fn, "__quadform_kernel__", fn.__qualname__)
         if cres is None:
             prepare()
             d.compile(sig)
             cres = d.overloads[tuple(argtys)]
             stats["compiled"] += 1
-            stats["compiled_names"].append(getattr(fn, "__quadform_kernel__", fn.__qualname__))
+            stats["compiled_names"].append(name)
+        elif compiled_elsewhere:
+            stats["compiled"] += 1
+            stats["helper"] += 1
+            stats["compiled_names"].append(name)
         else:
             stats["loaded"] += 1
         addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
@@ -422,7 +467,7 @@ def trampoline(fn: Callable, layout: str, ptype: Any = None) -> Callable:
         spec.loader.exec_module(module)
         if kname in module.tramp.__code__.co_names:  # a kernel inlined by numba (numba IR): one
             module.__dict__[kname] = numba.njit(inline="always")(fn)  # function, the views built in it
-        module.tramp.__quadform_kernel__ = f"{fn.__qualname__}[{layout}]"
+        module.tramp.__quadform_kernel__ = label(fn, layout)
         _trampolines[key] = module.tramp
         return module.tramp
 

@@ -6,7 +6,8 @@
 1. Section IV-A (leader + 2 followers, proposed controller, 20 s at 1 ms, logged at 100 Hz,
    summary computed): compiled path cold (a fresh process with an empty cache: numba compiles;
    with the kernels by address, the default, and compiled into the loop, ``solver.kernels:
-   inline``), IV-B cold and in a fresh process after IV-A (its kernels cached), both cold with
+   inline``; with and without the helper process of ``quadform.compilejobs``), IV-B cold and in
+   a fresh process after IV-A (its kernels cached), both cold with
    the machine code a wheel ships (``quadform.precompile``) and IV-B with only IV-A's shipped,
    first run of a fresh process with the disk cache warm, warm runs (by address vs inline, interleaved); the
    Python path; with the MCAP log (wall time, its share, the same with the rows on the main
@@ -56,6 +57,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import quadform  # noqa: E402
+from quadform import compilejobs  # noqa: E402
 from quadform.kernelcache import SHIPPED_ENV  # noqa: E402
 
 IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
@@ -107,10 +109,12 @@ print(time.perf_counter() - t0, r.meta["engine"])
 """
 
 
-def fresh_process(path: Path, cache: str | None, overrides: tuple[str, ...] = (), shipped: str = "") -> float:
+def fresh_process(path: Path, cache: str | None, overrides: tuple[str, ...] = (), shipped: str = "",
+                  helper: bool = True) -> float:
     """Seconds of a new process's ``quadform.run(path)``, import included; ``shipped``: the
-    folders of shipped machine code it may use (default none, as from a checkout)."""
-    env = {**os.environ, SHIPPED_ENV: shipped}
+    folders of shipped machine code it may use (default none, as from a checkout); ``helper``:
+    a cold compile shared with a helper process (``quadform.compilejobs``, the default)."""
+    env = {**os.environ, SHIPPED_ENV: shipped, compilejobs.ENV: "1" if helper else "0"}
     if cache is not None:
         env["QUADFORM_CACHE"] = cache
     out = subprocess.run([sys.executable, "-c", _COLD.format(root=str(ROOT), path=str(path), overrides=list(overrides))],
@@ -128,17 +132,23 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
         cold = fresh_process(IV_A, empty)
         then_b = fresh_process(IV_B, empty)  # IV-A's kernels are cached: only IV-B's own compile
     with tempfile.TemporaryDirectory() as empty:
+        cold_alone = fresh_process(IV_A, empty, helper=False)
+        then_b_alone = fresh_process(IV_B, empty, helper=False)
+    with tempfile.TemporaryDirectory() as empty:
         cold_inline = fresh_process(IV_A, empty, INLINE)
     row("compiled, cold (new process, empty cache: compiles)", f"{cold:.2f} s",
-        f"includes import and numba compilation (target <= 2 s); kernels compiled into the loop "
-        f"(solver.kernels: inline): {cold_inline:.2f} s")
+        f"includes import and numba compilation, shared with a helper process (target <= 2 s); "
+        f"in one process: {cold_alone:.2f} s; kernels compiled into the loop (solver.kernels: inline): {cold_inline:.2f} s")
     with tempfile.TemporaryDirectory() as empty:
         cold_b = fresh_process(IV_B, empty)
     with tempfile.TemporaryDirectory() as empty:
+        cold_b_alone = fresh_process(IV_B, empty, helper=False)
+    with tempfile.TemporaryDirectory() as empty:
         cold_b_inline = fresh_process(IV_B, empty, INLINE)
-    row("Section IV-B, cold (new process, empty cache)", f"{cold_b:.2f} s", f"(target <= 4 s); inline: {cold_b_inline:.2f} s")
+    row("Section IV-B, cold (new process, empty cache)", f"{cold_b:.2f} s",
+        f"(target <= 4 s); in one process: {cold_b_alone:.2f} s; inline: {cold_b_inline:.2f} s")
     row("Section IV-B, new process, the kernels cached by IV-A (a new diagram of known block types)", f"{then_b:.2f} s",
-        "compiles IV-B's loop and the one kernel IV-A lacks (RB-SMC)")
+        f"compiles IV-B's loop and the one kernel IV-A lacks (RB-SMC); in one process: {then_b_alone:.2f} s")
     bench_shipped()
     quadform.run(IV_A)  # make sure the default cache is warm
     first = fresh_process(IV_A, None)

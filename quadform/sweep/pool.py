@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+from .. import compilejobs
 from .errors import SweepRunError
 from .interrupts import held_interrupts
 
@@ -193,6 +194,7 @@ class WorkerPool:
 def _serve(conn: Connection, fn: Callable[..., Any], parent: int) -> None:
     """A worker's loop: receive a task, send back ``fn(*task)``; ``None`` or a closed pipe ends it."""
     _die_with_parent(parent)
+    compilejobs.disable()  # the workers compile side by side already: no helper process each
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked by the parent while it forked

@@ -99,7 +99,7 @@ def test_a_second_process_and_another_diagram_compile_no_kernel(tmp_path):
     assert list((tmp_path / "kernels").glob("*.nbi"))  # numba's index files, in $QUADFORM_CACHE
     assert list(tmp_path.glob("nrt_*.pkl"))  # numba's runtime library, loaded by the next process (initialize_runtime)
     again = child("paper_iv_a", str(tmp_path))
-    assert again == {**first, "compiled": 0, "loaded": first["compiled"], "compiled_names": []}
+    assert again == {**first, "compiled": 0, "loaded": first["compiled"], "compiled_names": [], "helper": 0}
     other = child("paper_iv_b", str(tmp_path))  # a new diagram: the kernels IV-A compiled are loaded
     assert other["engine"] == "compiled" and other["loaded"] > 0
     assert not set(other["compiled_names"]) & set(first["compiled_names"]), other["compiled_names"]
