@@ -71,8 +71,8 @@ def main() -> None:
     if split:
         print("\n# the last cold IV-A with the helper: who compiled what")
         print(f"this process: {', '.join(split['here'])} ({split['own_seconds']:.2f} s of its own jobs)")
-        secs = ", ".join(f"{s:.2f}" for s in split["helper_seconds"].values())
-        print(f"the helper:   {', '.join(split['helper'])} ({secs} s); all jobs done after {split['seconds']:.2f} s")
+        secs = ", ".join(f"{name} {s:.2f} s" for name, s in split["helper_seconds"].items())
+        print(f"the helper:   {secs}; all jobs done after {split['seconds']:.2f} s")
 
 
 if __name__ == "__main__":

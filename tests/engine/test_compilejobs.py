@@ -1,13 +1,12 @@
-"""A cold run's compile shared with a helper process (issue 14, cold start; ``quadform.compilejobs``).
+"""A cold run's compile shared with a forked helper process (issue 14, cold start; ``quadform.compilejobs``).
 
-Each job (the loop, each trampoline the cache misses) is compiled once, by this process or the
-helper; what the helper compiled is a real cache entry (a next process loads it) and the run gets
-the bits of a run compiled without the helper. A helper that does not finish in time is stopped
-and its jobs compiled here; a kernel the helper cannot import by name stays here; a sweep's
-workers start no helper. No timing assertions (tools/bench.py times the cold start)."""
+Each job (the loop, each trampoline the cache misses) is compiled once, by the run's process or
+the helper; what the helper compiled is a real cache entry (a next process loads it) and the run
+gets the bits of a run compiled without the helper. A helper that does not finish in time is
+stopped and its jobs compiled by the run; a sweep's workers start no helper. No timing
+assertions (tools/bench.py and tools/bench_cold.py time the cold start)."""
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -20,7 +19,7 @@ from quadform import compilejobs
 from quadform.sweep.pool import WorkerPool
 from tests.support.paths import ROOT
 
-#: the cheapest shipped scenario with a kernel heavy enough for the helper (RB-SMC)
+#: a cheap shipped scenario with enough to compile for the helper (the loop, RB-SMC, ...)
 NAME, STOP = "paper_iv_a_rbsmc", "time.stop=0.2"
 
 CHILD = """
@@ -36,7 +35,7 @@ if sys.argv[4] == "hang":  # the helper freezes (SIGSTOP) in the middle of the f
             while not os.listdir(self.folder) or not any(f.endswith(".claim") for f in os.listdir(self.folder)):
                 assert time.monotonic() < deadline, "the helper claimed nothing"
                 time.sleep(0.005)
-            os.kill(self.proc.pid, signal.SIGSTOP)
+            os.kill(self.pid, signal.SIGSTOP)
             self.stopped = True
         return claim(self, index)
     compilejobs._Helper.claim = frozen
@@ -58,10 +57,9 @@ def test_a_cold_run_compiles_each_job_once_with_a_helper_and_gets_the_same_bits(
     alone = child(tmp_path / "b", helper=False)
     last = shared["last"]
     assert shared["engine"] == alone["engine"] == "compiled"
-    assert last["helper"] and "rbsmc_kernel" in " ".join(last["helper"])  # the heaviest job
-    assert "loop" in last["here"] and not set(last["helper"]) & set(last["here"])
+    assert last["helper"] and last["here"] and not set(last["helper"]) & set(last["here"])
     assert sorted([*last["helper"], *last["here"]]) == sorted([*alone["compiled_names"], "loop"])
-    assert shared["helper"] == len(last["helper"]) and shared["compiled"] == alone["compiled"]
+    assert shared["helper"] == len(set(last["helper"]) - {"loop"}) and shared["compiled"] == alone["compiled"]
     assert alone["last"] == {} and alone["helper"] == 0
     assert np.array_equal(shared["data"], alone["data"])
     assert np.array_equal(shared["data"], quadform.run(NAME, [STOP]).data[-1])
@@ -75,27 +73,9 @@ def test_a_helper_that_hangs_is_stopped_and_its_job_compiled_here(tmp_path):
     last = got["last"]
     assert last["helper"] == [] and got["helper"] == 0  # it finished nothing
     assert "ran past" in " ".join(last["helper_log"])
-    assert "rbsmc_kernel" in " ".join(got["compiled_names"])  # the job it claimed, compiled here
-    assert got["engine"] == "compiled" and np.array_equal(got["data"], quadform.run(NAME, [STOP]).data[-1])
-
-
-def test_a_kernel_loaded_from_a_file_by_path_stays_with_this_process(tmp_path):
-    path = tmp_path / "qf_by_path_only.py"
-    path.write_text("def k(t, x, P, y):\n    y[0] = x[0]\n    return 0\n")
-    spec = importlib.util.spec_from_file_location("qf_by_path_only", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["qf_by_path_only"] = module
-    try:
-        spec.loader.exec_module(module)
-        assert compilejobs._spec(compilejobs.Job(0, 1, (module.k, "fvPv", (), None))) is None
-        sys.path.insert(0, str(tmp_path))  # now `import qf_by_path_only` finds that very file
-        try:
-            got = compilejobs._spec(compilejobs.Job(0, 1, (module.k, "fvPv", (), None)))
-        finally:
-            sys.path.remove(str(tmp_path))
-        assert got is not None and got[:3] == ("qf_by_path_only", "k", str(path))
-    finally:
-        del sys.modules["qf_by_path_only"]
+    alone = child(tmp_path / "b", helper=False)
+    assert sorted(got["compiled_names"]) == sorted(alone["compiled_names"])  # the helper's job, compiled here
+    assert got["engine"] == "compiled" and np.array_equal(got["data"], alone["data"])
 
 
 def _helper_setting() -> str | None:
