@@ -280,53 +280,49 @@ def _dispatcher(fn: Callable) -> Any:
     return d
 
 
-def cached_address(fn: Callable, argtys: Sequence[Any]) -> int | None:
-    """The address of ``fn`` compiled for ``argtys`` if this process or the disk cache has it
-    (nothing is compiled), else None."""
-    with _lock:
-        key = (fn, tuple(argtys))
-        if key not in _addresses:
-            from numba import types
+def cached_address(fn: Callable, argtys: Sequence[Any], compiled_elsewhere: bool = False) -> int | None:
+    """The address of ``fn`` compiled for ``argtys`` (returning int64) if this process or the disk
+    cache has it (nothing is compiled), else None. ``compiled_elsewhere``: it was compiled for this
+    run by ``quadform.compilejobs``'s helper process, so loading it counts in ``stats`` as compiled
+    (and under ``"helper"``)."""
+    from numba import types
 
+    key = (fn, tuple(argtys))
+    with _lock:
+        if key not in _addresses:
             cres = load_cached(_dispatcher(fn), types.int64(*argtys))
             if cres is None:
                 return None
-            stats["loaded"] += 1
+            if compiled_elsewhere:
+                _counted_compiled(fn)
+                stats["helper"] += 1
+            else:
+                stats["loaded"] += 1
             _addresses[key] = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
         return _addresses[key]
 
 
 def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None], compiled_elsewhere: bool = False) -> int:
-    """The address of ``fn`` compiled for ``argtys`` (returning int64): loaded from the disk cache,
-    else compiled (``prepare`` first: what numba needs to compile, e.g. registering helpers).
-    ``compiled_elsewhere``: it was compiled for this run by ``quadform.compilejobs``'s helper
-    process, so loading it counts in ``stats`` as compiled (and under ``"helper"``)."""
+    """The address of ``fn`` compiled for ``argtys`` (returning int64): loaded (``cached_address``),
+    else compiled (``prepare`` first: what numba needs to compile, e.g. registering helpers)."""
     from numba import types
 
-    key = (fn, tuple(argtys))
     with _lock:
-        addr = _addresses.get(key)
+        addr = cached_address(fn, argtys, compiled_elsewhere)
         if addr is not None:
             return addr
+        prepare()
         d = _dispatcher(fn)
-        sig = types.int64(*argtys)
-        cres = load_cached(d, sig)
-        name = getattr(fn, "__quadform_kernel__", fn.__qualname__)
-        if cres is None:
-            prepare()
-            d.compile(sig)
-            cres = d.overloads[tuple(argtys)]
-            stats["compiled"] += 1
-            stats["compiled_names"].append(name)
-        elif compiled_elsewhere:
-            stats["compiled"] += 1
-            stats["helper"] += 1
-            stats["compiled_names"].append(name)
-        else:
-            stats["loaded"] += 1
-        addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
-        _addresses[key] = addr
+        d.compile(types.int64(*argtys))
+        cres = d.overloads[tuple(argtys)]
+        _counted_compiled(fn)
+        addr = _addresses[(fn, tuple(argtys))] = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
         return addr
+
+
+def _counted_compiled(fn: Callable) -> None:
+    stats["compiled"] += 1
+    stats["compiled_names"].append(getattr(fn, "__quadform_kernel__", fn.__qualname__))
 
 
 def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> Any:
