@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from . import kernelcache
+from .lifeline import die_with_parent
 
 #: the environment variable that disables the helper ("0")
 ENV = "QUADFORM_COMPILE_HELPER"
@@ -152,6 +153,7 @@ class _Helper:
         try:
             out = os.open(os.path.join(folder, "stdout"), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
             err = os.open(os.path.join(folder, "stderr"), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
+            parent = os.getpid()
             # held across the fork: no other thread of this process holds them in the helper
             with global_compiler_lock, kernelcache._lock, warnings.catch_warnings():
                 warnings.simplefilter("ignore", DeprecationWarning)  # Python >= 3.12 on a threaded fork
@@ -165,7 +167,7 @@ class _Helper:
                 os.dup2(out, 1)  # its output in the folder, not in this process's terminal or pipes
                 os.dup2(err, 2)
                 signal.signal(signal.SIGINT, signal.SIG_DFL)
-                _die_with_parent()
+                die_with_parent(parent)
                 for job in jobs:
                     if _claim(folder, job.index):
                         t = time.perf_counter()
@@ -252,13 +254,3 @@ def _claim(folder: str, index: int) -> bool:
         return True
     except FileExistsError:
         return False
-
-
-def _die_with_parent() -> None:
-    """End this process when its parent ends (Linux: PR_SET_PDEATHSIG)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass

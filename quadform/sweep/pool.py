@@ -20,8 +20,6 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-import sys
-import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -30,12 +28,9 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from .. import compilejobs
+from ..lifeline import die_with_parent
 from .errors import SweepRunError
 from .interrupts import held_interrupts
-
-#: how often the fallback watchdog of a worker checks that its parent is alive (s)
-WATCH_PERIOD = 0.5
-_PR_SET_PDEATHSIG = 1
 
 
 @dataclass
@@ -193,7 +188,7 @@ class WorkerPool:
 
 def _serve(conn: Connection, fn: Callable[..., Any], parent: int) -> None:
     """A worker's loop: receive a task, send back ``fn(*task)``; ``None`` or a closed pipe ends it."""
-    _die_with_parent(parent)
+    die_with_parent(parent)
     compilejobs.disable()  # the workers compile side by side already: no helper process each
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
@@ -206,36 +201,3 @@ def _serve(conn: Connection, fn: Callable[..., Any], parent: int) -> None:
         if task is None:
             return
         conn.send(fn(*task))
-
-
-def _die_with_parent(parent: int) -> None:
-    """Make this process end when the sweep's main process ends, however it ends."""
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass  # no prctl: the watchdog below
-    ppid = os.getppid()
-    if ppid != parent and not _alive(parent):
-        os._exit(1)  # the parent died before we could watch it
-    threading.Thread(target=_watch, args=(ppid,), name="quadform-parent-watch", daemon=True).start()
-
-
-def _watch(ppid: int) -> None:
-    while True:
-        time.sleep(WATCH_PERIOD)
-        if os.getppid() != ppid:  # re-parented: the parent is gone
-            os._exit(1)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True

@@ -69,7 +69,7 @@ def test_a_cold_run_compiles_each_job_once_with_a_helper_and_gets_the_same_bits(
 
 
 def test_a_helper_that_hangs_is_stopped_and_its_job_compiled_here(tmp_path):
-    got = child(tmp_path, timeout=0.5, how="hang")
+    got = child(tmp_path / "a", timeout=0.5, how="hang")
     last = got["last"]
     assert last["helper"] == [] and got["helper"] == 0  # it finished nothing
     assert "ran past" in " ".join(last["helper_log"])

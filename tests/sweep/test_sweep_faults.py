@@ -24,7 +24,7 @@ from tests.support.paths import DATA, ROOT
 
 FAULTS = DATA / "sweep_faults"
 CRASH = FAULTS / "crash.yaml"
-DISABLE_PDEATHSIG = ("import sys, quadform.sweep.pool as p; p._PR_SET_PDEATHSIG = 0  # the watchdog thread alone\n"
+DISABLE_PDEATHSIG = ("import sys, quadform.lifeline as p; p._PR_SET_PDEATHSIG = 0  # the watchdog thread alone\n"
                      "from quadform.cli import main; sys.exit(main(sys.argv[1:]))")
 
 
