@@ -92,7 +92,7 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
-from . import argtypes
+from . import argtypes, typingmemo
 from .block import Block, CoSimBlock
 from .compilejobs import compile_all
 from .diagram import BuiltDiagram
@@ -738,9 +738,10 @@ def _freeze(p: Any) -> Any:
 
 # -- compilation and caching ----------------------------------------------------------------
 def _prepare_compile() -> None:
-    """What numba needs before it compiles a kernel: the kernels' helpers registered."""
+    """What numba needs before it compiles a kernel: the kernels' helpers registered, the typing memo."""
     with _lock:
         _register_jitables()
+        typingmemo.install()
 
 
 def _register_jitables() -> None:
