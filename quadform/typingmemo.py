@@ -1,4 +1,4 @@
-"""numba's typing of a call, remembered per (function type, argument types): a cheaper cold compile.
+"""numba's typing of a call, remembered per (function type, flags, argument types): a cheaper cold compile.
 
 numba's type inference resolves a call such as ``a * b`` or ``x[i]`` by trying, in turn, every
 template registered for the function (``operator.mul`` has dozens: the scalar rules, the NumPy
@@ -13,8 +13,8 @@ the same signature without trying the templates again, and leaves behind what th
 left: the implementation key of ``sig.args`` on the function type, which the lowering reads (for
 an ``@overload``, e.g. a kernel's helper, the helper compiled with the flags of the compile in
 progress: the loop's ``error_model='numpy'`` is not the trampolines'). A template's answer depends
-on those only, so the generated code is the same (``tests/engine/test_typingmemo.py`` compares the LLVM IR of a
-kernel compiled with and without it, and a run's bits). Only successes are remembered: a failed
+on those only, so the generated code is the same (``tests/engine/test_typingmemo.py`` compares
+the LLVM IR of IV-A's trampolines and loop compiled with and without it, and a run's bits). Only successes are remembered: a failed
 resolution raises as before, each time.
 
 It is installed before anything is compiled (``quadform.compiled._prepare_compile``) unless
@@ -31,7 +31,7 @@ ENV = "QUADFORM_TYPING_MEMO"
 stats: dict[str, int] = {"hits": 0, "resolved": 0}
 _lock = threading.Lock()
 _installed: list[Any] = []  # the original get_call_type, once installed
-#: id(function type) -> (the function type, {(typing context, args, kws): signature})
+#: id(function type) -> (the function type, {(context, target, flags, args, kws): (signature, implementation key)})
 _memo: dict[int, tuple[Any, dict[tuple, Any]]] = {}
 
 
