@@ -1,11 +1,12 @@
-"""numba's call typing remembered per (function type, argument types) (issue 14, cold start;
-``quadform.typingmemo``): the same code as without it, the same bits, and it is used.
+"""numba's call typing remembered per (function type, flags, argument types) (issue 14, cold
+start; ``quadform.typingmemo``): the same code as without it, the same bits, and it is used.
 
 Each side compiles Section IV-A's trampolines and loop in a fresh process with its own empty
 cache, one with the memo and one without (``QUADFORM_TYPING_MEMO=0``); the LLVM IR numba
-generated for every trampoline and the loop must be the same text (but the counter numba puts in its
-symbols' names), and the runs the same bits. No timing
-assertions (tools/bench_cold.py times the cold start)."""
+generated for every trampoline and the loop must be the same text (but the counter numba puts
+in its symbols' names), and the runs the same bits. In this process: a helper called from
+compiles with other flags keeps each caller's error model. No timing assertions
+(tools/bench_cold.py times the cold start)."""
 from __future__ import annotations
 
 import json
@@ -70,19 +71,60 @@ def test_the_memo_answers_most_calls_and_can_be_turned_off(both):
     assert memo["stats"]["hits"] > 2 * memo["stats"]["resolved"] > 0
 
 
-def test_a_failed_resolution_is_not_remembered():
-    """A call numba cannot type raises its typing error every time, with or without the memo."""
-    import numba
-    from numba.core.errors import TypingError
-
+def _installed_here() -> None:
     from quadform.compiled import _prepare_compile
 
     _prepare_compile()
+    if not typingmemo._installed:
+        pytest.skip("QUADFORM_TYPING_MEMO=0 in this environment")
+
+
+def test_a_helper_keeps_the_error_model_of_each_caller():
+    """An @overload's implementation is compiled with the flags of its caller's compile: a memo
+    hit must hand back the one for these flags, not the one the last resolution left behind."""
+    import numba
+    from numba.extending import register_jitable
+
+    _installed_here()
+
+    @register_jitable
+    def ratio(a, b):
+        return a / b
+
+    @numba.njit
+    def python_first(a, b):  # error_model="python": a / 0.0 raises
+        return ratio(a, b)
+
+    @numba.njit(error_model="numpy")
+    def numpy_model(a, b):  # a / 0.0 is inf
+        return ratio(a, b)
+
+    @numba.njit
+    def python_again(a, b):
+        return ratio(a, b)
+
+    with pytest.raises(ZeroDivisionError):
+        python_first(1.0, 0.0)
+    assert numpy_model(1.0, 0.0) == np.inf
+    hits = typingmemo.stats["hits"]
+    with pytest.raises(ZeroDivisionError):  # the memo's answer for python_first's flags
+        python_again(1.0, 0.0)
+    assert typingmemo.stats["hits"] > hits
+
+
+def test_a_failed_resolution_is_not_remembered():
+    """A call numba cannot type raises its typing error every time and leaves nothing in the memo."""
+    import numba
+    from numba.core.errors import TypingError
+
+    _installed_here()
 
     @numba.njit
     def bad(x):
         return x + "a"
 
+    before = dict(typingmemo.stats)
     for _ in range(2):
         with pytest.raises(TypingError, match="add"):
             bad(1.0)
+    assert typingmemo.stats == before
