@@ -50,11 +50,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--variant", default=f"{compilejobs.ENV}=0", help="NAME=VALUE set for the other side")
     args = ap.parse_args()
-    name, _, value = args.variant.partition("=")
-    if not name or not _:
+    name, sep, value = args.variant.partition("=")
+    if not name or not sep:
         ap.error(f"--variant: expected NAME=VALUE, got {args.variant!r}")
     cases = ("IV-A cold", "IV-B after IV-A", "IV-B cold")
-    times: dict[tuple[str, bool], list[float]] = {(c, h): [] for c in cases for h in (True, False)}
+    times: dict[tuple[str, bool], list[float]] = {(c, as_is): [] for c in cases for as_is in (True, False)}
     split = {}
     for _ in range(args.repeats):
         for as_is in (True, False):
