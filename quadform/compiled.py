@@ -92,7 +92,7 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
-from . import argtypes, typingmemo
+from . import argtypes, lazyenv, typingmemo
 from .block import Block, CoSimBlock
 from .compilejobs import compile_all
 from .diagram import BuiltDiagram
@@ -738,8 +738,10 @@ def _freeze(p: Any) -> Any:
 
 # -- compilation and caching ----------------------------------------------------------------
 def _prepare_compile() -> None:
-    """What numba needs before it compiles a kernel: the kernels' helpers registered, the typing memo."""
+    """What numba needs before it compiles a kernel: the kernels' helpers registered, the typing
+    memo, the environments a cache load deferred completed (``quadform.lazyenv``)."""
     with _lock:
+        lazyenv.complete()
         _register_jitables()
         typingmemo.install()
 

@@ -51,6 +51,8 @@ import threading
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from . import lazyenv
+
 _lock = threading.RLock()
 _dispatchers: dict[Callable, Any] = {}
 _addresses: dict[tuple[Callable, tuple], int] = {}
@@ -347,7 +349,8 @@ def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> 
             if not getattr(cache, "_enabled", False):
                 return None
             initialize_runtime(ctx)
-            cres = cache._load_overload(sig, ctx)
+            with lazyenv.deferring():  # numba's own modules not imported for their environments
+                cres = cache._load_overload(sig, ctx)
             before()
             if cres is None or cres.objectmode:
                 return None
