@@ -10,8 +10,9 @@ globals serve object mode (numba's ``pylowering``), ``Environment.can_cache`` an
 
 IV-A's cached trampolines call helpers that numba defines in its own modules (``ndarray.reshape``'s
 ``normalize_reshape_value`` in ``numba.np.arrayobj``, ``np.dot``'s checks in ``numba.np.linalg``),
-and loading them imported those modules for their globals alone: ~45 ms of a fresh process that
-runs IV-A in ~0.6 s, and nothing of it used.
+and loading them imported those modules for their globals alone: ~40 ms of module code on its
+own (``numba.np.arrayobj`` pulls in numba's string support), 15-30 ms of a fresh process's
+``quadform run paper_iv_a`` (~0.5-0.6 s; some of it is imported anyway), and nothing of it used.
 
 ``deferring()``, around a cache load (``quadform.kernelcache.load_cached``), gives an environment
 of a module of numba's that is not imported yet the globals ``{"__name__": module}``: what
