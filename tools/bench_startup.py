@@ -41,7 +41,7 @@ cli.before_start()  # as quadform.cli.main does, before numpy is loaded
 import numpy; mark("import numpy")
 argv = ["run", sys.argv[1], "--quiet"]; args = cli.build_parser(argv).parse_args(argv); mark("argument parser (verbs)")
 from quadform.scenario import load_scenario, summarize
-sc = load_scenario(args.scenario); mark("load scenario (YAML, plugins, blocks)")
+sc = load_scenario(args.scenario); cli.started(); mark("load scenario (YAML, plugins, blocks)")  # as the run verb
 import numba; mark("import numba")
 from quadform import compiled
 init, loop = compiled.CompiledRun.__init__, compiled.CompiledRun.run

@@ -75,7 +75,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     for verb in verbs(first).values():
         p = sub.add_parser(verb.NAME, help=verb.HELP, description=getattr(verb, "DESCRIPTION", None) or verb.HELP)
         verb.add_arguments(p)
-        p.set_defaults(verb_run=verb.run)
+        p.set_defaults(verb_run=verb.run, verb_ends_startup=bool(getattr(verb, "ENDS_STARTUP", False)))
     return parser
 
 
@@ -105,10 +105,41 @@ def before_start() -> None:
     ``quadform run`` of 0.6 s, on the other core. With a timeout of 2^4 cycles a worker sleeps at
     once and is woken when there is work: the same threads and the same results, only idle
     workers that do not spin. A value already in the environment is kept.
+
+    And the cyclic garbage collector is off until the start-up is over (``started``).
     """
+    import gc
     import os
 
     os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
+    # no cycle collection while the process starts (started() below)
+    gc.disable()
+    _startup[0] = True
+
+
+#: True from before_start() until started(): the command line's start-up, the collector off
+_startup = [False]
+
+
+def started() -> None:
+    """The command line's start-up is over: what it loaded stays, and the collector looks past it.
+
+    Start-up (importing numpy, numba and quadform, loading a scenario) makes a few hundred
+    thousand objects that live as long as the process. Python's cyclic collector would traverse
+    them again and again while they are made (in a ``quadform run paper_iv_a`` of ~0.5 s: ~120
+    young, ~11 middle and one full collection, 45-75 ms), yet they hold a few hundred unreachable
+    objects at most. So ``before_start`` turns the collector off, and here everything made so far
+    is moved out of its reach (``gc.freeze``, Python's advice for a process that keeps what it
+    loaded) and the collector is turned on again: from then on it sees only what the verb makes
+    (IV-A: ~15 ms of collections left). ``_main`` calls this before a verb runs, or the verb once
+    its inputs are loaded (``ENDS_STARTUP = True``: ``run``, after its scenario); a no-op outside
+    the command line's process (``main(argv)`` in a program or a test) and after the first call."""
+    import gc
+
+    if _startup[0]:
+        _startup[0] = False
+        gc.freeze()
+        gc.enable()
 
 
 def exit_now(code: int) -> NoReturn:
@@ -147,6 +178,8 @@ def exit_now(code: int) -> NoReturn:
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser(argv).parse_args(argv)
+    if not args.verb_ends_startup:
+        started()
     try:
         return int(args.verb_run(args) or 0)
     except SimulationError as e:
@@ -160,3 +193,5 @@ def _main(argv: Sequence[str] | None) -> int:
         return 1
     except BrokenPipeError:
         return 0
+    finally:
+        started()

@@ -17,6 +17,8 @@ from ..errors import SimulationError
 NAME = "run"
 HELP = "run a scenario"
 DESCRIPTION = "Run a scenario file and print a short summary."
+#: the start-up ends once the scenario is loaded (``quadform.cli.started``)
+ENDS_STARTUP = True
 
 
 def _port(text: str) -> int:
@@ -44,8 +46,10 @@ def run(args: argparse.Namespace) -> int:
     from ..outputs import WriteError, check_file
     from ..scenario import load_scenario
     from ..scenario import run as run_scenario
+    from . import started
 
     sc = load_scenario(args.scenario, args.set or ())  # a YAML file, a shipped name or an SSP archive
+    started()  # what the run makes from here on is the collector's again
     # the outputs are checked once the scenario is known good and before anything runs
     if args.out:
         check_file(args.out, "--out")
