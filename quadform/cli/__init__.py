@@ -3,7 +3,8 @@
 Every verb -- the engine's (``ENGINE_VERBS``) and those that packages register under the entry
 point group ``quadform.verbs`` -- follows one protocol (``quadform.plugins.Verb``): a module with
 ``NAME``, ``HELP`` (and optionally ``DESCRIPTION``), ``add_arguments(parser)`` and
-``run(args) -> int``. A registered verb that cannot be loaded stays listed and fails alone.
+``run(args) -> int``; optionally ``ENDS_STARTUP = True``, for a verb that calls ``started()``
+itself once its inputs are loaded (see there). A registered verb that cannot be loaded stays listed and fails alone.
 
 Exit codes: 0 success; 2 bad input (one line ``error: ...`` on stderr, no traceback);
 1 a run that failed while running (the log, if any, is kept up to the failure).
