@@ -194,5 +194,3 @@ def _main(argv: Sequence[str] | None) -> int:
         return 1
     except BrokenPipeError:
         return 0
-    finally:
-        started()
