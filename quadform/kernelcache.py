@@ -51,7 +51,7 @@ import threading
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from . import lazyenv
+from . import lazybitcode, lazyenv
 
 _lock = threading.RLock()
 _dispatchers: dict[Callable, Any] = {}
@@ -349,7 +349,8 @@ def load_cached(d: Any, sig: Any, before: Callable[[], None] = lambda: None) -> 
             if not getattr(cache, "_enabled", False):
                 return None
             initialize_runtime(ctx)
-            with lazyenv.deferring():  # numba's own modules not imported for their environments
+            # numba's own modules not imported for their environments, no bitcode parsed until linked
+            with lazyenv.deferring(), lazybitcode.deferring():
                 cres = cache._load_overload(sig, ctx)
             before()
             if cres is None or cres.objectmode:
