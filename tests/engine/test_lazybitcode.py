@@ -9,13 +9,10 @@ that, the names recorded from the object code are among those numba records from
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 import textwrap
 
 from quadform.lazybitcode import defined_symbols
-from tests.support.paths import ROOT
+from tests.support.numbaproc import run_fresh
 
 KERNELS = textwrap.dedent("""
     from numba import njit
@@ -63,18 +60,10 @@ LOAD = textwrap.dedent("""
     """)
 
 
-def _run(code: str, tmp_path, cache) -> str:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "QUADFORM_CACHE": str(tmp_path / "qf"),
-           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path,
-                          env=env).stdout
-
-
 def test_cached_code_runs_before_its_bitcode_is_parsed_and_a_link_parses_it(tmp_path):
     (tmp_path / "bckernels.py").write_text(KERNELS)
-    cache = tmp_path / "numba"
-    _run("import numpy as np, bckernels as k\nk.affine(1.0)\nk.first_affine_plus_sum(np.ones(3))\n", tmp_path, cache)
-    got = json.loads(_run(LOAD, tmp_path, cache).strip().splitlines()[-1])
+    run_fresh("import numpy as np, bckernels as k\nk.affine(1.0)\nk.first_affine_plus_sum(np.ones(3))\n", tmp_path)
+    got = json.loads(run_fresh(LOAD, tmp_path).strip().splitlines()[-1])
     assert got["loaded"] == [True, True] and got["compiled"] == 0  # both from the cache
     assert got["values"] == [5.0, 9.0]  # 2*2+1; (2*1+1) + (1+2+3): exact in floating point
     assert got["addresses"] == [True, True]  # found by the names of the object code

@@ -10,12 +10,9 @@ imports them and fills in the globals, and a new compile in that process works."
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 import textwrap
 
-from tests.support.paths import ROOT
+from tests.support.numbaproc import run_fresh
 
 KERNELS = textwrap.dedent("""
     import numpy as np
@@ -66,20 +63,12 @@ LOAD = textwrap.dedent("""
     """)
 
 
-def _run(code: str, tmp_path, cache) -> str:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "QUADFORM_CACHE": str(tmp_path / "qf"),
-           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path,
-                          env=env).stdout
-
-
 def test_cached_code_runs_without_numbas_modules_and_complete_fills_them_in(tmp_path):
     (tmp_path / "lazykernels.py").write_text(KERNELS)
-    cache = tmp_path / "numba"
-    _run("import numpy as np, lazykernels as k\n"
-         "k.row_sum(np.arange(9.0), np.ones(3), np.zeros(3))\n"
-         "try:\n    k.bad_reshape(np.arange(9.0))\nexcept ValueError:\n    pass\n", tmp_path, cache)
-    got = json.loads(_run(LOAD, tmp_path, cache).strip().splitlines()[-1])
+    run_fresh("import numpy as np, lazykernels as k\n"
+              "k.row_sum(np.arange(9.0), np.ones(3), np.zeros(3))\n"
+              "try:\n    k.bad_reshape(np.arange(9.0))\nexcept ValueError:\n    pass\n", tmp_path)
+    got = json.loads(run_fresh(LOAD, tmp_path).strip().splitlines()[-1])
     assert got["loaded"] == [True, True] and got["compiled"] == 0  # both from the cache
     # [[0,1,2],[3,4,5],[6,7,8]] @ [1,2,3] = [8, 26, 44]: exact in floating point
     assert got["out"] == [8.0, 26.0, 44.0] and got["total"] == 78.0
