@@ -6,7 +6,7 @@ a later compile of a function that calls this one links in. numba parses that bi
 loads (``CPUCodeLibrary._unserialize``) and records every name the module defines
 (``JitEngine._load_defined_symbols``), which ``get_pointer_to_function`` checks before it asks
 MCJIT for an address. A warm run links nothing: IV-A's 11 libraries (the loop, 9 trampolines,
-numba's runtime) spent ~14-20 ms of a fresh process's ~0.5 s parsing bitcode, and ~4 ms
+numba's runtime) spent ~14-20 ms of a fresh process's ~0.5 s parsing bitcode, and ~6-8 ms
 recording names from it.
 
 ``deferring()``, around a cache load (``quadform.kernelcache.load_cached``), keeps the bitcode
