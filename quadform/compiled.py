@@ -92,7 +92,7 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
-from . import argtypes, lazyenv, typingmemo
+from . import argtypes, kernelcache, lazyenv, paramtypes, runimage, typingmemo, versions
 from .block import Block, CoSimBlock
 from .compilejobs import compile_all
 from .diagram import BuiltDiagram
@@ -141,11 +141,17 @@ def cache_dir() -> Path:
 
 
 def numba_available() -> str | None:
-    """None if numba can be imported, else the reason."""
-    try:
-        import numba  # noqa: F401
-    except Exception as e:  # pragma: no cover - numba is a dependency
-        return f"numba is not importable ({type(e).__name__}: {e})"
+    """None if numba is installed, else the reason. Not imported here: a warm run may need none
+    (``quadform.runimage``); a numba that fails to import fails ``CompiledRun``, which the
+    engine choice reports (``Simulator.run``: "compilation failed: ImportError ...")."""
+    if "numba" in sys.modules:
+        return None
+    for name in ("numba", "llvmlite"):
+        try:
+            if importlib.util.find_spec(name) is None:
+                return f"{name} is not installed"
+        except (ImportError, ValueError) as e:  # pragma: no cover - numba is a dependency
+            return f"{name} is not importable ({type(e).__name__}: {e})"
     return None
 
 
@@ -324,13 +330,15 @@ class Plan:
 
         self.linked = linked
         #: the trampolines the loop calls by address: (kernel, layout, the trampoline's argument
-        #: types, the parameters' numba type if pinned -- quadform.pinned -- else None)
+        #: types by name, the parameters' type if pinned -- quadform.pinned -- else None; types
+        #: as quadform.paramtypes.ParamType, numba's own from numba_calls), and the slot of each
         self.addr_calls: list[tuple[Callable, str, tuple, Any]] = []
+        self.addr_slots: list[int] = []
         addr_index: dict[tuple[Callable, str, tuple, Any], int] = {}
         #: the slots whose parameters the loop passes by value (in P: an inlined kernel, or a type
-        #: quadform.pinned does not write) / pinned, by their numba type (their address in PA)
+        #: quadform.pinned does not write) / pinned, by their type (their address in PA)
         self.by_value: set[int] = set()
-        self.pinned: dict[int, Any] = {}
+        self.pinned: dict[int, paramtypes.ParamType] = {}
         #: the views the trampolines read, two int64 each in the run's table: (buffer, start, length)
         self.table: list[tuple[str, int, int]] = []
         self.kernel_globals = {name: getattr(self.slots[i].kernel, what) for (i, what), name in kern_names.items()
@@ -344,13 +352,9 @@ class Plan:
             if not by_address(fn):
                 self.by_value.add(s.index)
                 return f"{kern_names[(s.index, what)]}({', '.join(args)})"
-            from numba import float64, types
-
-            if s.index not in ptypes:
-                ptypes[s.index] = argtypes.typeof(_freeze(s.kernel.params))
-            from . import pinned  # numba: only where a loop is generated
-
-            ptype = ptypes[s.index] if pinned.packable(ptypes[s.index]) else None
+            if s.index not in ptypes:  # numba's type of them, from quadform.paramtypes' memo if it has it
+                ptypes[s.index] = paramtypes.of(_freeze(s.kernel.params))
+            ptype = ptypes[s.index] if ptypes[s.index].packable else None
             # the trampoline (quadform.kernelcache.trampoline) takes the floats, the address of this
             # call's entries in the table (each array argument: a view of a buffer) and P
             layout, floats, first = "", [], len(self.table)
@@ -364,18 +368,21 @@ class Plan:
                     buf, start, stop = self.view_of[a]  # every array is a view (scratch ones of W)
                     layout += "v"
                     self.table.append((buf, start, stop - start))
+            # the trampoline's argument types by name (numba's str of them: what type_tag hashes;
+            # numba_calls gives the types themselves)
             if ptype is None:  # P[index] passed by value
                 self.by_value.add(s.index)
-                tys = (*[float64] * len(floats), types.int64, ptypes[s.index])
+                tys = (*["float64"] * len(floats), "int64", ptypes[s.index])
                 last, code = str(s.index), "ip"
             else:  # the address of the pinned parameters
                 self.pinned[s.index] = ptype
-                tys = (*[float64] * len(floats), types.int64, types.int64)
+                tys = (*["float64"] * len(floats), "int64", "int64")
                 last, code = f"PA[{s.index}]", "ii"
             key = (fn, layout, tys, ptype)
             if key not in addr_index:
                 addr_index[key] = len(self.addr_calls)
                 self.addr_calls.append(key)
+                self.addr_slots.append(s.index)
             return (f"kcall(A[{addr_index[key]}], {type_tag(tys)!r}, {'f' * len(floats) + code!r}, P, "
                     f"{''.join(f + ', ' for f in floats)}Ta + {16 * first}, {last})")
 
@@ -671,13 +678,25 @@ class Plan:
         P = tuple(frozen[s.index] if s.index in self.by_value else () for s in self.slots)
         PA = np.zeros(max(1, len(self.slots)), dtype=np.int64)
         held = []
-        if self.pinned:
-            from . import pinned
-
-            for i, ty in sorted(self.pinned.items()):
-                held.append(pinned.pack(frozen[i], ty))
-                PA[i] = held[-1].address
+        for i, ty in sorted(self.pinned.items()):
+            held.append(paramtypes.pack(frozen[i], ty))
+            PA[i] = held[-1].address
         return P, PA, held
+
+    def numba_calls(self) -> list[tuple[Callable, str, tuple, Any]]:
+        """``addr_calls`` with numba's types (what the trampolines are compiled and cached for)."""
+        from numba import float64, types
+
+        out = []
+        for (fn, layout, tys, ptype), i in zip(self.addr_calls, self.addr_slots):
+            ty = argtypes.typeof(_freeze(self.slots[i].kernel.params))
+            if str(ty) != (ptype or tys[-1]).name:
+                raise AssertionError(f"block {self.slots[i].path!r}: its parameters are of type {ty}, "
+                                     f"quadform.paramtypes said {(ptype or tys[-1]).name}")
+            named = {"float64": float64, "int64": types.int64}
+            out.append((fn, layout, tuple(named[t] if isinstance(t, str) else ty for t in tys),
+                        None if ptype is None else ty))
+        return out
 
 
 def _unused_removed(lines: list[str], names: set[str]) -> list[str]:
@@ -757,9 +776,8 @@ def _register_jitables() -> None:
 
 def _module_sources(plan: Plan) -> list[str]:
     """Source files whose change must invalidate the cache: every module with kernels or helpers."""
-    from . import borrow, ccall, kcall
-
-    files: set[str] = {borrow.__file__, ccall.__file__, kcall.__file__}
+    here = Path(__file__).parent  # (not imported for their names: they import numba)
+    files: set[str] = {str(here / "borrow.py"), str(here / "ccall.py"), str(here / "kcall.py")}
     for fn in [*JITABLE, *[v for v in plan.kernel_globals.values() if callable(v)]]:
         files.update(getattr(fn, "__quadform_sources__", ()))  # generated kernels name their generator
         try:
@@ -770,11 +788,9 @@ def _module_sources(plan: Plan) -> list[str]:
 
 
 def cache_key(plan: Plan) -> str:
-    import numba
-
     h = hashlib.sha256()
     h.update(plan.source.encode())
-    h.update(f"{GENERATOR_VERSION}|{numba.__version__}|{np.__version__}|{sys.version}".encode())
+    h.update(f"{GENERATOR_VERSION}|{versions.numba()}|{np.__version__}|{sys.version}".encode())
     for name, fn in sorted(plan.kernel_globals.items()):
         if callable(fn):
             h.update(f"{name}={fn.__module__}.{fn.__qualname__}".encode())
@@ -972,7 +988,8 @@ class CompiledRun:
         self.sim = sim
         self.plan = Plan(sim)
         t0 = _time.perf_counter()
-        self.fn, self.path, self.key = load(self.plan)
+        self.key = cache_key(self.plan)
+        self.path = cache_dir() / f"qf_{self.key}.py"
         self.P, self.PA, self._pinned = self.plan.params()
         opt = sim.opt
         nx, ns, nxd = sim.X0.size, sim.S.size, sim.XD.size
@@ -997,19 +1014,54 @@ class CompiledRun:
         self.T = np.zeros(2 * len(self.plan.table) or 1, dtype=np.int64)
         self._fill_table()
         self.py = PyCalls(self)
-        self.fast_load = fast_load(self.fn, self._args(0, 0))
-        # a cold run compiles the loop and the trampolines its cache misses, with a helper
-        # process where that is worth it (quadform.compilejobs); the loop's compile needs no address
-        self.A[: len(calls)] = compile_all(calls, None if self.fast_load else self._compile, len(self.plan.source),
-                                           _prepare_compile)
-        if self.fast_load:
-            self._compile()
+        # the machine code of an earlier run of this diagram, loaded without numba (quadform.runimage),
+        # unless numba has loaded it in this process already
+        image_key = runimage.key(self.key, self._args(0, 0), calls) if runimage.enabled() else None
+        image = runimage.load(image_key) if image_key is not None and self.key not in _loaded else None
+        self.image = image is not None
+        if image is not None:
+            self.fn: Any = None
+            _preload_blas()  # as fast_load does: np.dot's BLAS, without all of scipy.linalg
+            self.fast_load = True
+            self.call = image.loop
+            self.A[: len(calls)] = image.addresses
+            kernelcache.stats["loaded"] += len(calls)
+        else:
+            self.fn = load(self.plan)[0]
+            self.fast_load = fast_load(self.fn, self._args(0, 0))
+            # a cold run compiles the loop and the trampolines its cache misses, with a helper
+            # process where that is worth it (quadform.compilejobs); the loop's compile needs no address
+            numba_calls = self.plan.numba_calls()
+            self.A[: len(calls)] = compile_all(numba_calls, None if self.fast_load else self._compile,
+                                               len(self.plan.source), _prepare_compile)
+            if self.fast_load:
+                self._compile()
+            if image_key is not None:
+                self._save_image(image_key, numba_calls)
+        paramtypes.save()
         self.load_time = _time.perf_counter() - t0
+
+    def _save_image(self, image_key: str, numba_calls: Sequence[tuple[Callable, str, tuple, Any]]) -> None:
+        """The run image of this loop and its trampolines, for the next process (quadform.runimage)."""
+        try:
+            loop = self.fn.overloads.get(tuple(argtypes.typeof(a) for a in self._args(0, 0)))
+            tramps = [kernelcache.compile_result(kernelcache.trampoline(fn, layout, ptype), tys)
+                      for fn, layout, tys, ptype in numba_calls]
+        except Exception as e:  # noqa: BLE001 - an optimisation only
+            runimage.stats["refused"].append(f"not written: {type(e).__name__}: {e}")
+            return
+        if loop is None or any(c is None for c in tramps):
+            runimage.stats["refused"].append("not written: a compile result is not in this process")
+            return
+        runimage.save(image_key, loop, tramps, kernelcache.nrt_object[0] if kernelcache.nrt_object else None)
 
     def _compile(self) -> None:
         """The loop compiled (or loaded from numba's cache) and its entry point found."""
         if not self.fast_load:
             _prepare_compile()  # what numba needs to compile the kernels' helpers
+            # compiled by the helper process: loaded as fast_load does (its object code kept, for
+            # the run image), else compiled by the call below
+            fast_load(self.fn, self._args(0, 0))
         # the overload fast_load found (every call's argument types are these), else the dispatcher
         self.call = entry_point(self.fn, self._args(0, 0))
         self._call(0, 0)  # an empty range: compiles now (or loads numba's cache), runs nothing

@@ -55,6 +55,8 @@ from . import lazybitcode, lazyenv
 
 _lock = threading.RLock()
 _dispatchers: dict[Callable, Any] = {}
+#: the object code of numba's runtime library (NRT) as ``initialize_runtime`` loaded or compiled it
+nrt_object: list[bytes] = []
 _addresses: dict[tuple[Callable, tuple], int] = {}
 #: kernels of this process: loaded from the disk cache / compiled (for tests and benchmarks)
 #: ("helper": compiled by ``quadform.compilejobs``'s helper process, counted in "compiled" too)
@@ -322,6 +324,12 @@ def address(fn: Callable, argtys: Sequence[Any], prepare: Callable[[], None], co
         return addr
 
 
+def compile_result(fn: Callable, argtys: Sequence[Any]) -> Any:
+    """numba's compile result of ``fn`` for ``argtys`` in this process (loaded or compiled), or None."""
+    d = _dispatchers.get(fn)
+    return None if d is None else d.overloads.get(tuple(argtys))
+
+
 def _counted_compiled(fn: Callable) -> None:
     stats["compiled"] += 1
     stats["compiled_names"].append(getattr(fn, "__quadform_kernel__", fn.__qualname__))
@@ -393,16 +401,19 @@ def initialize_runtime(ctx: Any) -> None:
             for name, addr in _nrt_python.c_helpers.items():  # as _Runtime.initialize
                 ll.add_symbol(name if name.startswith("_") else f"NRT_{name}", addr)
             try:
-                library = codegen.unserialize_library(pickle.loads(path.read_bytes()))
+                serialized = pickle.loads(path.read_bytes())
+                library = codegen.unserialize_library(serialized)
             except (OSError, pickle.UnpicklingError, EOFError, ValueError, TypeError):
                 ir_mod, library = nrtdynmod.create_nrt_module(ctx)  # as compile_nrt_functions
                 library.enable_object_caching()
                 library.add_ir_module(ir_mod)
                 library.finalize()
+                serialized = library.serialize_using_object_code()
                 try:
-                    _write_atomic(path, pickle.dumps(library.serialize_using_object_code(), protocol=pickle.HIGHEST_PROTOCOL))
+                    write_atomic(path, pickle.dumps(serialized, protocol=pickle.HIGHEST_PROTOCOL))
                 except OSError:  # a cache that cannot be written: compiled again next time
                     pass
+            nrt_object[:] = [serialized[2][0]]  # its object code, for a run image (quadform.runimage)
             rtsys._library = library
             rtsys._init = True
     except Exception:  # noqa: BLE001 - an optimisation only
@@ -534,11 +545,11 @@ def write_source(path: Path, text: str) -> Path:
     """``path`` holding ``text`` (a generated module), written atomically if it does not already:
     concurrent processes write the same bytes."""
     if not path.exists() or path.read_text() != text:
-        _write_atomic(path, text.encode())
+        write_atomic(path, text.encode())
     return path
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: Path, data: bytes) -> None:
     """``path`` holding ``data``, through a temporary file and a rename (no reader sees half of it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")

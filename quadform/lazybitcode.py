@@ -24,10 +24,11 @@ Objects other than 64-bit little-endian ELF (macOS, Windows) are loaded by numba
 from __future__ import annotations
 
 import contextlib
-import struct
 import threading
 import weakref
 from typing import Any, Iterator
+
+from .elfsyms import symbols
 
 _lock = threading.RLock()
 #: libraries whose bitcode is not parsed yet
@@ -40,27 +41,8 @@ def defined_symbols(obj: bytes) -> set[str] | None:
     """The names of the defined global and weak symbols of an ELF64 little-endian object file,
     or None if ``obj`` is not one (or is malformed)."""
     try:
-        if obj[:4] != b"\x7fELF" or obj[4] != 2 or obj[5] != 1:  # ELFCLASS64, ELFDATA2LSB
-            return None
-        (shoff,) = struct.unpack_from("<Q", obj, 0x28)
-        shentsize, shnum = struct.unpack_from("<HH", obj, 0x3A)
-        if shentsize != 64:
-            return None
-        sections = [struct.unpack_from("<IIQQQQIIQQ", obj, shoff + i * 64) for i in range(shnum)]
-        names: set[str] = set()
-        for _, kind, _, _, offset, size, link, _, _, entsize in sections:
-            if kind != 2:  # SHT_SYMTAB
-                continue
-            if entsize != 24:
-                return None
-            strtab = sections[link][4]
-            for k in range(size // 24):
-                st_name, st_info, _, st_shndx, _, _ = struct.unpack_from("<IBBHQQ", obj, offset + 24 * k)
-                if st_name and st_shndx != 0 and st_info >> 4 in (1, 2):  # defined; STB_GLOBAL, STB_WEAK
-                    start = strtab + st_name
-                    names.add(obj[start:obj.index(b"\0", start)].decode())
-        return names
-    except (struct.error, ValueError, IndexError, UnicodeDecodeError):
+        return symbols(obj)[0]
+    except ValueError:
         return None
 
 
@@ -132,6 +114,7 @@ def _unserialize_library(codegen: Any, serialized: Any) -> Any:
     lib.enable_object_caching()
     lib._set_compiled_object(object_code)
     lib.__dict__["_qf_bitcode"] = bitcode
+    lib.__dict__["_qf_object"] = object_code  # numba drops its copy once MCJIT has it (quadform.runimage)
     lib._finalize_final_module()
     engine = codegen._engine
     _watch(engine)

@@ -8,8 +8,10 @@ nothing with IV-B's parameters compiled in 2.5 s) and made the loop's type depen
 block's parameter types.
 
 Here the parameters of a block whose kernels are called by address are written once per run,
-from Python, in numba's own in-memory representation (its data model: ``pack``), into a buffer
-the run keeps; the loop passes the buffer's address, an ``int64``, and the trampoline reads the
+from Python, in numba's own in-memory representation (its data model), into a buffer the run
+keeps: ``recipe`` gives, from numba's data model, the steps that write a value of the type,
+which ``quadform.paramtypes.pack`` follows (and keeps, so that a later process writes them
+without numba: ``quadform.runimage``); the loop passes the buffer's address, an ``int64``, and the trampoline reads the
 value back (``params_at``). The arrays in it are *borrowed* as in ``quadform.borrow``: their
 meminfo is null (nothing reference-counted), their data pointer that of the frozen parameter
 array the run holds for as long as the buffer.
@@ -23,17 +25,15 @@ passed by value as before.
 """
 from __future__ import annotations
 
-import struct
-from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
+from . import paramtypes
+from .paramtypes import NotPackable, Pinned
 
-class NotPackable(TypeError):
-    """The parameters hold a type this module does not write (see the module docstring)."""
+__all__ = ["NotPackable", "Pinned", "element_offsets", "pack", "packable", "params_at", "recipe"]
 
 
 def _data_model(ty: Any) -> Any:
@@ -86,96 +86,62 @@ def element_offsets(llty: Any) -> list[int]:
     return _struct_layout(llty)[0]
 
 
-def _writer(ty: Any, llty: Any) -> Any:
-    """A function ``write(buf, offset, value)`` for numba type ``ty`` with data type ``llty``."""
+def _recipe(ty: Any, llty: Any, at: int, path: tuple, out: list) -> None:
+    """Append to ``out`` the steps (``quadform.paramtypes.pack``) writing a value of numba type
+    ``ty`` with data type ``llty`` at byte ``at``; ``path``: its indices in the parameters."""
     if isinstance(ty, types.Boolean):
-        return lambda buf, at, v: struct.pack_into("<B", buf, at, 1 if v else 0)
-    if isinstance(ty, types.Float) and ty.bitwidth in (32, 64):
-        fmt = "<d" if ty.bitwidth == 64 else "<f"
-        return lambda buf, at, v: struct.pack_into(fmt, buf, at, float(v))
-    if isinstance(ty, types.Integer) and ty.bitwidth in (8, 16, 32, 64):
-        fmt = "<" + {8: "b", 16: "h", 32: "i", 64: "q"}[ty.bitwidth]
-        fmt = fmt.upper() if not ty.signed else fmt
-        return lambda buf, at, v: struct.pack_into(fmt, buf, at, int(v))
-    if isinstance(ty, types.Array):
-        return _array_writer(ty, llty)
-    if isinstance(ty, types.BaseTuple):
+        out.append(("b1", at, path, None))
+    elif isinstance(ty, types.Float) and ty.bitwidth in (32, 64):
+        out.append((f"f{ty.bitwidth // 8}", at, path, None))
+    elif isinstance(ty, types.Integer) and ty.bitwidth in (8, 16, 32, 64):
+        out.append((f"{'i' if ty.signed else 'u'}{ty.bitwidth // 8}", at, path, None))
+    elif isinstance(ty, types.Array):
+        # numba's array struct (ArrayModel): meminfo and parent null (borrowed), then nitems,
+        # itemsize, data, shape, strides -- taken by the model's member names
+        fields = getattr(_data_model(ty), "_fields", None)
+        expected = ("meminfo", "parent", "nitems", "itemsize", "data", "shape", "strides")
+        if tuple(fields or ()) != expected or len(llty.elements) != len(expected):
+            raise NotPackable(f"numba's array model has members {fields}, expected {expected}")
+        out.append(("array", at, path, tuple(element_offsets(llty))))
+    elif isinstance(ty, types.BaseTuple):
         models = [_data_model(t).get_data_type() for t in ty.types]
-        writers = [_writer(t, m) for t, m in zip(ty.types, models)]
         offsets = element_offsets(llty)
-        if len(offsets) != len(writers):
-            raise NotPackable(f"{ty}: {len(writers)} members, a data type of {len(offsets)}")
-
-        def write(buf: Any, at: int, v: Any) -> None:
-            for w, o, x in zip(writers, offsets, v):
-                w(buf, at + o, x)
-        return write
-    raise NotPackable(f"parameters of type {ty} are not packed")
+        if len(offsets) != len(models):
+            raise NotPackable(f"{ty}: {len(models)} members, a data type of {len(offsets)}")
+        for i, (t, m, o) in enumerate(zip(ty.types, models, offsets)):
+            _recipe(t, m, at + o, (*path, i), out)
+    else:
+        raise NotPackable(f"parameters of type {ty} are not packed")
 
 
-def _array_writer(ty: Any, llty: Any) -> Any:
-    """numba's array struct (``ArrayModel``): meminfo and parent null (borrowed), then nitems,
-    itemsize, data, shape, strides -- taken by the model's member names."""
-    fields = getattr(_data_model(ty), "_fields", None)
-    expected = ("meminfo", "parent", "nitems", "itemsize", "data", "shape", "strides")
-    if tuple(fields or ()) != expected or len(llty.elements) != len(expected):
-        raise NotPackable(f"numba's array model has members {fields}, expected {expected}")
-    o = dict(zip(expected, element_offsets(llty)))
-    nd = ty.ndim
-    shape_fmt = f"<{nd}q"
-
-    def write(buf: Any, at: int, a: np.ndarray) -> None:
-        struct.pack_into("<Q", buf, at + o["meminfo"], 0)
-        struct.pack_into("<Q", buf, at + o["parent"], 0)
-        struct.pack_into("<q", buf, at + o["nitems"], a.size)
-        struct.pack_into("<q", buf, at + o["itemsize"], a.itemsize)
-        struct.pack_into("<Q", buf, at + o["data"], a.__array_interface__["data"][0])
-        if nd:
-            struct.pack_into(shape_fmt, buf, at + o["shape"], *a.shape)
-            struct.pack_into(shape_fmt, buf, at + o["strides"], *a.strides)
-    return write
+_recipes: dict[Any, tuple[int, tuple | None]] = {}
 
 
-_plans: dict[Any, tuple[int, Any] | None] = {}
-
-
-def _plan(ty: Any) -> tuple[int, Any] | None:
-    """(size, writer) of parameters of numba type ``ty``, or None if they are not packed."""
-    if ty not in _plans:
+def recipe(ty: Any) -> tuple[int, tuple | None]:
+    """(size in bytes, the steps writing a value) of parameters of numba type ``ty``, or (0, None)
+    if they are not packed (``quadform.paramtypes.ParamType``)."""
+    if ty not in _recipes:
         try:
             llty = _data_model(ty).get_data_type()
-            _plans[ty] = (_size_align(llty)[0], _writer(ty, llty))
+            steps: list = []
+            _recipe(ty, llty, 0, (), steps)
+            _recipes[ty] = (_size_align(llty)[0], tuple(steps))
         except NotPackable:
-            _plans[ty] = None
-    return _plans[ty]
+            _recipes[ty] = (0, None)
+    return _recipes[ty]
 
 
 def packable(ty: Any) -> bool:
     """Whether parameters of numba type ``ty`` can be pinned (see the module docstring)."""
-    return _plan(ty) is not None
-
-
-@dataclass(frozen=True)
-class Pinned:
-    """A block's parameters in numba's representation at ``address``; holds what it points to."""
-
-    value: Any  # the frozen parameters: the arrays the buffer's pointers borrow
-    buffer: np.ndarray
-
-    @property
-    def address(self) -> int:
-        return int(self.buffer.ctypes.data)
+    return recipe(ty)[1] is not None
 
 
 def pack(value: Any, ty: Any) -> Pinned:
     """``value`` (of numba type ``ty``, arrays C-contiguous) written in numba's representation."""
-    plan = _plan(ty)
-    if plan is None:
+    size, steps = recipe(ty)
+    if steps is None:
         raise NotPackable(f"parameters of type {ty} are not packed")
-    size, write = plan
-    buf = np.zeros(max(1, -(-size // 8)), dtype=np.int64)  # 8-byte aligned
-    write(memoryview(buf).cast("B"), 0, value)
-    return Pinned(value, buf)
+    return paramtypes.pack(value, paramtypes.ParamType(str(ty), size, steps))
 
 
 @intrinsic

@@ -258,7 +258,7 @@ def bench_startup(repeats: int) -> None:
     """A fresh ``quadform run paper_iv_a --quiet`` with a warm cache, and where its time goes
     (tools/bench_startup.py, in its own processes)."""
     print("\n## A fresh process with a warm cache (tools/bench_startup.py)")
-    out = subprocess.run([sys.executable, str(ROOT / "tools" / "bench_startup.py"), "--repeats", str(max(repeats, 7))],
+    out = subprocess.run([sys.executable, str(ROOT / "tools" / "bench_startup.py"), "--repeats", str(max(repeats, 7)), "--no-image"],
                          capture_output=True, text=True, check=True).stdout
     print(out.rstrip())
     lines = [ln.rsplit(None, 2) for ln in out.splitlines() if ln and not ln.startswith("#")]

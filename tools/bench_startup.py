@@ -1,6 +1,6 @@
 """Start-up cost of a fresh process with a warm cache (issue 14): ``quadform run paper_iv_a``.
 
-    python tools/bench_startup.py [--repeats 5] [--scenario paper_iv_a] [--against CHECKOUT]
+    python tools/bench_startup.py [--repeats 5] [--scenario paper_iv_a] [--no-image] [--against CHECKOUT]
 
 1. Whole commands, each in ``--repeats`` fresh processes (medians of wall and CPU time, the CPU
    time being the one less disturbed by other load on the machine): ``python -c pass`` (the
@@ -9,9 +9,10 @@
    one and times each (medians over the repeats); *exit* is the interpreter's shutdown, the
    rest of the parent's wall time after the child's last mark.
 
-``--against CHECKOUT`` times the commands of 1 also with another source checkout's ``quadform``
-first on ``PYTHONPATH`` (e.g. ``git worktree add /tmp/base <commit>``), interleaved with this
-one's, for a before/after. The cache (``$QUADFORM_CACHE``) is warmed by one run first.
+``--no-image`` times the commands of 1 also with ``QUADFORM_RUN_IMAGE=0`` (numba imported, its
+cache loaded: ``quadform.runimage``), interleaved. ``--against CHECKOUT`` times the commands of 1
+also with another source checkout's ``quadform`` first on ``PYTHONPATH`` (e.g. ``git worktree add
+/tmp/base <commit>``), interleaved with this one's, for a before/after. The cache (``$QUADFORM_CACHE``) is warmed by one run first.
 
 Bytecode: these machines set ``PYTHONDONTWRITEBYTECODE``, so a checkout without ``__pycache__``
 compiles its modules from source in every process, which an installed package does not (pip
@@ -42,16 +43,17 @@ import numpy; mark("import numpy")
 argv = ["run", sys.argv[1], "--quiet"]; args = cli.build_parser(argv).parse_args(argv); mark("argument parser (verbs)")
 from quadform.scenario import load_scenario, summarize
 sc = load_scenario(args.scenario); cli.started(); mark("load scenario (YAML, plugins, blocks)")  # as the run verb
-import numba; mark("import numba")
-from quadform import compiled
+from quadform import compiled, runimage
 init, loop = compiled.CompiledRun.__init__, compiled.CompiledRun.run
 def timed_init(self, sim):
-    mark("run: before the compiled run"); init(self, sim); mark("compiled function (numba cache load)")
+    mark("run: before the compiled run"); init(self, sim)
+    mark("compiled function (run image)" if self.image else "compiled function (numba: import, cache load)")
 def timed_loop(self, *a):
     mark("run: sinks opened"); loop(self, *a); mark("run: the compiled loop")
 compiled.CompiledRun.__init__, compiled.CompiledRun.run = timed_init, timed_loop
 res = sc.simulator().run(sc.meta, summarize=summarize(sc)); mark("result, summary")
-print(json.dumps({"marks": marks, "engine": res.meta["engine"]}))
+print(json.dumps({"marks": marks, "engine": res.meta["engine"], "numba": "numba" in sys.modules,
+                  "image": runimage.stats["loaded"]}))
 cli.exit_now(0)  # as quadform.cli.main ends the command line
 """
 
@@ -77,6 +79,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scenario", default="paper_iv_a")
     ap.add_argument("--against", metavar="CHECKOUT", help="also time another checkout's quadform (before/after)")
+    ap.add_argument("--no-image", action="store_true",
+                    help="also time the commands with QUADFORM_RUN_IMAGE=0 (numba loads its cache), interleaved")
     ap.add_argument("--bytecode", choices=["cached", "env"], default="cached",
                     help="cached: run without PYTHONDONTWRITEBYTECODE (as installed; default); env: as the environment has it")
     args = ap.parse_args()
@@ -89,6 +93,8 @@ def main() -> None:
         cache = os.path.join(env.get("QUADFORM_CACHE") or os.path.expanduser("~/.cache/quadform"), "against")
         envs["against: "] = {**env, "PYTHONPATH": os.pathsep.join(p for p in (args.against, env.get("PYTHONPATH")) if p),
                              "QUADFORM_CACHE": cache}
+    if args.no_image:
+        envs["no image: "] = {**env, "QUADFORM_RUN_IMAGE": "0"}
     run_cmd = [*quadform_command(), "run", args.scenario, "--quiet"]
     for e in envs.values():
         subprocess.run(run_cmd, env=e, check=True)  # warm the cache
@@ -118,7 +124,8 @@ def main() -> None:
         # the child's own clock starts after the interpreter started: both ends go to "startup, exit"
         phases.setdefault("interpreter start-up and exit", []).append((wall - (prev[1] - marks[0][1]), cpu - (prev[2] - marks[0][2])))
     bytecode = "bytecode cached" if args.bytecode == "cached" else "bytecode as the environment has it"
-    print(f"\n# where `quadform run {args.scenario} --quiet` spends its time (engine {info.get('engine')}; {bytecode})")
+    print(f"\n# where `quadform run {args.scenario} --quiet` spends its time (engine {info.get('engine')}; {bytecode}; "
+          f"run image {'loaded' if info.get('image') else 'not used'}, numba {'imported' if info.get('numba') else 'not imported'})")
     print(f"{'phase':<40} {'wall ms':>9} {'CPU ms':>9}")
     total_w = total_c = 0.0
     for name, vals in phases.items():

@@ -37,7 +37,10 @@ def test_the_layout_of_every_shipped_parameter_type_is_llvms(name):
     plan = Plan(quadform.load_scenario(name).simulator([]))
     assert plan.pinned, "no block of the scenario has its parameters pinned"
     assert not plan.by_value & set(plan.pinned)  # every shipped kernel is called by address
-    for ty in plan.pinned.values():
+    for i, pt in plan.pinned.items():
+        ty = argtypes.typeof(_freeze(plan.slots[i].kernel.params))
+        # what the plan holds (quadform.paramtypes, maybe from its memo) is numba's type and recipe
+        assert pt.name == str(ty) and (pt.size, pt.recipe) == pinned.recipe(ty), plan.slots[i].path
         llty = ctx.data_model_manager[ty].get_data_type()
         assert pinned._size_align(llty)[0] == llty.get_abi_size(ctx.target_data), ty
         for st in _structs(llty):
@@ -163,3 +166,27 @@ def test_parameters_it_does_not_write_are_passed_by_value_with_the_same_bits():
     plan = Plan(sim)
     assert plan.by_value == {0} and not plan.pinned
     assert "kcall(A[0]" in generated_source(sim) and "PA[" not in generated_source(sim)
+
+
+def test_the_memo_of_parameter_types_gives_numbas_types_in_a_new_process(tmp_path, monkeypatch):
+    """``quadform.paramtypes`` saved and read back (as a new process reads it): the same names,
+    sizes and recipes as numba's, and ``pack`` from them writes the same bytes."""
+    from quadform import paramtypes
+
+    monkeypatch.setenv("QUADFORM_CACHE", str(tmp_path))
+    monkeypatch.setattr(paramtypes, "_memo", {})
+    monkeypatch.setattr(paramtypes, "_state", {"read": True, "dirty": False})
+    values = [_params(), _freeze(MIXED), _freeze(quadform.load_scenario("paper_iv_a").simulator([]).slots[0].block.kernel().params)]
+    first = [paramtypes.of(v) for v in values]
+    assert all(pt.numba_type is not None for pt in first)  # typed by numba: the memo was empty
+    paramtypes.save()
+    assert list(tmp_path.glob("paramtypes_*.pkl"))
+    monkeypatch.setattr(paramtypes, "_memo", {})
+    monkeypatch.setattr(paramtypes, "_state", {"read": False, "dirty": False})
+    again = [paramtypes.of(v) for v in values]
+    assert all(pt.numba_type is None for pt in again)  # from the memo
+    for v, a, b in zip(values, first, again):
+        assert (a.name, a.size, a.recipe) == (b.name, b.size, b.recipe) == (str(argtypes.typeof(v)), *pinned.recipe(argtypes.typeof(v)))
+        if b.packable:
+            assert bytes(paramtypes.pack(v, b).buffer) == bytes(pinned.pack(v, argtypes.typeof(v)).buffer)
+    assert not paramtypes.known(MIXED)  # numpy scalars: a structure the memo does not key, numba types it
