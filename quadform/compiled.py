@@ -38,7 +38,10 @@ methods, on the same buffers, as the Python path calls them), the rest runs comp
    (``__pycache__``, the index stamped with that hash: ``kernelcache.cache_for``), so a second
    process loads it instead of compiling, and a wheel may ship it (``quadform.precompile``). A
    cold run compiles the loop and the trampolines it misses side by side with a helper process
-   where that is worth it (``quadform.compilejobs``).
+   where that is worth it (``quadform.compilejobs``). A run that had numba also writes a *run
+   image* of the loop's and the trampolines' machine code, which the next process loads with
+   llvmlite alone, without importing numba (``quadform.runimage``; the plan's parameter types
+   then come from ``quadform.paramtypes``' memo).
 4. **Run in chunks** of ``CHUNK_SECONDS`` of simulation time: between chunks the logged rows go
    to the sinks (the in-memory recorder, MCAP...), the progress callback moves and a SIGINT
    (which numba code does not see) stops the run; a SIGKILL leaves what the sinks had flushed.
@@ -1021,6 +1024,7 @@ class CompiledRun:
         self.image = image is not None
         if image is not None:
             self.fn: Any = None
+            write_source(self.path, self.plan.source)  # what the run's meta names (engine_cache)
             _preload_blas()  # as fast_load does: np.dot's BLAS, without all of scipy.linalg
             self.fast_load = True
             self.call = image.loop
