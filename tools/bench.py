@@ -268,9 +268,11 @@ def bench_startup(repeats: int) -> None:
     if total is not None:
         skip = ("python -c pass", "python -c 'import quadform'", "quadform run paper_iv_a --quiet",
                 "sum of the medians", "run: the compiled loop", "all but the compiled loop")
-        split = ", ".join(f"{k} {v:.0f}" for k, v in wall.items() if k not in skip and v >= 2)
+        split = ", ".join(f"{k} {v:.0f}" for k, v in wall.items() if k not in skip and v >= 2 and not k.startswith("no image"))
+        no_image = wall.get("no image: quadform run paper_iv_a --quiet")
         row("`quadform run paper_iv_a --quiet`, fresh process, warm cache", f"{total / 1e3:.2f} s",
-            f"around the compiled loop ({loop:.0f} ms): {total - loop:.0f} ms (target <= 400 ms); ms: {split}")
+            f"around the compiled loop ({loop:.0f} ms): {total - loop:.0f} ms (target <= 400 ms); ms: {split}"
+            + (f"; without the run image (numba imported, QUADFORM_RUN_IMAGE=0), interleaved: {no_image:.0f} ms" if no_image else ""))
 
 
 # -- mixed diagrams, sweeps ------------------------------------------------------------------
