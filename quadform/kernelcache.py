@@ -231,24 +231,34 @@ def shipped() -> list[tuple[Path, tuple]]:
     generic CPU of this process's target triple (or for exactly this process's CPU)."""
     global _shipped
     if _shipped is None:
-        import json
-
-        import numba
         from numba.core.registry import cpu_target
 
-        env = os.environ.get(SHIPPED_ENV)
-        roots = [Path(r) for r in env.split(os.pathsep) if r] if env is not None else [Path(__file__).parent / "precompiled"]
         host = cpu_target.target_context.codegen().magic_tuple()
-        _shipped = []
-        for root in roots:
-            try:
-                m = json.loads((root / MANIFEST).read_text())
-                magic = tuple(m["magic"])
-            except (OSError, ValueError, KeyError, TypeError):
-                continue
-            if m.get("numba") == numba.__version__ and (magic == host or magic == (host[0], "generic", "")):
-                _shipped.append((root, magic))
+        _shipped = [(root, magic) for root, magic in shipped_roots()
+                    if magic == host or magic == (host[0], "generic", "")]
     return _shipped
+
+
+def shipped_roots() -> list[tuple[Path, tuple]]:
+    """The shipped folders (the package's ``quadform/precompiled``, or ``$QUADFORM_PRECOMPILED``)
+    whose manifest names this numba version: (folder, the codegen tuple of their code). Read
+    without importing numba (``quadform.runimage`` and ``quadform.paramtypes`` look there too)."""
+    import json
+
+    from . import versions
+
+    env = os.environ.get(SHIPPED_ENV)
+    roots = [Path(r) for r in env.split(os.pathsep) if r] if env is not None else [Path(__file__).parent / "precompiled"]
+    out = []
+    for root in roots:
+        try:
+            m = json.loads((root / MANIFEST).read_text())
+            magic = tuple(m["magic"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if m.get("numba") == versions.numba():
+            out.append((root, magic))
+    return out
 
 
 def _load_shipped(cache: Any, sig: Any, ctx: Any) -> Any:

@@ -5,8 +5,9 @@ of its trampoline call, ``quadform.kernelcache.type_tag``) and, where ``quadform
 that type, pins the parameters (``pack``: numba's in-memory representation, laid out by numba's
 data model). Both come from numba's type of the parameters. Here they are kept, per structure of
 the parameter value (``quadform.argtypes``' key: kinds, dtypes, dimensions, named-tuple
-classes), in a memo the run saves in ``$QUADFORM_CACHE`` (``paramtypes_<numba version>.pkl``), so
-that a later process plans the same diagram without numba (``quadform.runimage``). A value whose
+classes), in a memo the run saves in ``$QUADFORM_CACHE`` (``paramtypes_<numba version>.pkl``; a wheel
+ships one beside its precompiled code), so that a later process plans the same diagram without
+numba (``quadform.runimage``). A value whose
 structure the memo does not hold is typed by numba (and then remembered).
 
 A ``ParamType`` holds the type's name (numba's ``str`` of it: what the tag hashes), whether it is
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from . import argtypes, versions
-from .kernelcache import write_atomic
+from .kernelcache import shipped_roots, write_atomic
 
 #: bump when the recipe's meaning changes (it names the memo file)
 RECIPE_VERSION = 1
@@ -130,14 +131,16 @@ def _read() -> None:
         if _state["read"]:
             return
         _state["read"] = True
-        try:
-            got = pickle.loads(_path().read_bytes())
-            if isinstance(got, dict):
-                for k, v in got.items():
-                    if isinstance(k, str) and isinstance(v, tuple) and len(v) == 3:
-                        _memo.setdefault(k, ParamType(*v))
-        except (OSError, pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError):
-            pass  # no memo (or a damaged one): numba types the parameters
+        path = _path()  # this cache's memo, then those shipped beside precompiled code (quadform.precompile)
+        for p in [path, *(root / path.name for root, _ in shipped_roots())]:
+            try:
+                got = pickle.loads(p.read_bytes())
+                if isinstance(got, dict):
+                    for k, v in got.items():
+                        if isinstance(k, str) and isinstance(v, tuple) and len(v) == 3:
+                            _memo.setdefault(k, ParamType(*v))
+            except (OSError, pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError):
+                pass  # no memo (or a damaged one): numba types the parameters
 
 
 def save() -> None:

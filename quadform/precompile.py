@@ -5,7 +5,9 @@ A first run compiles the loop of its diagram and the trampolines of its kernels 
 scenarios or files): in a child process with an empty cache and ``NUMBA_CPU_NAME=generic`` (code
 any CPU of this platform runs), it builds each scenario's compiled run, then copies numba's
 cache files into ``OUT`` (``kernels/`` and ``__pycache__/``, as in ``$QUADFORM_CACHE``) with a
-``manifest.json``: the numba version and codegen tuple they were compiled for, the scenarios.
+``manifest.json``: the numba version and codegen tuple they were compiled for, the scenarios;
+and the run images of the same code with the memo of parameter types (``images/``,
+``paramtypes_*.pkl``: ``quadform.runimage``, a first run without numba).
 
 A process whose own cache misses looks there before it compiles
 (``quadform.kernelcache.shipped``: the package's ``quadform/precompiled``, or the folders of
@@ -37,7 +39,8 @@ def precompile(out: str | Path, scenarios: Sequence[str]) -> dict:
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="quadform-precompile-") as tmp:
         env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CPU_FEATURES", "NUMBA_DISABLE_JIT")}
-        env.update(NUMBA_CPU_NAME="generic", QUADFORM_CACHE=tmp, **{SHIPPED_ENV: ""})
+        # QUADFORM_RUN_IMAGE=generic: the run images of this generic code written too (quadform.runimage)
+        env.update(NUMBA_CPU_NAME="generic", QUADFORM_CACHE=tmp, QUADFORM_RUN_IMAGE="generic", **{SHIPPED_ENV: ""})
         proc = subprocess.run([sys.executable, "-m", "quadform.precompile", "--child", *scenarios],
                               env=env, capture_output=True, text=True)
         if proc.returncode != 0:
@@ -50,7 +53,14 @@ def precompile(out: str | Path, scenarios: Sequence[str]) -> dict:
             for f in sorted((Path(tmp) / folder).glob("*.nb[ic]")):
                 shutil.copyfile(f, out / folder / f.name)
                 files += 1
+        # the run images and the memo of parameter types: a first run that imports no numba
+        shutil.rmtree(out / "images", ignore_errors=True)
+        (out / "images").mkdir()
+        images = sorted((Path(tmp) / "images").glob("run_*.pkl"))
+        for f in [*images, *sorted(Path(tmp).glob("paramtypes_*.pkl"))]:
+            shutil.copyfile(f, out / f.relative_to(tmp))
     manifest["files"] = files
+    manifest["images"] = len(images)
     (out / MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     return manifest
 
@@ -85,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("usage: python -m quadform.precompile OUT SCENARIO [SCENARIO ...]", file=sys.stderr)
         return 2
     m = precompile(args[0], args[1:])
-    print(f"{m['files']} cache files for {', '.join(m['scenarios'])} in {args[0]} "
+    print(f"{m['files']} cache files and {m['images']} run images for {', '.join(m['scenarios'])} in {args[0]} "
           f"(numba {m['numba']}, {m['magic'][1]} CPU)")
     return 0
 

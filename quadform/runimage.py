@@ -25,6 +25,13 @@ its code the same way), and only when no ``NUMBA_*`` variable but ``NUMBA_CACHE_
 undefined is looked up (in each other, or in the process: ``llvmlite.binding.address_of_symbol``);
 one missing (MCJIT would abort the process) or any other surprise leaves the run to numba.
 ``QUADFORM_RUN_IMAGE=0`` turns images off.
+
+Shipped images: ``quadform.precompile`` runs its child with ``QUADFORM_RUN_IMAGE=generic`` beside
+``NUMBA_CPU_NAME=generic``, so that the images of the code it compiles for a generic CPU are
+written (their host: the target triple and ``generic``) and shipped with numba's cache files; a
+miss in ``$QUADFORM_CACHE`` is looked up in the shipped folders of this numba version
+(``quadform.kernelcache.shipped_roots``), and a generic image is used on any CPU of its triple.
+A wheel's first run of a shipped scenario then imports no numba either.
 """
 from __future__ import annotations
 
@@ -43,7 +50,7 @@ from typing import Any, Callable, Sequence
 
 from . import versions
 from .elfsyms import symbols
-from .kernelcache import write_atomic
+from .kernelcache import shipped_roots, write_atomic
 
 #: bump when what an image holds changes meaning
 IMAGE_VERSION = 1
@@ -66,11 +73,21 @@ class Image:
     keep: tuple  # the engine and the environments the code points to
 
 
+def _mode() -> str | None:
+    """"host" (images of this host's code), "generic" (``quadform.precompile``'s child, with
+    ``QUADFORM_RUN_IMAGE=generic`` and ``NUMBA_CPU_NAME=generic``: images to ship), or None (off)."""
+    value = os.environ.get(ENV, "1")
+    settings = {k: v for k, v in os.environ.items() if k.startswith("NUMBA_") and k != "NUMBA_CACHE_DIR"}
+    if value == "0":
+        return None
+    if value == "generic":
+        return "generic" if settings == {"NUMBA_CPU_NAME": "generic"} else None
+    return None if settings else "host"
+
+
 def enabled() -> bool:
     """Whether images are used (module docstring)."""
-    if os.environ.get(ENV, "1") == "0":
-        return False
-    return not any(k.startswith("NUMBA_") and k != "NUMBA_CACHE_DIR" for k in os.environ)
+    return _mode() is not None
 
 
 def key(loop_key: str, args: Sequence[Any], calls: Sequence[tuple[Callable, str, tuple, Any]]) -> str | None:
@@ -157,7 +174,7 @@ def save(k: str, loop_cres: Any, tramp_cres: Sequence[Any], nrt_object: bytes | 
         fd = loop_cres.fndesc
         data = {
             "version": IMAGE_VERSION,
-            "host": _host(ll),
+            "host": _host(ll) if _mode() != "generic" else (ll.get_process_triple(), "generic", ""),
             "nrt": nrt_object,
             "loop": (loop, fd.llvm_cpython_wrapper_name, fd.env_name, fd.modname, fd.qualname,
                      pickle.dumps(list(loop_cres.environment.consts))),
@@ -235,9 +252,14 @@ def load(k: str) -> Image | None:
         got = _loaded.get(k)
     if got is not None:
         return got
-    try:
-        blob = _path(k).read_bytes()
-    except OSError:
+    blob = None
+    for path in [_path(k), *(root / "images" / _path(k).name for root, _ in shipped_roots())]:
+        try:
+            blob = path.read_bytes()
+            break
+        except OSError:
+            continue
+    if blob is None:
         return None
     try:
         got = _load(pickle.loads(blob))
@@ -258,7 +280,8 @@ def _load(data: dict) -> Image | None:
         return None
     rt = _install_runtime()
     ll, dynfunc = rt["ll"], rt["dynfunc"]
-    if tuple(data["host"]) != _host(ll):
+    host = _host(ll)
+    if tuple(data["host"]) not in (host, (host[0], "generic", "")):  # generic: any CPU of the triple runs it
         stats["refused"].append("compiled for another host")
         return None
     loop_obj, wrapper, env_name, modname, qualname, consts = data["loop"]

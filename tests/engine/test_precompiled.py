@@ -1,8 +1,10 @@
 """Shipped machine code (issue 14, cold start): ``quadform.precompile`` compiles a scenario's loop
 and kernel trampolines for a generic CPU into a folder with a manifest; a process with an empty
 cache loads them from there (``quadform.kernelcache.shipped``) instead of compiling, with the
-bits of a run compiled for this CPU. A folder for another numba version, a broken manifest or
-code compiled from other sources is not used. No timing assertions (tools/bench.py times it)."""
+bits of a run compiled for this CPU. The run images of that code are shipped too: such a first
+run imports no numba (``quadform.runimage``); with images off, numba loads the shipped cache
+files. A folder for another numba version, a broken manifest, damaged files or code compiled
+from other sources is not used. No timing assertions (tools/bench.py times it)."""
 from __future__ import annotations
 
 import json
@@ -24,15 +26,18 @@ from tests.support.paths import ROOT
 CHILD = """
 import json, sys
 import quadform
-from quadform import kernelcache
+from quadform import kernelcache, runimage
 res = quadform.run(sys.argv[1], ["time.stop=0.2"])
-print(json.dumps({"engine": res.meta["engine"], "data": res.data[-1].tolist(), **kernelcache.stats}))
+print(json.dumps({"engine": res.meta["engine"], "data": res.data[-1].tolist(), **kernelcache.stats,
+                  "images": runimage.stats["loaded"], "numba": "numba" in sys.modules}))
 """
 
 
-def child(name: str, cache: Path, shipped: Path | str, extra_path: str = "") -> dict:
+def child(name: str, cache: Path, shipped: Path | str, extra_path: str = "", images: bool = False) -> dict:
+    """A fresh process's run; ``images``: with run images (else numba loads the shipped cache files)."""
     env = {**os.environ, "QUADFORM_CACHE": str(cache), SHIPPED_ENV: str(shipped),
            "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), extra_path) if p)}
+    env["QUADFORM_RUN_IMAGE"] = "1" if images else "0"
     out = subprocess.run([sys.executable, "-c", CHILD, name], capture_output=True, text=True, check=True, cwd=ROOT, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -42,7 +47,8 @@ def shipped(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("precompiled")
     manifest = precompile(out, ["hover_pd"])
     assert manifest["magic"][1] == "generic" and manifest["magic"][2] == ""  # code any CPU of the platform runs
-    assert manifest["kernels_compiled"] > 0 and manifest["files"] > 0
+    assert manifest["kernels_compiled"] > 0 and manifest["files"] > 0 and manifest["images"] == 1
+    assert list(out.glob("paramtypes_*.pkl"))  # the memo a first run plans with, without numba
     return out
 
 
@@ -54,12 +60,31 @@ def test_an_empty_cache_loads_the_shipped_code_and_gets_the_same_bits(shipped, t
     assert np.array_equal(np.array(got["data"]), here.data[-1])
 
 
+def test_an_empty_cache_runs_the_shipped_image_without_numba_and_gets_the_same_bits(shipped, tmp_path):
+    got = child("hover_pd", tmp_path / "cache", shipped, images=True)
+    assert got["engine"] == "compiled" and got["images"] == 1 and got["numba"] is False
+    assert got["compiled"] == 0 and got["shipped"] == 0  # numba loaded nothing either
+    assert not list((tmp_path / "cache").rglob("*.nbi")) and not list((tmp_path / "cache").rglob("run_*.pkl"))
+    assert np.array_equal(np.array(got["data"]), quadform.run("hover_pd", ["time.stop=0.2"]).data[-1])
+
+
+def test_a_damaged_shipped_image_leaves_the_run_to_numbas_shipped_code(shipped, tmp_path):
+    damaged = tmp_path / "damaged"
+    shutil.copytree(shipped, damaged)
+    for f in (damaged / "images").glob("run_*.pkl"):
+        f.write_bytes(f.read_bytes()[:200])
+    got = child("hover_pd", tmp_path / "cache", damaged, images=True)
+    assert got["images"] == 0 and got["numba"] is True and got["compiled"] == 0 and got["shipped"] > 1
+    assert np.array_equal(np.array(got["data"]), quadform.run("hover_pd", ["time.stop=0.2"]).data[-1])
+
+
 def test_a_folder_for_another_numba_or_without_a_manifest_is_not_used(shipped, tmp_path):
     other = tmp_path / "other"
     shutil.copytree(shipped, other)
     m = json.loads((other / MANIFEST).read_text())
     (other / MANIFEST).write_text(json.dumps({**m, "numba": "0.1.0"}))
     assert child("hover_pd", tmp_path / "a", other)["compiled"] > 0
+    assert child("hover_pd", tmp_path / "a2", other, images=True)["images"] == 0  # nor its images
     (other / MANIFEST).write_text("{not json")
     got = child("hover_pd", tmp_path / "b", other)
     assert got["compiled"] > 0 and got["shipped"] == 0

@@ -57,6 +57,8 @@ def test_the_wheel_carries_scenarios_fmu_sources_and_the_layout(wheel):
     assert "quadform/precompiled/manifest.json" in names  # shipped machine code (quadform.precompile)
     assert any(n.startswith("quadform/precompiled/kernels/qft_") and n.endswith(".nbc") for n in names)
     assert any(n.startswith("quadform/precompiled/__pycache__/qf_") and n.endswith(".nbc") for n in names)
+    assert any(n.startswith("quadform/precompiled/images/run_") for n in names)  # run images (quadform.runimage)
+    assert any(n.startswith("quadform/precompiled/paramtypes_") for n in names)
 
 
 def test_from_an_empty_folder(venv, tmp_path):
@@ -80,6 +82,9 @@ def test_from_an_empty_folder(venv, tmp_path):
     # loop and the kernels came from the wheel, compiled for a generic CPU, and give the bits of
     # a run compiled here
     assert not list((tmp_path / ".cache").rglob("*.nbi"))
+    # and it ran the wheel's run image (quadform.runimage): one refused would have had numba load
+    # the shipped cache files and write an image of its own into the cache
+    assert not list((tmp_path / ".cache").rglob("run_*.pkl"))
     here = tmp_path / "checkout.mcap"
     subprocess.run([sys.executable, "-m", "quadform.cli", "run", "paper_iv_a", "--quiet", "--out", str(here)],
                    cwd=ROOT, check=True, capture_output=True, text=True, timeout=900)
