@@ -102,7 +102,7 @@ from .diagram import BuiltDiagram
 from .errors import SimulationError, Terminated
 from .handover import Handover, deliver
 from .integrators import FixedStep, Integrator, Sink, System, Tableau, earliest, grid_index
-from .kernel import EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
+from .kernel import BEFORE_COMPILE, EVENT_REQUESTED, JITABLE, TERMINATE, Kernel, check_kernel
 from .kernelcache import cache_for, can_call_by_address, load_cached, type_tag, write_source
 from .result import SignalInfo
 from .sampled import SampledBlock
@@ -775,6 +775,8 @@ def _register_jitables() -> None:
         if id(fn) not in _registered:
             register_jitable(fn)
             _registered.add(id(fn))
+    for hook in BEFORE_COMPILE:  # e.g. quadform.fmu.kernel's helpers and layouts
+        hook()
 
 
 def _module_sources(plan: Plan) -> list[str]:

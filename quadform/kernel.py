@@ -57,6 +57,10 @@ from .errors import BuildError
 
 #: every function marked @jitable, in import order (registered with numba lazily)
 JITABLE: list[Callable] = []
+#: callables the compiled path runs before numba compiles anything (after registering JITABLE):
+#: a module that registers helpers of its own with numba does it there, so that a run which
+#: compiles nothing (a run image, ``quadform.runimage``) does not import numba
+BEFORE_COMPILE: list[Callable[[], None]] = []
 
 
 def jitable(fn: Callable) -> Callable:

@@ -59,7 +59,7 @@ from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
-from ..kernel import TERMINATE, port_arguments
+from ..kernel import BEFORE_COMPILE, TERMINATE, port_arguments
 
 # The block's state for the kernel lives in two arrays, which the kernel reaches by address
 # (quadform.ccall.load_* / store_*: numba counts the references of every array it passes,
@@ -477,21 +477,36 @@ _CORE = (geti, seti, getf, setf, _fail, _store_value, _load_value, _call_group, 
 _registered = False
 _lock = threading.Lock()
 _layouts: dict[tuple, tuple[Callable, Callable]] = {}
+_unregistered: list[Callable] = []  # layout functions made since the last _register
 
 
 def _register() -> None:
+    """The fixed functions above and every layout's wrappers registered with numba. The compiled
+    path calls it before numba compiles (``quadform.kernel.BEFORE_COMPILE``), not before: a warm
+    run from a run image (``quadform.runimage``) imports no numba."""
     global _registered
-    if not _registered:
-        from numba.extending import register_jitable
+    with _lock:
+        if not _registered:
+            from numba.extending import register_jitable
 
-        from .. import ccall as C
+            from .. import ccall as C
 
-        globals().update({n: getattr(C, n) for n in (
-            "ccall", "load_f64", "store_f64", "load_i64", "store_i64", "load_f32", "store_f32", "load_i8", "load_u8",
-            "load_i16", "load_u16", "load_i32", "load_u32", "load_u64", "store_i8", "store_i16", "store_i32")})
-        for fn in _CORE:
-            register_jitable(fn)
-        _registered = True
+            globals().update({n: getattr(C, n) for n in (
+                "ccall", "load_f64", "store_f64", "load_i64", "store_i64", "load_f32", "store_f32", "load_i8",
+                "load_u8", "load_i16", "load_u16", "load_i32", "load_u32", "load_u64", "store_i8", "store_i16",
+                "store_i32")})
+            for fn in _CORE:
+                register_jitable(fn)
+            _registered = True
+        if _unregistered:
+            from numba.extending import register_jitable
+
+            for fn in _unregistered:
+                register_jitable(fn)
+            _unregistered.clear()
+
+
+BEFORE_COMPILE.append(_register)
 
 
 def _fresh(name: str, taken: set[str]) -> str:
@@ -586,9 +601,6 @@ def layout_kernel(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequenc
         fns = _layouts.get(key)
         if fns is not None:
             return fns
-        _register()
-        from numba.extending import register_jitable
-
         src, name_out, name_der, helpers = _layout(ins, outs, in_names, out_names, cs)
         fns_by_name = {"fmu_me_output": fmu_me_output, "fmu_me_derivatives": fmu_me_derivatives,
                        "fmu_me_indicators": fmu_me_indicators, "fmu_me_step_completed": fmu_me_step_completed,
@@ -603,6 +615,6 @@ def layout_kernel(ins: tuple[int, ...], outs: tuple[int, ...], in_names: Sequenc
         for fn in fns:
             fn.__quadform_source__ = src  # part of the compiled path's cache key
             fn.__quadform_sources__ = (__file__,)
-            register_jitable(fn)
+        _unregistered.extend(fns)  # registered with numba by _register, before numba compiles
         _layouts[key] = fns
         return fns

@@ -170,3 +170,49 @@ def test_a_process_that_ran_an_image_still_compiles_another_diagram(warm):
     assert got["before"] is False and got["after"] is True
     assert got["engines"] == ["compiled", "compiled"] and got["image"] == 1 and got["same"]
     assert got["inline_same"]  # kernels compiled into the loop: the same bits (test_kernels_by_address)
+
+
+FMU_CHILD = """
+import json, sys
+from pathlib import Path
+from quadform import Diagram, Simulator, SolverOptions, kernelcache, runimage
+from quadform.fmu.block import FmuBlock
+from quadform.fmu.build import build_fmus
+from quadform.stdblocks import Constant
+before = "numba" in sys.modules
+fmu, = build_fmus(fmi="2", out=Path("fmus"), models=["pointmass"])  # built once, then found
+d = Diagram("pm_loop")
+d.add(Constant("thrust", value=20.0, unit="N"))
+d.add(FmuBlock("pm", path=str(fmu), kind="me", port_map={"inputs": {"thrust": "thrust_in"},
+               "outputs": {"r": ["body.r_0[1]", "body.r_0[2]", "body.r_0[3]"], "a": ["body.a_0[3]"]}}))
+d.connect("thrust.y", "pm.thrust")
+res = Simulator(d.build(), SolverOptions(t_stop=0.3, dt=1e-3, engine="compiled")).run()
+print(json.dumps({"engine": res.meta["engine"], "before": before, "numba": "numba" in sys.modules,
+                  "data": [res["pm.r"].tolist(), res["pm.a"].tolist()], "image": runimage.stats,
+                  "compiled": kernelcache.stats["compiled"]}))
+"""
+
+
+def test_a_warm_fmu_plant_runs_the_image_without_numba(tmp_path):
+    """A Model Exchange FMU's kernel (``quadform.fmu.kernel``) registers its helpers with numba only
+    before numba compiles: a warm run of a diagram with an FMU plant imports no numba either, and
+    calls the FMU's C functions from the image's loop with the bits of numba's own load."""
+    def fmu_child(**env: str) -> dict:
+        old = {k: os.environ.get(k) for k in env}
+        os.environ.update(env)
+        try:
+            return json.loads(run_fresh(FMU_CHILD, tmp_path).strip().splitlines()[-1])
+        finally:
+            for k, v in old.items():
+                os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+
+    cold = fmu_child()
+    assert cold["engine"] == "compiled" and cold["compiled"] > 0 and cold["image"]["saved"] == 1
+    again = fmu_child()
+    assert again["before"] is False and again["numba"] is False, "the warm FMU run imported numba"
+    assert again["image"] == {"loaded": 1, "saved": 0, "refused": []} and again["compiled"] == 0
+    by_numba = fmu_child(QUADFORM_RUN_IMAGE="0")
+    assert by_numba["numba"] is True and by_numba["image"]["loaded"] == 0
+    assert again["data"] == by_numba["data"] == cold["data"]
+    r = np.array(again["data"][0])
+    assert r.shape == (301, 3) and np.ptp(r) > 0  # the point mass moved: the FMU was called
