@@ -27,11 +27,12 @@ print(json.dumps({"engine": res.meta["engine"], "numba": "numba" in sys.modules,
 """
 
 
-def child(folder: Path, **env: str) -> dict:
+def child(folder: Path, code: str = CHILD, **env: str) -> dict:
+    """The JSON line ``code`` prints in a fresh process with ``env`` set."""
     old = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:
-        return json.loads(run_fresh(CHILD, folder).strip().splitlines()[-1])
+        return json.loads(run_fresh(code, folder).strip().splitlines()[-1])
     finally:
         for k, v in old.items():
             if v is None:
@@ -197,21 +198,12 @@ def test_a_warm_fmu_plant_runs_the_image_without_numba(tmp_path):
     """A Model Exchange FMU's kernel (``quadform.fmu.kernel``) registers its helpers with numba only
     before numba compiles: a warm run of a diagram with an FMU plant imports no numba either, and
     calls the FMU's C functions from the image's loop with the bits of numba's own load."""
-    def fmu_child(**env: str) -> dict:
-        old = {k: os.environ.get(k) for k in env}
-        os.environ.update(env)
-        try:
-            return json.loads(run_fresh(FMU_CHILD, tmp_path).strip().splitlines()[-1])
-        finally:
-            for k, v in old.items():
-                os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
-
-    cold = fmu_child()
+    cold = child(tmp_path, FMU_CHILD)
     assert cold["engine"] == "compiled" and cold["compiled"] > 0 and cold["image"]["saved"] == 1
-    again = fmu_child()
+    again = child(tmp_path, FMU_CHILD)
     assert again["before"] is False and again["numba"] is False, "the warm FMU run imported numba"
     assert again["image"] == {"loaded": 1, "saved": 0, "refused": []} and again["compiled"] == 0
-    by_numba = fmu_child(QUADFORM_RUN_IMAGE="0")
+    by_numba = child(tmp_path, FMU_CHILD, QUADFORM_RUN_IMAGE="0")
     assert by_numba["numba"] is True and by_numba["image"]["loaded"] == 0
     assert again["data"] == by_numba["data"] == cold["data"]
     r = np.array(again["data"][0])
