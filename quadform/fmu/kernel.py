@@ -482,13 +482,15 @@ _unregistered: list[Callable] = []  # layout functions made since the last _regi
 
 def _register() -> None:
     """The fixed functions above and every layout's wrappers registered with numba. The compiled
-    path calls it before numba compiles (``quadform.kernel.BEFORE_COMPILE``), not before: a warm
+    path calls it just before numba compiles (``quadform.kernel.BEFORE_COMPILE``), so that a warm
     run from a run image (``quadform.runimage``) imports no numba."""
     global _registered
     with _lock:
-        if not _registered:
-            from numba.extending import register_jitable
+        if _registered and not _unregistered:
+            return
+        from numba.extending import register_jitable
 
+        if not _registered:
             from .. import ccall as C
 
             globals().update({n: getattr(C, n) for n in (
@@ -498,12 +500,9 @@ def _register() -> None:
             for fn in _CORE:
                 register_jitable(fn)
             _registered = True
-        if _unregistered:
-            from numba.extending import register_jitable
-
-            for fn in _unregistered:
-                register_jitable(fn)
-            _unregistered.clear()
+        for fn in _unregistered:
+            register_jitable(fn)
+        _unregistered.clear()
 
 
 BEFORE_COMPILE.append(_register)
