@@ -690,13 +690,13 @@ class Plan:
         """``addr_calls`` with numba's types (what the trampolines are compiled and cached for)."""
         from numba import float64, types
 
+        named = {"float64": float64, "int64": types.int64}
         out = []
         for (fn, layout, tys, ptype), i in zip(self.addr_calls, self.addr_slots):
             ty = argtypes.typeof(_freeze(self.slots[i].kernel.params))
             if str(ty) != (ptype or tys[-1]).name:
                 raise AssertionError(f"block {self.slots[i].path!r}: its parameters are of type {ty}, "
                                      f"quadform.paramtypes said {(ptype or tys[-1]).name}")
-            named = {"float64": float64, "int64": types.int64}
             out.append((fn, layout, tuple(named[t] if isinstance(t, str) else ty for t in tys),
                         None if ptype is None else ty))
         return out

@@ -8,11 +8,11 @@ nothing with IV-B's parameters compiled in 2.5 s) and made the loop's type depen
 block's parameter types.
 
 Here the parameters of a block whose kernels are called by address are written once per run,
-from Python, in numba's own in-memory representation (its data model), into a buffer the run
-keeps: ``recipe`` gives, from numba's data model, the steps that write a value of the type,
-which ``quadform.paramtypes.pack`` follows (and keeps, so that a later process writes them
-without numba: ``quadform.runimage``); the loop passes the buffer's address, an ``int64``, and the trampoline reads the
-value back (``params_at``). The arrays in it are *borrowed* as in ``quadform.borrow``: their
+from Python, in numba's own in-memory representation, into a buffer the run keeps. ``recipe``
+derives from numba's data model the steps that write a value of the type;
+``quadform.paramtypes.pack`` follows them, and ``quadform.paramtypes`` keeps them so that a later
+process writes the parameters without numba (``quadform.runimage``). The loop passes the
+buffer's address, an ``int64``, and the trampoline reads the value back (``params_at``). The arrays in it are *borrowed* as in ``quadform.borrow``: their
 meminfo is null (nothing reference-counted), their data pointer that of the frozen parameter
 array the run holds for as long as the buffer.
 
