@@ -112,6 +112,12 @@ from .sampled import SampledBlock
 #: logged rows) leaves the delivery thread a chunk long enough to hide a chunk's rows behind,
 #: and 10 hand-overs a run instead of 40 (each costs the driver a GIL hand-back).
 CHUNK_SECONDS = 2.0
+#: with a delivery thread, the chunks taper towards the end of the run: a chunk is at most a
+#: third of what is left (never under CHUNK_SECONDS / TAPER_FLOOR). The last chunk's rows are
+#: delivered after the loop, on the run's critical path, so that last chunk is kept short;
+#: each chunk's rows still hide behind the next chunk, which is two thirds as long. Section
+#: IV-A: the wait after the loop went from ~12 ms to ~1 ms, for 8 more hand-overs.
+TAPER_FLOOR = 32
 #: hand a chunk's logged rows to the sinks in a thread while the next chunk runs (quadform.handover)
 OVERLAP_SINKS = True
 
@@ -1120,7 +1126,7 @@ class CompiledRun:
         events, ev = self.events, self.ev
         drain = hand.drain if hand is not None else _nothing
         while k <= n_end:
-            k1 = min(n_end + 1, k + self.steps)
+            k1 = min(n_end + 1, k + (self._tapered(n_end + 1 - k) if hand is not None else self.steps))
             info[:] = 0
             if events is not None:
                 ev[0] = _event_step(events.next_time(), opt.t_start, h)
@@ -1165,6 +1171,12 @@ class CompiledRun:
         sim.X_final = X
         if sim.terminating is not None:
             raise sim.terminating
+
+    def _tapered(self, left: int) -> int:
+        """Steps of the next chunk with ``left`` steps to go, when a thread delivers the rows
+        (``TAPER_FLOOR``): the full chunk while more than three are left, then a third of what
+        is left."""
+        return min(self.steps, max(self.steps // TAPER_FLOOR, 1, -(-left // 3)))
 
     def _terminated(self, k: int, index: int, n_end: int) -> tuple[int, int]:
         """Block ``index`` asked to end the run in step k (done): the next step and the last grid

@@ -67,7 +67,12 @@ def sanitize(obj: Any, keep_paths: bool = False) -> Any:
 
 def dumps(obj: Any) -> str:
     """Deterministic JSON (floats as repr, so they round-trip exactly)."""
-    return json.dumps(sanitize(obj, keep_paths=True), separators=(",", ":"), allow_nan=True)
+    return _dumps_clean(sanitize(obj, keep_paths=True))
+
+
+def _dumps_clean(obj: Any) -> str:
+    """``dumps`` of a ``sanitize``d object (sanitizing again would give the same object)."""
+    return json.dumps(obj, separators=(",", ":"), allow_nan=True)
 
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, str]:
@@ -96,35 +101,44 @@ def _media_type(name: str) -> str:
             ".toml": "application/toml"}.get(ext, "text/plain")
 
 
+def sanitized_meta(meta: dict[str, Any], keep_paths: bool) -> dict[str, Any]:
+    """``meta`` without what is attached instead (``_HIDDEN``), sanitized: one pass over it
+    serves the records and the attachments (its params and guards are ``meta``'s, sanitized)."""
+    return sanitize({k: v for k, v in meta.items() if k not in _HIDDEN}, keep_paths)
+
+
 def open_records(meta: dict[str, Any], signals: list[dict[str, Any]], name: str | None,
-                 keep_paths: bool = False) -> list[tuple[str, dict[str, str]]]:
-    """Metadata records written when the log is opened."""
-    stored = sanitize({k: v for k, v in meta.items() if k not in _HIDDEN}, keep_paths)
+                 keep_paths: bool = False, stored: dict[str, Any] | None = None) -> list[tuple[str, dict[str, str]]]:
+    """Metadata records written when the log is opened (``stored``: ``sanitized_meta(meta, keep_paths)``
+    if already made)."""
+    stored = dict(sanitized_meta(meta, keep_paths) if stored is None else stored)
     if name is not None and "scenario_file" in stored:
         stored["scenario_file"] = name
     recs = [
         (RUN, {"format": FORMAT, "scenario_file": name or "", "signals": dumps(signals),
                "log_time": "simulation time in ns", "topics": "see quadform.mcaplog.topics"}),
         (VERSIONS, versions()),
-        (META, {"json": dumps(stored)}),
+        (META, {"json": _dumps_clean(stored)}),
     ]
     if meta.get("params"):
-        recs.append((PARAMS, flatten(sanitize(meta["params"], keep_paths))))
+        recs.append((PARAMS, flatten(stored["params"])))
     if meta.get("guards"):
-        recs.append((GUARDS, flatten(sanitize(meta["guards"], keep_paths))))
+        recs.append((GUARDS, flatten(stored["guards"])))
     return recs
 
 
-def open_attachments(meta: dict[str, Any], name: str | None, keep_paths: bool = False) -> list[tuple[str, str, bytes]]:
-    """(name, media type, data) attached when the log is opened."""
+def open_attachments(meta: dict[str, Any], name: str | None, keep_paths: bool = False,
+                     stored: dict[str, Any] | None = None) -> list[tuple[str, str, bytes]]:
+    """(name, media type, data) attached when the log is opened (``stored`` as in ``open_records``)."""
     out = []
     text = meta.get("scenario_text")
     if text is not None and name is not None:
         out.append((name, _media_type(name), text.encode() if isinstance(text, str) else bytes(text)))
+    clean = (lambda k: stored[k]) if stored is not None else (lambda k: sanitize(meta[k], keep_paths))
     if meta.get("params") is not None:
-        out.append((PARAMS_JSON, "application/json", dumps(sanitize(meta["params"], keep_paths)).encode()))
+        out.append((PARAMS_JSON, "application/json", _dumps_clean(clean("params")).encode()))
     if meta.get("guards") is not None:
-        out.append((GUARDS_JSON, "application/json", dumps(sanitize(meta["guards"], keep_paths)).encode()))
+        out.append((GUARDS_JSON, "application/json", _dumps_clean(clean("guards")).encode()))
     return out
 
 

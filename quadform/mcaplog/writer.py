@@ -118,11 +118,12 @@ class McapSink:
             raise
         self._ctx, self._pub, self.closed, self.reported = ctx, pub, False, False
         name = md.scenario_name(meta, self._scenario_name)
+        stored = md.sanitized_meta(meta, self._keep_paths)
         recs = md.open_records(meta, [dict(signal_record(s), topic=topic_of(s.block)) for s in pub.selected], name,
-                               self._keep_paths)
+                               self._keep_paths, stored)
         for rec_name, rec in recs:
             self._writer.write_metadata(rec_name, rec)
-        for att_name, media, data in md.open_attachments(meta, name, self._keep_paths):
+        for att_name, media, data in md.open_attachments(meta, name, self._keep_paths, stored):
             self._writer.attach(log_time=0, create_time=0, name=att_name, media_type=media, data=data)
         self._next_flush: float | None = None
         if self._file.error is not None:

@@ -158,3 +158,27 @@ def test_the_bytes_do_not_depend_on_the_chunk_length_nor_on_the_encoding_batch(t
         files += [a.read_bytes(), b.read_bytes()]
     assert len(files[0]) > 100_000
     assert all(f == files[0] for f in files)
+
+
+def test_the_chunks_taper_towards_the_end_so_the_last_delivery_is_short(monkeypatch):
+    """With a delivery thread, the rows of the last chunk are delivered after the loop, on the
+    run's critical path (compiled.TAPER_FLOOR): the chunks shrink to a third of what is left,
+    down to CHUNK_SECONDS / TAPER_FLOOR, and still cover every step exactly once."""
+    sizes: list[int] = []
+    submit = compiled.Handover.submit
+
+    def noting(self, LOG, LOGT, nrow):
+        sizes.append(nrow)
+        return submit(self, LOG, LOGT, nrow)
+
+    monkeypatch.setattr(compiled.Handover, "submit", noting)
+    probe = Probe()
+    res = quadform.run("paper_iv_a", ["time.stop=12.0"], sinks=[probe])
+    full, floor = max(sizes), max(sizes) // compiled.TAPER_FLOOR
+    assert sum(sizes) == len(probe.t) == res.t.size  # every logged row once, in order
+    assert probe.t == sorted(probe.t) and sizes[0] == full
+    assert all(b <= a for a, b in zip(sizes, sizes[1:]))  # never longer towards the end
+    assert sizes[-1] <= floor + 1 < full // 4  # the last delivery: a short one
+    monkeypatch.setattr(compiled, "OVERLAP_SINKS", False)  # rows on the main thread, full chunks
+    ref = quadform.run("paper_iv_a", ["time.stop=12.0"])
+    assert res.t.tobytes() == ref.t.tobytes() and res.data.tobytes() == ref.data.tobytes()

@@ -265,3 +265,24 @@ def test_log_closed_before_any_row_reads_as_empty(tmp_path):
     assert log.result.t.size == 0 and log.result.data.shape == (0, sim.S.size)
     assert log.result.signals == sim.signals
     assert log.outcome["status"] == "error" and log.outcome["rows"] == "0"
+
+
+def test_the_records_sanitize_meta_once_with_the_same_result(tmp_path):
+    """open_records / open_attachments sanitize ``meta`` in one pass (issue 14: it was six, a
+    third of opening a log): the records are those of sanitizing each part on its own."""
+    from quadform.mcaplog import metadata as md
+
+    here = tmp_path / "gains.csv"
+    here.write_text("1\n")
+    params = {"ctrl": {"K": np.array([1.5, -2.0]), "file": str(here), "tags": {"b", "a"}}, 2: np.float32(0.25)}
+    meta = {"params": params, "guards": {"r_a": np.float64(0.5)}, "scenario_text": "a: 1\n", "note": str(here)}
+    recs = dict(md.open_records(meta, [{"path": "a.b", "shape": [3]}], "s.yaml"))
+    atts = {name: data for name, _, data in md.open_attachments(meta, "s.yaml", stored=md.sanitized_meta(meta, False))}
+    clean = md.sanitize(params)
+    assert recs[md.PARAMS] == md.flatten(clean) and recs[md.PARAMS]["ctrl.file"] == "gains.csv"
+    assert recs[md.PARAMS]["ctrl.K"] == "[1.5,-2.0]" and recs[md.PARAMS]["ctrl.tags"] == '["a","b"]'
+    assert recs[md.GUARDS] == {"r_a": "0.5"}
+    assert json.loads(recs[md.META]["json"]) == {"params": json.loads(md.dumps(clean)), "guards": {"r_a": 0.5},
+                                                  "note": "gains.csv"}
+    assert atts["params.json"] == md.dumps(clean).encode() == md.dumps(md.sanitize(params)).encode()
+    assert atts == {name: data for name, _, data in md.open_attachments(meta, "s.yaml")}
