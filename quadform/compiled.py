@@ -112,11 +112,13 @@ from .sampled import SampledBlock
 #: logged rows) leaves the delivery thread a chunk long enough to hide a chunk's rows behind,
 #: and 10 hand-overs a run instead of 40 (each costs the driver a GIL hand-back).
 CHUNK_SECONDS = 2.0
-#: with a delivery thread, the chunks taper towards the end of the run: a chunk is at most a
-#: third of what is left (never under CHUNK_SECONDS / TAPER_FLOOR). The last chunk's rows are
-#: delivered after the loop, on the run's critical path, so that last chunk is kept short;
-#: each chunk's rows still hide behind the next chunk, which is two thirds as long. Section
-#: IV-A: the wait after the loop went from ~12 ms to ~1 ms, for 8 more hand-overs.
+#: with a delivery thread and a sink whose rows cost (``Sink.taper``: the MCAP log), the chunks
+#: taper towards the end of the run: a chunk is at most a third of what is left (never under
+#: CHUNK_SECONDS / TAPER_FLOOR). The last chunk's rows are delivered after the loop, on the
+#: run's critical path, so that last chunk is kept short; each chunk's rows still hide behind
+#: the next chunk, two thirds as long. Section IV-A logged: the waits for the delivery thread
+#: went from ~12 ms to ~4 ms a run, for 8 more hand-overs (~0.5 ms: not worth it for the
+#: in-memory recorder alone).
 TAPER_FLOOR = 32
 #: hand a chunk's logged rows to the sinks in a thread while the next chunk runs (quadform.handover)
 OVERLAP_SINKS = True
@@ -1125,8 +1127,9 @@ class CompiledRun:
         k, n_end = 0, n  # n_end: the last grid point (lowered by a termination request)
         events, ev = self.events, self.ev
         drain = hand.drain if hand is not None else _nothing
+        taper = hand is not None and any(getattr(s, "taper", False) for s in sinks)
         while k <= n_end:
-            k1 = min(n_end + 1, k + (self._tapered(n_end + 1 - k) if hand is not None else self.steps))
+            k1 = min(n_end + 1, k + (self._tapered(n_end + 1 - k) if taper else self.steps))
             info[:] = 0
             if events is not None:
                 ev[0] = _event_step(events.next_time(), opt.t_start, h)

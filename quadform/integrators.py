@@ -327,7 +327,9 @@ class Sink(Protocol):
     the compiled loop runs on (``quadform.handover``: one row at a time, in order, never two
     threads at once); a run overlaps only when every one of its sinks allows it. A sink that
     blocks (paces to the wall clock, waits for a peer) leaves it unset: a SIGINT then
-    interrupts it on the main thread.
+    interrupts it on the main thread. A background sink whose rows cost enough to matter (the
+    MCAP log) also sets ``taper = True``: the compiled loop's last chunks then shrink, so that
+    few rows are left to deliver after the loop (``quadform.compiled.TAPER_FLOOR``).
     """
 
     def open(self, signals: Sequence[Any], meta: dict[str, Any]) -> None: ...

@@ -217,7 +217,11 @@ def bench_log_share(sc: Any, repeats: int) -> None:
     thread that overlaps the next chunk (the default, ``quadform.handover``) and on the main
     thread, and the CPU time of both threads (what a machine with no free core pays). The three
     runs (no log, log in the thread, log on the main thread) are interleaved, repeat by repeat,
-    so that a machine whose speed drifts biases none of them; medians and minima."""
+    so that a machine whose speed drifts biases none of them; medians and minima. The share is
+    also given paired: the median over the repeats of each repeat's own share (its logged run
+    against the unlogged run just before it). This guest's speed flips between two levels
+    (~1.4x apart) for seconds at a time; a flip between the groups' medians moves the unpaired
+    share by several points, while a pair, 0.4 s apart, mostly sits in one level."""
     from quadform import compiled
 
     n = max(repeats, 15)
@@ -243,12 +247,16 @@ def bench_log_share(sc: Any, repeats: int) -> None:
     def share(k: str, of: dict[str, float]) -> float:
         return 100 * (of[k] - of["none"]) / of[k]
 
+    def paired(k: str) -> float:
+        return statistics.median(100 * (a - b) / a for a, b in zip(wall[k], wall["none"]))
+
     row("compiled, warm, with the MCAP log", f"{med['thread'] * 1e3:.0f} ms",
-        f"all ports, 3D scene; the log's share of the wall time {share('thread', med):.0f} % (minima: "
-        f"{low['thread'] * 1e3:.0f} vs {low['none'] * 1e3:.0f} ms, {share('thread', low):.0f} %; target <= 15 %); "
-        f"{n} interleaved repeats")
+        f"all ports, 3D scene; the log's share of the wall time: paired {paired('thread'):.0f} %, medians "
+        f"{share('thread', med):.0f} % (minima: {low['thread'] * 1e3:.0f} vs {low['none'] * 1e3:.0f} ms, "
+        f"{share('thread', low):.0f} %; target <= 15 %); {n} interleaved repeats")
     row("  the same, rows to the log on the main thread", f"{med['main'] * 1e3:.0f} ms",
-        f"share {share('main', med):.0f} % (minima {share('main', low):.0f} %; no overlap with the next chunk)")
+        f"share: paired {paired('main'):.0f} %, medians {share('main', med):.0f} % (minima {share('main', low):.0f} %; "
+        "no overlap with the next chunk)")
     cp, cl = statistics.median(cpu["none"]), statistics.median(cpu["thread"])
     row("  CPU time (both threads) without / with the log", f"{cp * 1e3:.0f} / {cl * 1e3:.0f} ms",
         f"the log's CPU share {100 * (cl - cp) / cl:.0f} % (what a machine with no free core pays)")

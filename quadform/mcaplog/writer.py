@@ -58,6 +58,7 @@ class McapSink:
     """
 
     background = True
+    taper = True  # its rows cost: the run's last chunks are kept short (quadform.compiled.TAPER_FLOOR)
 
     def __init__(
         self,

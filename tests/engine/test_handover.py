@@ -19,6 +19,7 @@ class Probe:
     """A sink noting each row's time and the thread that delivered it; raises at ``fail_at``."""
 
     background = True
+    taper = True
 
     def __init__(self, fail_at: float | None = None) -> None:
         self.t: list[float] = []
@@ -173,12 +174,16 @@ def test_the_chunks_taper_towards_the_end_so_the_last_delivery_is_short(monkeypa
 
     monkeypatch.setattr(compiled.Handover, "submit", noting)
     probe = Probe()
-    res = quadform.run("paper_iv_a", ["time.stop=12.0"], sinks=[probe])
+    res = quadform.run("paper_iv_a", ["time.stop=11.0"], sinks=[probe])
     full, floor = max(sizes), max(sizes) // compiled.TAPER_FLOOR
     assert sum(sizes) == len(probe.t) == res.t.size  # every logged row once, in order
     assert probe.t == sorted(probe.t) and sizes[0] == full
     assert all(b <= a for a, b in zip(sizes, sizes[1:]))  # never longer towards the end
     assert sizes[-1] <= floor + 1 < full // 4  # the last delivery: a short one
+    untapered = len(sizes)
+    sizes.clear()
+    quadform.run("paper_iv_a", ["time.stop=11.0"])  # the in-memory recorder alone: full chunks
+    assert len(sizes) < untapered and sizes[0] == full and sizes[-1] > floor + 1
     monkeypatch.setattr(compiled, "OVERLAP_SINKS", False)  # rows on the main thread, full chunks
-    ref = quadform.run("paper_iv_a", ["time.stop=12.0"])
+    ref = quadform.run("paper_iv_a", ["time.stop=11.0"])
     assert res.t.tobytes() == ref.t.tobytes() and res.data.tobytes() == ref.data.tobytes()
