@@ -1177,7 +1177,7 @@ class CompiledRun:
 
     def _tapered(self, left: int) -> int:
         """Steps of the next chunk with ``left`` steps to go, when a thread delivers the rows
-        (``TAPER_FLOOR``): the full chunk while more than three are left, then a third of what
+        (``TAPER_FLOOR``): the full chunk while more than three chunks are left, then a third of what
         is left."""
         return min(self.steps, max(self.steps // TAPER_FLOOR, 1, -(-left // 3)))
 
