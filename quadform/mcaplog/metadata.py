@@ -134,11 +134,11 @@ def open_attachments(meta: dict[str, Any], name: str | None, keep_paths: bool = 
     text = meta.get("scenario_text")
     if text is not None and name is not None:
         out.append((name, _media_type(name), text.encode() if isinstance(text, str) else bytes(text)))
-    clean = (lambda k: stored[k]) if stored is not None else (lambda k: sanitize(meta[k], keep_paths))
+    stored = sanitized_meta(meta, keep_paths) if stored is None else stored
     if meta.get("params") is not None:
-        out.append((PARAMS_JSON, "application/json", _dumps_clean(clean("params")).encode()))
+        out.append((PARAMS_JSON, "application/json", _dumps_clean(stored["params"]).encode()))
     if meta.get("guards") is not None:
-        out.append((GUARDS_JSON, "application/json", _dumps_clean(clean("guards")).encode()))
+        out.append((GUARDS_JSON, "application/json", _dumps_clean(stored["guards"]).encode()))
     return out
 
 

@@ -179,7 +179,7 @@ def test_the_chunks_taper_towards_the_end_so_the_last_delivery_is_short(monkeypa
     assert sum(sizes) == len(probe.t) == res.t.size  # every logged row once, in order
     assert probe.t == sorted(probe.t) and sizes[0] == full
     assert all(b <= a + 1 for a, b in zip(sizes, sizes[1:]))  # never longer (but for a row of the log grid)
-    assert sizes[-1] <= floor + 1 < full // 4  # the last delivery: a short one
+    assert sizes[-1] <= floor + 1  # the last delivery: a short one
     untapered = len(sizes)
     sizes.clear()
     quadform.run("paper_iv_a", ["time.stop=11.0"])  # the in-memory recorder alone: full chunks

@@ -284,5 +284,5 @@ def test_the_records_sanitize_meta_once_with_the_same_result(tmp_path):
     assert recs[md.GUARDS] == {"r_a": "0.5"}
     assert json.loads(recs[md.META]["json"]) == {"params": json.loads(md.dumps(clean)), "guards": {"r_a": 0.5},
                                                   "note": "gains.csv"}
-    assert atts["params.json"] == md.dumps(clean).encode() == md.dumps(md.sanitize(params)).encode()
+    assert atts["params.json"] == md.dumps(clean).encode() and atts["guards.json"] == b'{"r_a":0.5}'
     assert atts == {name: data for name, _, data in md.open_attachments(meta, "s.yaml")}
