@@ -106,6 +106,7 @@ from .kernel import BEFORE_COMPILE, EVENT_REQUESTED, JITABLE, TERMINATE, Kernel,
 from .kernelcache import cache_for, can_call_by_address, load_cached, type_tag, write_source
 from .result import SignalInfo
 from .sampled import SampledBlock
+from .schedule import Call, Schedule, float_indices
 
 #: simulation time run per call of the compiled function (sinks get rows between calls). The
 #: results and the log's bytes do not depend on it; 2 s (Section IV-A: ~16 ms of computing, 200
@@ -357,12 +358,10 @@ class Plan:
         P = lambda s: f"P{s.index}"  # noqa: E731
         ptypes: dict[int, Any] = {}
 
-        def invoke(s: _Slot, what: str, args: Sequence[str], kinds: str) -> str:
-            """The call of kernel ``what`` of ``s``; ``kinds``: per argument, f (a float), a (an array), P."""
+        def resolve(s: _Slot, what: str, args: Sequence[str], kinds: str) -> tuple:
+            """Kernel ``what`` of ``s`` called by address: its trampoline registered, its views put
+            in the table; (index in A, type tag, floats, first table entry, last argument, code)."""
             fn = getattr(s.kernel, what)
-            if not by_address(fn):
-                self.by_value.add(s.index)
-                return f"{kern_names[(s.index, what)]}({', '.join(args)})"
             if s.index not in ptypes:  # numba's type of them, from quadform.paramtypes' memo if it has it
                 ptypes[s.index] = paramtypes.of(_freeze(s.kernel.params))
             ptype = ptypes[s.index] if ptypes[s.index].packable else None
@@ -394,8 +393,19 @@ class Plan:
                 addr_index[key] = len(self.addr_calls)
                 self.addr_calls.append(key)
                 self.addr_slots.append(s.index)
-            return (f"kcall(A[{addr_index[key]}], {type_tag(tys)!r}, {'f' * len(floats) + code!r}, P, "
+            return addr_index[key], type_tag(tys), floats, first, last, code
+
+        def kcall_source(r: tuple) -> str:
+            ai, tag, floats, first, last, code = r
+            return (f"kcall(A[{ai}], {tag!r}, {'f' * len(floats) + code!r}, P, "
                     f"{''.join(f + ', ' for f in floats)}Ta + {16 * first}, {last})")
+
+        def invoke(s: _Slot, what: str, args: Sequence[str], kinds: str) -> str:
+            """The call of kernel ``what`` of ``s``; ``kinds``: per argument, f (a float), a (an array), P."""
+            if not by_address(getattr(s.kernel, what)):
+                self.by_value.add(s.index)
+                return f"{kern_names[(s.index, what)]}({', '.join(args)})"
+            return kcall_source(resolve(s, what, args, kinds))
 
         def call(s: _Slot, what: str, x: str, outs: Sequence[str], tvar: str = "ts") -> str:
             if s.py:  # the block's Python method, called back (PyCalls)
@@ -409,7 +419,45 @@ class Plan:
                     f"{ind}    fidx_ = {s.index}; fwhat_ = {what}  # info written at the end (_single_exit)",
                     f"{ind}    return"]
 
-        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P, A, PA, W"
+        #: the calls by address of runs of consecutive blocks, as rows of SC (quadform.schedule)
+        schedule = self.schedule = Schedule()
+        repeat = [st for st in range(1, self.tableau.stages) if self.tableau.c[st] == self.tableau.c[st - 1]]
+
+        def phase(items: Sequence[tuple], ind: str, fwhat: int) -> list[str]:
+            """The calls ``items`` -- (slot, kernel name, state view, output views, condition,
+            note, skip) -- in order: each run of calls by address of the same form (pinned
+            parameters, float inputs of S) one loop over a run of the schedule, the others a line
+            each (under ``condition``; ``skip``: the schedule's form of it, a source's)."""
+            out: list[str] = []
+            run: list[Call] = []
+
+            def flush() -> None:
+                if run:
+                    out.extend(schedule.source(run, ind, fwhat, repeat))
+                    run.clear()
+
+            for s, what, x, outs, cond, note, skip in items:
+                if not s.py and by_address(getattr(s.kernel, what)) and (not cond or skip):
+                    r = resolve(s, what, ["ts", x, *s.ins, P(s), *outs], "fa" + s.in_kinds + "P" + "a" * len(outs))
+                    ai, tag, floats, first, _, code = r
+                    fl = float_indices(floats, "ts")
+                    if code == "ii" and fl is not None:
+                        run.append(Call(addr=ai, tag=tag, layout="f" * len(floats) + code, floats=fl, table=16 * first,
+                                    params=s.index, slot=s.index, path=s.path, skip=skip))
+                        continue
+                    text = kcall_source(r)
+                else:
+                    text = call(s, what, x, outs)
+                flush()
+                tail = f"  # {note}" if note else ""
+                if cond:
+                    out += [f"{ind}{cond}{tail}", f"{ind}    st_ = {text}"] + fail(ind + "    ", s, fwhat)
+                else:
+                    out += [f"{ind}st_ = {text}{tail}"] + fail(ind, s, fwhat)
+            flush()
+            return out
+
+        bufs = "X, Xe, XD, S, K, D, Xb, XDb, Sb, LOG, LOGT, info, Z, Zp, ev, P, A, PA, W, SC, SR"
         # P is borrowed where the loop takes its parameters out (inlined kernels); the trampolines
         # get P itself (quadform.kcall: a plain argument, nothing counted) or, where the block's
         # parameters are pinned, their address PA[index] (quadform.pinned; P holds () for them)
@@ -420,7 +468,8 @@ class Plan:
                 f"def chunk(k0, k1, n, t0, h, log_every, check, {bufs}, pycb, Ta):",
                 "    # pycb: the address of the Python calls of the blocks without kernels (quadform.compiled.PyCalls)",
                 "    # A: the addresses of the kernels called by address (quadform.kernelcache), Ta: the address of",
-                "    # the table of their array arguments, W: scratch arrays they write",
+                "    # the table of their array arguments, W: scratch arrays they write, SC / SR: the rows and runs of",
+                "    # the schedule of those calls (quadform.schedule)",
                 f"    # generated by quadform.compiled: one {self.tableau.name} run of a fixed diagram (do not edit)",
                 f"    {bufs_b} = borrowed(({bufs_b}))  # no reference counting (quadform.borrow)"]
         L += head
@@ -456,7 +505,7 @@ class Plan:
                 scratch.append(array(f"xt{s.index}", s.n_states))
         L += scratch
         tab = self.tableau
-        L += ["    nx = X.shape[0]", "    nxd = XD.shape[0]", "    ns = S.shape[0]"]
+        L += ["    nx = X.shape[0]", "    nxd = XD.shape[0]", "    ns = S.shape[0]", "    nz = Z.shape[0]"]
         L += [f"    {name} = {a!r} * h" for name, a in self._coefficients()]
         L += [f"    hw = h / {float(tab.denominator)!r}",
               "    nrow = 0",
@@ -472,29 +521,23 @@ class Plan:
         L += [
               "            # -- outputs, in evaluation order (held blocks at their hits only)"]
         I = " " * 12
+        items = []
         for s in self.slots:
-            L.append(f"{I}# {s.path}")
             if s.kind == "continuous":
                 outs = list(s.outs)
                 if s.kernel.fused:
                     outs.append(s.d if (s.n_states and s.fused_in_eval) else f"dxs{s.index}")
-                repeat = [st for st in range(1, tab.stages) if tab.c[st] == tab.c[st - 1]]
-                if not s.block.inputs and not s.n_states and not s.kernel.fused and repeat and not s.py:
-                    # a pure function of t (a source): a stage at the time of the stage before it
-                    # (RK4's third) finds its values already there (nothing else writes them)
-                    L.append(f"{I}if {' and '.join(f'st != {st}' for st in repeat)}:")
-                    L.append(f"{I}    st_ = {call(s, 'output', s.x, outs)}")
-                    L += fail(I + "    ", s, 0)
-                else:
-                    L.append(f"{I}st_ = {call(s, 'output', s.x, outs)}")
-                    L += fail(I, s, 0)
+                source = not s.block.inputs and not s.n_states and not s.kernel.fused and repeat and not s.py
+                # a pure function of t (a source): a stage at the time of the stage before it
+                # (RK4's third) finds its values already there (nothing else writes them)
+                cond = f"if {' and '.join(f'st != {st}' for st in repeat)}:" if source else ""
+                items.append((s, "output", s.x, outs, cond, s.path, bool(source)))
             else:
                 outs = list(s.outs)
                 if s.kernel.fused:
                     outs.append(f"dxs{s.index}")
-                L.append(f"{I}if st == 0 and k % {s.period} == 0:")
-                L.append(f"{I}    st_ = {call(s, 'output', s.x, outs)}")
-                L += fail(I + "    ", s, 0)
+                items.append((s, "output", s.x, outs, f"if st == 0 and k % {s.period} == 0:", s.path, False))
+        L += phase(items, I, 0)
         held_out = [sl for s in self.slots if s.kind != "continuous" for sl in self.sim.slots[s.index].out]
         L += [f"{I}if st == 0:",
               f"{I}    if check:  # 0 * x is NaN exactly when x is inf or NaN",
@@ -508,7 +551,7 @@ class Plan:
               f"{I}        if acc != acc:",
               f"{I}            info[0] = -1; info[1] = k; info[2] = 0; info[3] = -1; info[4] = nrow; info[5] = 3",
               f"{I}            return",
-              *self._event_lines(I + "    ", call, fail),
+              *self._event_lines(I + "    ", call, fail, phase),
               f"{I}    for i in range(nx):  # backup of the step's start, for the replay of a failure",
               f"{I}        Xb[i] = X[i]",
               f"{I}    for i in range(nxd):",
@@ -525,6 +568,7 @@ class Plan:
               f"{I}        info[0] = 0; info[1] = k + 1; info[4] = nrow",
               f"{I}        return",
               f"{I}# -- derivatives"]
+        items = []
         for s in self.slots:
             if s.kind != "continuous" or not s.n_states:
                 continue
@@ -532,11 +576,10 @@ class Plan:
                 if s.fused_in_eval:
                     continue
                 outs = [f"ys{s.index}_{j}" for j in range(len(s.outs))] + [s.d]
-                L.append(f"{I}st_ = {call(s, 'output', s.x, outs)}  # {s.path} (fused, inputs change after its output)")
-                L += fail(I, s, 1)
+                items.append((s, "output", s.x, outs, "", f"{s.path} (fused, inputs change after its output)", False))
             else:
-                L.append(f"{I}st_ = {call(s, 'derivatives', s.x, [s.d])}  # {s.path}")
-                L += fail(I, s, 1)
+                items.append((s, "derivatives", s.x, [s.d], "", s.path, False))
+        L += phase(items, I, 1)
         L += [f"{I}for i in range(nx):", f"{I}    K[st, i] = D[i]"]
         held = [s for s in self.slots if (s.kind in ("discrete", "sampled") and s.n_states) or s.kind == "cosim"
                 or (s.py and s.kind != "continuous")]  # a Python block's update is called as in Python
@@ -590,7 +633,7 @@ class Plan:
               ""]
         return "\n".join(_single_exit(_unused_removed(L, {*self.view_of, *(f"P{s.index}" for s in self.slots)}))) + "\n"
 
-    def _event_lines(self, I: str, call: Callable, fail: Callable) -> list[str]:
+    def _event_lines(self, I: str, call: Callable, fail: Callable, phase: Callable) -> list[str]:
         """Grid point k (stage 0, after the non-finite check): the event checks of quadform.events.
 
         Indicators into Z; a domain change against Zp (grid point k-1) or the grid point of the
@@ -606,20 +649,21 @@ class Plan:
         assert events is not None
         L = [f"{I}if not (k == k0 and ev[1] != 0):  # -- events (quadform.events)"]
         J = I + "    "
+        items = []
         for s in ind:
             sl = events.z_slices[s.index]
             z = f"z_{sl.start}_{sl.stop}"
             self.view_of[z] = ("Z", sl.start, sl.stop)
-            L.append(f"{J}{z} = Z[{sl.start}:{sl.stop}]")
-            L.append(f"{J}st_ = {call(s, 'indicators', s.x, [z])}  # {s.path}")
-            L += fail(J, s, 4)
+            L.append(f"{J}{z} = Z[{sl.start}:{sl.stop}]")  # (removed where only the table has it)
+            items.append((s, "indicators", s.x, [z], "", s.path, False))
+        L += phase(items, J, 4)
         if events.start_slots:  # indicators already <= 0 at t_start are events (Block.events_at_start)
             L += [f"{J}if k == 0:",
                   f"{J}    info[0] = {EVENT}; info[1] = k; info[4] = nrow; info[6] = 1",
                   f"{J}    return"]
         L += [f"{J}if k > 0:",
               f"{J}    cross = k == ev[0]",
-              f"{J}    for i in range({events.nz}):",
+              f"{J}    for i in range(nz):",
               f"{J}        if (Z[i] > 0.0) != (Zp[i] > 0.0):",
               f"{J}            cross = True",
               f"{J}    if cross:",
@@ -631,7 +675,7 @@ class Plan:
                   f"{J}    info[0] = {EVENT}; info[1] = k; info[4] = nrow; info[6] = 2; info[7] = {events.step_slots.index(events.sim.slots[s.index])}",
                   f"{J}    return"]
             L += fail(J, s, 5)
-        L += [f"{J}for i in range({events.nz}):", f"{J}    Zp[i] = Z[i]"]
+        L += [f"{J}for i in range(nz):", f"{J}    Zp[i] = Z[i]"]
         return L
 
     def _coefficients(self) -> list[tuple[str, float]]:
@@ -686,7 +730,9 @@ class Plan:
         each block's pinned parameters, 0 where not pinned) and the pinned buffers
         (``quadform.pinned.Pinned``), which the run keeps while it calls the loop."""
         frozen = [_freeze(s.kernel.params) for s in self.slots]
-        P = tuple(frozen[s.index] if s.index in self.by_value else () for s in self.slots)
+        # () when no block's are passed by value: the loop's argument types then do not depend on
+        # the number of blocks (quadform.schedule: one compiled loop for diagrams of any size)
+        P = tuple(frozen[s.index] if s.index in self.by_value else () for s in self.slots) if self.by_value else ()
         PA = np.zeros(max(1, len(self.slots)), dtype=np.int64)
         held = []
         for i, ty in sorted(self.pinned.items()):
@@ -1024,6 +1070,7 @@ class CompiledRun:
         calls = self.plan.addr_calls
         self.A = np.zeros(len(calls) or 1, dtype=np.int64)  # the trampolines' addresses, below
         self.W = np.zeros(self.plan.scratch_size)
+        self.SC, self.SR = self.plan.schedule.arrays()  # the calls of the loop's runs (quadform.schedule)
         self.T = np.zeros(2 * len(self.plan.table) or 1, dtype=np.int64)
         self._fill_table()
         self.py = PyCalls(self)
@@ -1086,7 +1133,8 @@ class CompiledRun:
         sim, opt = self.sim, self.sim.opt
         return (k0, k1, opt.n_steps if n is None else n, opt.t_start, opt.dt, opt.log_every, opt.check_finite, self.X,
                 sim.Xe, sim.XD, sim.S, self.K, self.D, self.Xb, self.XDb, self.Sb, self.LOG, self.LOGT, self.info,
-                self.Z, self.Zp, self.ev, self.P, self.A, self.PA, self.W, self.py.address, self.T.ctypes.data)
+                self.Z, self.Zp, self.ev, self.P, self.A, self.PA, self.W, self.SC, self.SR, self.py.address,
+                self.T.ctypes.data)
 
     def _fill_table(self) -> None:
         """The trampolines' table: the address and length of each view they read (Plan.table)."""

@@ -18,7 +18,7 @@ import pytest
 
 import quadform
 from quadform import Block, Diagram, Param, ParamError, ScenarioError, SimulationError, Simulator, SolverOptions
-from quadform.compiled import cache_dir, generated_source, why_not
+from quadform.compiled import Plan, cache_dir, generated_source, why_not
 from tests.support.paths import ROOT
 
 IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
@@ -236,7 +236,9 @@ def test_generated_code_lives_in_the_cache_dir():
     assert path.parent == cache_dir() and path.name.startswith("qf_") and path.suffix == ".py"
     src = path.read_text()
     assert src == generated_source(sc.simulator()) and "def chunk(" in src
-    assert "plant" in src and "ctrl" in src  # block paths in comments
+    # the blocks' calls are rows of the schedule, not lines: the source names no block (quadform.schedule)
+    assert "plant" not in src and "ctrl" not in src
+    assert {"plant", "ctrl"} <= set(Plan(sc.simulator()).schedule.paths)
     # numba's machine code beside it, its index named by the content-based key (kernelcache.cache_for)
     assert list((path.parent / "__pycache__").glob(f"{path.stem}.chunk-*.nbi"))
 

@@ -1,0 +1,83 @@
+"""The schedule of the generated loop's calls (quadform/schedule.py): a new number of blocks of
+known types is a new schedule, not a new loop to compile, and the bits do not change."""
+from __future__ import annotations
+
+import numpy as np
+
+import quadform
+from quadform.compiled import Plan, generated_source
+from quadform.schedule import COLUMNS, Call, Schedule
+from tests.support.paths import ROOT
+
+F3 = """
+  f3:
+    type: follower
+    params: {plant.p0: [15, -5, 0], l_d: 6, alpha_d: pi/6, beta_d: 0, r_a: 2, r_c: 15, ctrl.psi_d: 0}
+"""
+
+
+def three_followers(tmp_path):
+    """Section IV-A with a third follower (its own place in the formation)."""
+    text = (ROOT / "scenarios" / "paper_iv_a.yaml").read_text()
+    text = text.replace("name: paper_iv_a", "name: three_followers")
+    text = text.replace("use: followers.yaml", f"use: {ROOT / 'scenarios' / 'followers.yaml'}")
+    text = text.replace("\nconnections:", F3 + "\nconnections:")
+    for port in ("p", "v", "a", "psi", "dpsi", "ddpsi"):
+        text = text.replace(f"f2.{port}_leader\n", f"f2.{port}_leader, f3.{port}_leader\n")
+    path = tmp_path / "three_followers.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_a_third_follower_is_rows_of_the_schedule_not_source(tmp_path):
+    two = quadform.load_scenario("paper_iv_a").simulator([])
+    three = quadform.load_scenario(three_followers(tmp_path)).simulator([])
+    assert generated_source(two) == generated_source(three)
+    p2, p3 = Plan(two), Plan(three)
+    # outputs: the leader, then six blocks per follower; the events: sensor and controller of
+    # each; the derivatives: each plant (the controller's dx comes with its outputs)
+    assert [b - a for a, b in p2.schedule.runs] == [13, 4, 2]
+    assert [b - a for a, b in p3.schedule.runs] == [19, 6, 3]
+    assert p3.schedule.paths[:7] == ["leader", "f1.plant", "f1.sensor", "f1.ctrl", "f1.sat", "f1.d", "f1.tau_d"]
+    assert p3.schedule.paths[-3:] == ["f1.plant", "f2.plant", "f3.plant"]
+    SC, SR = p3.schedule.arrays()
+    assert SR.tolist() == [[0, 19], [19, 25], [25, 28]]
+    # the sources (no inputs, no state: the leader, the disturbances) are skipped in RK4's third
+    # stage, as in the Python integrator; each row's slot is its block's
+    slots = {s.path: s.index for s in p3.slots}
+    sources = [p == "leader" or p.endswith((".d", ".tau_d")) for p in p3.schedule.paths[:19]]
+    assert SC[:19, COLUMNS.index("skip")].tolist() == [int(b) for b in sources] and sum(sources) == 7
+    assert [SC[j, COLUMNS.index("slot")] for j in range(28)] == [slots[p] for p in p3.schedule.paths]
+
+
+def test_a_third_follower_runs_the_loop_compiled_for_two_with_the_others_bits(tmp_path):
+    """One compiled loop for both (the same cache entry), the Python path's bits, and the first two
+    followers' signals exactly as without the third (the followers do not interact)."""
+    path = three_followers(tmp_path)
+    two = quadform.run("paper_iv_a", ["time.stop=0.3"])
+    three = quadform.run(path, ["time.stop=0.3"])
+    python = quadform.run(path, ["time.stop=0.3", "solver.engine=python"])
+    assert two.meta["engine"] == three.meta["engine"] == "compiled"
+    assert two.meta["engine_cache"] == three.meta["engine_cache"]
+    assert np.array_equal(three.data, python.data) and np.array_equal(three.t, python.t)
+    names = [sig.path for sig in two.signals]
+    assert len(names) > 30
+    for name in names:
+        assert np.array_equal(two[name], three[name]), name
+    assert any(sig.path.startswith("f3.") for sig in three.signals)
+
+
+def test_the_arrays_pad_each_row_and_name_each_run():
+    s = Schedule()
+    lines = s.source([Call(addr=0, tag="t0", layout="fii", floats=(), table=0, params=0, slot=0, path="a", skip=True),
+                      Call(addr=1, tag="t1", layout="fffii", floats=(7, 9), table=16, params=1, slot=1, path="b")],
+                     " " * 12, 0, [2])
+    SC, SR = s.arrays()
+    assert SC.tolist() == [[0, 0, 0, 0, 0, 1, 0, 0], [1, 1, 16, 1, 1, 0, 7, 9]]
+    assert SR.tolist() == [[0, 2]] and s.paths == ["a", "b"]
+    text = "\n".join(lines)
+    # one kcall per group (layout, tag), the floats read through the row, the skip for stage 2
+    assert text.count("kcall(") == 2 and "S[SC[j_, 6]], S[SC[j_, 7]]" in text
+    assert "if SC[j_, 5] != 0 and (st == 2):" in text and "fwhat_ = 0" in text
+    # an empty schedule still gives arrays the loop can take
+    assert [a.shape for a in Schedule().arrays()] == [(1, len(COLUMNS)), (1, 2)]
