@@ -29,9 +29,12 @@ methods, on the same buffers, as the Python path calls them), the rest runs comp
    at an address the loop receives with a table of its array arguments (``quadform.kcall``); the
    loop's own compile then includes no kernel. ``inline``: the kernels compiled into the loop.
    Either way the function has one ``return`` (``_single_exit``: numba releases every live
-   array at each return, which made most of the loop's LLVM IR). The source only
-   depends on the diagram's structure (block types, order, slices), never on parameter values,
-   which are passed in as a tuple: a sweep over parameters reuses one compiled function.
+   array at each return, which made most of the loop's LLVM IR). Consecutive calls by address
+   are rows of a schedule (``quadform.schedule``: which trampoline, table entries, inputs and
+   parameters), one ``kcall`` per argument layout: the source depends on the kinds of blocks and
+   the layouts of their calls, not on how many there are, their order or slices (Section IV-A
+   with a third follower is the same source), and never on parameter values, which are passed
+   in (pinned, or as a tuple): a sweep over parameters reuses one compiled function.
 3. **Cache.** The source is written to ``$QUADFORM_CACHE`` (default ``~/.cache/quadform``) as
    ``qf_<hash>.py``, the hash covering the source, the source files of every module with kernels,
    and the numba / numpy / Python versions; numba keeps its machine code next to it
