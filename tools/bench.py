@@ -7,8 +7,9 @@
    summary computed): compiled path cold (a fresh process with an empty cache: numba compiles;
    with the kernels by address, the default, and compiled into the loop, ``solver.kernels:
    inline``; with and without the helper process of ``quadform.compilejobs``), IV-B cold and in
-   a fresh process after IV-A (its kernels cached), both cold with
-   the machine code a wheel ships (``quadform.precompile``) and IV-B with only IV-A's shipped,
+   a fresh process after IV-A (its kernels cached), IV-A with a third follower after IV-A (a new
+   diagram of known blocks: IV-A's loop, ``quadform.schedule``), both cold with the machine
+   code a wheel ships (``quadform.precompile``), IV-B and the third follower with only IV-A's shipped,
    first run of a fresh process with the disk cache warm, warm runs (by address vs inline, interleaved); the
    Python path; with the MCAP log (wall time, its share, the same with the rows on the main
    thread, CPU time).
@@ -62,6 +63,8 @@ from quadform.kernelcache import SHIPPED_ENV  # noqa: E402
 
 IV_A = ROOT / "scenarios" / "paper_iv_a.yaml"
 IV_B = ROOT / "scenarios" / "paper_iv_b.yaml"
+#: Section IV-A with a third follower: a new diagram of known block types (quadform.schedule)
+THREE = ROOT / "tests" / "data" / "three_followers.yaml"
 HOVER = ROOT / "scenarios" / "hover_pd.yaml"
 SWARM = ROOT / "scenarios" / "swarm_pd.yaml"
 FMU = ROOT / "scenarios" / "paper_iv_a_fmu.yaml"
@@ -132,6 +135,9 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
         cold = fresh_process(IV_A, empty)
         then_b = fresh_process(IV_B, empty)  # IV-A's kernels are cached: only IV-B's own compile
     with tempfile.TemporaryDirectory() as empty:
+        fresh_process(IV_A, empty)
+        then_three = fresh_process(THREE, empty)  # IV-A's loop and kernels: nothing to compile
+    with tempfile.TemporaryDirectory() as empty:
         cold_alone = fresh_process(IV_A, empty, helper=False)
         then_b_alone = fresh_process(IV_B, empty, helper=False)
     with tempfile.TemporaryDirectory() as empty:
@@ -149,6 +155,8 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
         f"(target <= 4 s); in one process: {cold_b_alone:.2f} s; inline: {cold_b_inline:.2f} s")
     row("Section IV-B, new process, the kernels cached by IV-A (a new diagram of known block types)", f"{then_b:.2f} s",
         f"compiles IV-B's loop and the one kernel IV-A lacks (RB-SMC); in one process: {then_b_alone:.2f} s")
+    row("Section IV-A with a third follower, new process after IV-A (a new diagram of known block types)",
+        f"{then_three:.2f} s", "IV-A's loop (the calls are rows of its schedule) and kernels: nothing compiled")
     bench_shipped()
     quadform.run(IV_A)  # make sure the default cache is warm
     first = fresh_process(IV_A, None)
@@ -186,11 +194,15 @@ def bench_shipped() -> None:
             b = fresh_process(IV_B, empty, shipped=both)
         with tempfile.TemporaryDirectory() as empty:
             b_new = fresh_process(IV_B, empty, shipped=only_a)
+        with tempfile.TemporaryDirectory() as empty:
+            three_new = fresh_process(THREE, empty, shipped=only_a)
     row("Section IV-A, cold with the wheel's shipped code (new process, empty cache)", f"{a:.2f} s",
         f"target <= 2 s; the generic-CPU code of `quadform.precompile` (IV-A + IV-B built in {build:.0f} s)")
     row("Section IV-B, cold with the wheel's shipped code", f"{b:.2f} s", "target <= 4 s")
     row("Section IV-B, cold, only IV-A's code shipped (a new diagram of known blocks)", f"{b_new:.2f} s",
         "compiles IV-B's loop and its one kernel IV-A lacks")
+    row("Section IV-A with a third follower, cold, only IV-A's code shipped", f"{three_new:.2f} s",
+        "a wheel user's new formation: IV-A's shipped loop and kernels, nothing compiled")
 
 
 def bench_kernel_links(sc: Any, repeats: int) -> None:

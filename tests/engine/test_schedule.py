@@ -9,29 +9,13 @@ from quadform.compiled import Plan, generated_source
 from quadform.schedule import COLUMNS, Call, Schedule
 from tests.support.paths import ROOT
 
-F3 = """
-  f3:
-    type: follower
-    params: {plant.p0: [15, -5, 0], l_d: 6, alpha_d: pi/6, beta_d: 0, r_a: 2, r_c: 15, ctrl.psi_d: 0}
-"""
+#: Section IV-A with a third follower, layered on the shipped scenario
+THREE = ROOT / "tests" / "data" / "three_followers.yaml"
 
 
-def three_followers(tmp_path):
-    """Section IV-A with a third follower (its own place in the formation)."""
-    text = (ROOT / "scenarios" / "paper_iv_a.yaml").read_text()
-    text = text.replace("name: paper_iv_a", "name: three_followers")
-    text = text.replace("use: followers.yaml", f"use: {ROOT / 'scenarios' / 'followers.yaml'}")
-    text = text.replace("\nconnections:", F3 + "\nconnections:")
-    for port in ("p", "v", "a", "psi", "dpsi", "ddpsi"):
-        text = text.replace(f"f2.{port}_leader\n", f"f2.{port}_leader, f3.{port}_leader\n")
-    path = tmp_path / "three_followers.yaml"
-    path.write_text(text)
-    return path
-
-
-def test_a_third_follower_is_rows_of_the_schedule_not_source(tmp_path):
+def test_a_third_follower_is_rows_of_the_schedule_not_source():
     two = quadform.load_scenario("paper_iv_a").simulator([])
-    three = quadform.load_scenario(three_followers(tmp_path)).simulator([])
+    three = quadform.load_scenario(THREE).simulator([])
     assert generated_source(two) == generated_source(three)
     p2, p3 = Plan(two), Plan(three)
     # outputs: the leader, then six blocks per follower; the events: sensor and controller of
@@ -50,10 +34,10 @@ def test_a_third_follower_is_rows_of_the_schedule_not_source(tmp_path):
     assert [SC[j, COLUMNS.index("slot")] for j in range(28)] == [slots[p] for p in p3.schedule.paths]
 
 
-def test_a_third_follower_runs_the_loop_compiled_for_two_with_the_others_bits(tmp_path):
+def test_a_third_follower_runs_the_loop_compiled_for_two_with_the_others_bits():
     """One compiled loop for both (the same cache entry), the Python path's bits, and the first two
     followers' signals exactly as without the third (the followers do not interact)."""
-    path = three_followers(tmp_path)
+    path = THREE
     two = quadform.run("paper_iv_a", ["time.stop=0.3"])
     three = quadform.run(path, ["time.stop=0.3"])
     python = quadform.run(path, ["time.stop=0.3", "solver.engine=python"])
@@ -65,6 +49,7 @@ def test_a_third_follower_runs_the_loop_compiled_for_two_with_the_others_bits(tm
     for name in names:
         assert np.array_equal(two[name], three[name]), name
     assert any(sig.path.startswith("f3.") for sig in three.signals)
+    assert set(three.summary["followers"]) == {"R1", "R2", "R3"}
 
 
 def test_the_arrays_pad_each_row_and_name_each_run():
