@@ -140,3 +140,20 @@ def test_precompile_into_a_used_folder_keeps_nothing_of_the_earlier_build(shippe
     manifest = precompile(out, ["hover_pd"])
     assert not stale.exists()
     assert manifest["files"] == sum(1 for _ in out.rglob("*.nb[ic]"))
+
+
+def test_a_third_follower_runs_from_section_iv_as_shipped_code_compiling_nothing(tmp_path):
+    """A wheel user's new formation: Section IV-A with a third follower is IV-A's loop with more
+    rows in its schedule (quadform.schedule), so IV-A's shipped loop, trampolines and run image
+    serve it: no compile, no numba import, the bits of this checkout's run."""
+    out = tmp_path / "precompiled"
+    precompile(out, ["paper_iv_a"])
+    three = str(ROOT / "tests" / "data" / "three_followers.yaml")
+    here = quadform.run(three, ["time.stop=0.2"]).data[-1]
+    imaged = child(three, tmp_path / "cache1", out, images=True)
+    assert imaged["engine"] == "compiled" and imaged["images"] == 1 and imaged["numba"] is False
+    loaded = child(three, tmp_path / "cache2", out)  # no images: numba loads the shipped cache files
+    assert loaded["compiled"] == 0 and loaded["shipped"] > 1
+    assert not list((tmp_path / "cache2").rglob("*.nbi"))
+    for got in (imaged, loaded):
+        assert np.array_equal(np.array(got["data"]), here)
