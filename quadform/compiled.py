@@ -30,11 +30,12 @@ methods, on the same buffers, as the Python path calls them), the rest runs comp
    loop's own compile then includes no kernel. ``inline``: the kernels compiled into the loop.
    Either way the function has one ``return`` (``_single_exit``: numba releases every live
    array at each return, which made most of the loop's LLVM IR). Consecutive calls by address
-   are rows of a schedule (``quadform.schedule``: which trampoline, table entries, inputs and
-   parameters), one ``kcall`` per argument layout: the source depends on the kinds of blocks and
-   the layouts of their calls, not on how many there are, their order or slices (Section IV-A
-   with a third follower is the same source), and never on parameter values, which are passed
-   in (pinned, or as a tuple): a sweep over parameters reuses one compiled function.
+   are rows of a schedule (``quadform.schedule``: which trampoline, which table entries -- views
+   and scalar inputs alike -- and which pinned parameters), one ``kcall`` for all of them: the
+   source depends on the tableau and the kinds of calls (held blocks, events, Python blocks,
+   kernels compiled into the loop), not on which blocks there are, how many, their order or
+   slices (Sections IV-A and IV-B, a third follower: one source), and never on parameter
+   values, which are passed in (pinned, or as a tuple): a sweep reuses one compiled function.
 3. **Cache.** The source is written to ``$QUADFORM_CACHE`` (default ``~/.cache/quadform``) as
    ``qf_<hash>.py``, the hash covering the source, the source files of every module with kernels,
    and the numba / numpy / Python versions; numba keeps its machine code next to it
@@ -89,6 +90,7 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import re
 import sys
 import threading
 import time as _time
@@ -109,8 +111,10 @@ from .kernel import BEFORE_COMPILE, EVENT_REQUESTED, JITABLE, TERMINATE, Kernel,
 from .kernelcache import cache_for, can_call_by_address, load_cached, type_tag, write_source
 from .result import SignalInfo
 from .sampled import SampledBlock
-from .schedule import Call, Schedule, float_indices
+from .schedule import Call, Schedule
 
+#: a scalar input of a kernel call (a float in S): passed through the table (quadform.schedule)
+_S_INDEX = re.compile(r"S\[(\d+)\]$")
 #: simulation time run per call of the compiled function (sinks get rows between calls). The
 #: results and the log's bytes do not depend on it; 2 s (Section IV-A: ~16 ms of computing, 200
 #: logged rows) leaves the delivery thread a chunk long enough to hide a chunk's rows behind,
@@ -372,7 +376,10 @@ class Plan:
             # call's entries in the table (each array argument: a view of a buffer) and P
             layout, floats, first = "", [], len(self.table)
             for a, c in zip(args, kinds):
-                if c == "f":
+                if c == "f" and (m := _S_INDEX.match(a)):  # a scalar input, read through the table (s)
+                    layout += "s"
+                    self.table.append(("S", int(m.group(1)), 1))
+                elif c == "f":  # the time (or a step's length)
                     layout += "f"
                     floats.append(a)
                 elif c == "P":
@@ -428,9 +435,9 @@ class Plan:
 
         def phase(items: Sequence[tuple], ind: str, fwhat: int) -> list[str]:
             """The calls ``items`` -- (slot, kernel name, state view, output views, condition,
-            note, skip) -- in order: each run of calls by address of the same form (pinned
-            parameters, float inputs of S) one loop over a run of the schedule, the others a line
-            each (under ``condition``; ``skip``: the schedule's form of it, a source's)."""
+            note, skip) -- in order: each run of calls by address of the schedule's form (the
+            time, the table, pinned parameters) one loop over a run of the schedule, the others
+            a line each (under ``condition``; ``skip``: the schedule's form of it, a source's)."""
             out: list[str] = []
             run: list[Call] = []
 
@@ -443,10 +450,9 @@ class Plan:
                 if not s.py and by_address(getattr(s.kernel, what)) and (not cond or skip):
                     r = resolve(s, what, ["ts", x, *s.ins, P(s), *outs], "fa" + s.in_kinds + "P" + "a" * len(outs))
                     ai, tag, floats, first, _, code = r
-                    fl = float_indices(floats, "ts")
-                    if code == "ii" and fl is not None:
-                        run.append(Call(addr=ai, tag=tag, layout="f" * len(floats) + code, floats=fl, table=16 * first,
-                                    params=s.index, slot=s.index, path=s.path, skip=skip))
+                    if code == "ii" and floats == ["ts"]:  # (scalar inputs go through the table)
+                        run.append(Call(addr=ai, tag=tag, table=16 * first, params=s.index, slot=s.index, path=s.path,
+                                        skip=skip))
                         continue
                     text = kcall_source(r)
                 else:
@@ -762,8 +768,6 @@ class Plan:
 def _unused_removed(lines: list[str], names: set[str]) -> list[str]:
     """``lines`` without the assignments ``name = ...`` of those ``names`` used nowhere else
     (views and parameters that every call takes in the call itself, ``quadform.kcall``)."""
-    import re
-
     used: dict[str, int] = {}
     for ln in lines:
         for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", ln.split("#", 1)[0]):

@@ -438,13 +438,16 @@ TRAMPOLINE_VERSION = 3
 
 def trampoline(fn: Callable, layout: str, ptype: Any = None) -> Callable:
     """The trampoline of kernel ``fn`` for ``layout`` (one letter per kernel argument: ``f`` a
-    float passed through, ``v`` a view read from the call's table, ``P`` the parameters).
+    float passed through, ``v`` a view read from the call's table, ``s`` a float read through
+    the call's table, ``P`` the parameters).
 
-    ``tramp(f_1, ..., f_k, T, P)`` runs ``fn`` with its floats, ``P`` and, for each ``v`` in
-    order, the float64 array of ``n`` elements at address ``a`` where (a, n) are the next two
-    int64 at address ``T`` (``quadform.kcall.view_at``: no reference counting). The loop passes a
-    handful of values instead of every view's fields; the kernel is compiled into the trampoline
-    (both cached together by ``address``).
+    ``tramp(f_1, ..., f_k, T, P)`` runs ``fn`` with its floats, ``P`` and, for each ``v`` or
+    ``s`` in order, the next two int64 (a, n) at address ``T``: for ``v`` the float64 array of
+    ``n`` elements at address ``a`` (``quadform.kcall.view_at``: no reference counting), for
+    ``s`` the float64 at ``a`` (a scalar input: the loop then calls every kernel of a diagram
+    with the same argument types, ``quadform.schedule``). The loop passes a handful of values
+    instead of every view's fields; the kernel is compiled into the trampoline (both cached
+    together by ``address``).
 
     With ``ptype`` (the numba type of the parameters) the last argument is instead the address
     of the parameters pinned by ``quadform.pinned.pack``, read back in the trampoline
@@ -478,13 +481,14 @@ def trampoline(fn: Callable, layout: str, ptype: Any = None) -> Callable:
         sys.modules[modname] = module  # numba's cached code names its module (its environment)
         import numba
 
-        from .ccall import load_i64
+        from .ccall import load_f64, load_i64
         from .kcall import view_at
         from .pinned import params_at
 
         # the kernel module's names (what its transplanted body reads), then ours
         module.__dict__.update((k, v) for k, v in fn.__globals__.items() if not k.startswith("__"))
-        module.__dict__.update(qf_view_at=view_at, qf_load_i64=load_i64, qf_params_at=params_at, qf_PTY=ptype)
+        module.__dict__.update(qf_view_at=view_at, qf_load_i64=load_i64, qf_load_f64=load_f64, qf_params_at=params_at,
+                               qf_PTY=ptype)
         spec.loader.exec_module(module)
         if kname in module.tramp.__code__.co_names:  # a kernel inlined by numba (numba IR): one
             module.__dict__[kname] = numba.njit(inline="always")(fn)  # function, the views built in it
@@ -494,7 +498,7 @@ def trampoline(fn: Callable, layout: str, ptype: Any = None) -> Callable:
 
 
 #: the names a trampoline adds to its module (a kernel using one of them is inlined by numba)
-_OURS = ("qf_view_at", "qf_load_i64", "qf_params_at", "qf_PTY", "qf_T", "qf_Pa", "qf_P")
+_OURS = ("qf_view_at", "qf_load_i64", "qf_load_f64", "qf_params_at", "qf_PTY", "qf_T", "qf_Pa", "qf_P")
 
 
 def _header(fn: Callable, layout: str, ptype: Any, ptag: str, how: str) -> list[str]:
@@ -512,6 +516,9 @@ def _arguments(layout: str, ptype: Any) -> tuple[list[str], list[str]]:
             exprs.append(floats[-1])
         elif c == "v":
             exprs.append(f"qf_view_at(qf_load_i64(qf_T + {16 * e}), qf_load_i64(qf_T + {16 * e + 8}))")
+            e += 1
+        elif c == "s":  # a float the table points to (a scalar port's place in S)
+            exprs.append(f"qf_load_f64(qf_load_i64(qf_T + {16 * e}))")
             e += 1
         else:
             exprs.append("qf_P" if ptype is None else "qf_params_at(qf_Pa, qf_PTY)")

@@ -154,7 +154,7 @@ def bench_iv_a(repeats: int, py_repeats: int, quick: bool) -> None:
     row("Section IV-B, cold (new process, empty cache)", f"{cold_b:.2f} s",
         f"(target <= 4 s); in one process: {cold_b_alone:.2f} s; inline: {cold_b_inline:.2f} s")
     row("Section IV-B, new process, the kernels cached by IV-A (a new diagram of known block types)", f"{then_b:.2f} s",
-        f"compiles IV-B's loop and the one kernel IV-A lacks (RB-SMC); in one process: {then_b_alone:.2f} s")
+        f"compiles the one kernel IV-A lacks (RB-SMC), IV-A's loop serves; in one process: {then_b_alone:.2f} s")
     row("Section IV-A with a third follower, new process after IV-A (a new diagram of known block types)",
         f"{then_three:.2f} s", "IV-A's loop (the calls are rows of its schedule) and kernels: nothing compiled")
     bench_shipped()
@@ -200,7 +200,7 @@ def bench_shipped() -> None:
         f"target <= 2 s; the generic-CPU code of `quadform.precompile` (IV-A + IV-B built in {build:.0f} s)")
     row("Section IV-B, cold with the wheel's shipped code", f"{b:.2f} s", "target <= 4 s")
     row("Section IV-B, cold, only IV-A's code shipped (a new diagram of known blocks)", f"{b_new:.2f} s",
-        "compiles IV-B's loop and its one kernel IV-A lacks")
+        "compiles its one kernel IV-A lacks (IV-A's loop serves)")
     row("Section IV-A with a third follower, cold, only IV-A's code shipped", f"{three_new:.2f} s",
         "a wheel user's new formation: IV-A's shipped loop and kernels, nothing compiled")
 

@@ -3,6 +3,7 @@ known types is a new schedule, not a new loop to compile, and the bits do not ch
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import quadform
 from quadform.compiled import Plan, generated_source
@@ -52,17 +53,27 @@ def test_a_third_follower_runs_the_loop_compiled_for_two_with_the_others_bits():
     assert set(three.summary["followers"]) == {"R1", "R2", "R3"}
 
 
-def test_the_arrays_pad_each_row_and_name_each_run():
+def test_other_controllers_and_formations_share_the_loop_too():
+    """Every trampoline called by address takes (t, table address, parameters' address): the loop
+    of Section IV-A also runs IV-B and the RB-SMC baseline; a diagram without events (hover) has
+    its own."""
+    sources = {name: generated_source(quadform.load_scenario(name).simulator([]))
+               for name in ("paper_iv_a", "paper_iv_a_rbsmc", "paper_iv_b", "hover_pd", "swarm_pd")}
+    assert sources["paper_iv_a"] == sources["paper_iv_a_rbsmc"] == sources["paper_iv_b"]
+    assert sources["hover_pd"] == sources["swarm_pd"] != sources["paper_iv_a"]
+    assert sources["paper_iv_a"].count("kcall(") == 3  # outputs, events, derivatives: one call each
+
+
+def test_the_rows_hold_each_call_and_the_runs_their_bounds():
     s = Schedule()
-    lines = s.source([Call(addr=0, tag="t0", layout="fii", floats=(), table=0, params=0, slot=0, path="a", skip=True),
-                      Call(addr=1, tag="t1", layout="fffii", floats=(7, 9), table=16, params=1, slot=1, path="b")],
-                     " " * 12, 0, [2])
+    lines = s.source([Call(addr=0, tag="t", table=0, params=0, slot=0, path="a", skip=True),
+                      Call(addr=1, tag="t", table=16, params=1, slot=1, path="b")], " " * 12, 0, [2])
     SC, SR = s.arrays()
-    assert SC.tolist() == [[0, 0, 0, 0, 0, 1, 0, 0], [1, 1, 16, 1, 1, 0, 7, 9]]
-    assert SR.tolist() == [[0, 2]] and s.paths == ["a", "b"]
+    assert SC.tolist() == [[0, 0, 0, 0, 1], [1, 16, 1, 1, 0]] and SR.tolist() == [[0, 2]] and s.paths == ["a", "b"]
     text = "\n".join(lines)
-    # one kcall per group (layout, tag), the floats read through the row, the skip for stage 2
-    assert text.count("kcall(") == 2 and "S[SC[j_, 6]], S[SC[j_, 7]]" in text
-    assert "if SC[j_, 5] != 0 and (st == 2):" in text and "fwhat_ = 0" in text
+    assert text.count("kcall(") == 1 and "'fii'" in text
+    assert "if SC[j_, 4] != 0 and (st == 2):" in text and "fwhat_ = 0" in text
     # an empty schedule still gives arrays the loop can take
     assert [a.shape for a in Schedule().arrays()] == [(1, len(COLUMNS)), (1, 2)]
+    with pytest.raises(AssertionError, match="one argument type"):
+        Schedule().source([Call(0, "t", 0, 0, 0, "a"), Call(1, "u", 16, 1, 1, "b")], " " * 12, 0, [2])
