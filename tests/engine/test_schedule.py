@@ -38,10 +38,9 @@ def test_a_third_follower_is_rows_of_the_schedule_not_source():
 def test_a_third_follower_runs_the_loop_compiled_for_two_with_the_others_bits():
     """One compiled loop for both (the same cache entry), the Python path's bits, and the first two
     followers' signals exactly as without the third (the followers do not interact)."""
-    path = THREE
     two = quadform.run("paper_iv_a", ["time.stop=0.3"])
-    three = quadform.run(path, ["time.stop=0.3"])
-    python = quadform.run(path, ["time.stop=0.3", "solver.engine=python"])
+    three = quadform.run(THREE, ["time.stop=0.3"])
+    python = quadform.run(THREE, ["time.stop=0.3", "solver.engine=python"])
     assert two.meta["engine"] == three.meta["engine"] == "compiled"
     assert two.meta["engine_cache"] == three.meta["engine_cache"]
     assert np.array_equal(three.data, python.data) and np.array_equal(three.t, python.t)
