@@ -23,9 +23,9 @@ stage's time, the address of the call's entries in a table of (address, length) 
 argument (views of the run's buffers) and of every scalar input (its place in the signal
 buffer), and the block's parameters (their address where pinned): every such call has the same
 argument types, so the loop makes them all from one line over a schedule (``quadform.schedule``).
-Calling the kernel itself by address passes every view's seven fields: IV-A ran 11-13 % slower than with the kernels compiled
-into the loop (where LLVM strips the unused fields); through the trampolines it runs as fast or
-faster (0.90-0.92x in interleaved runs), with the same bits.
+Calling the kernel itself by address passes every view's seven fields: IV-A ran 11-13 % slower
+than with the kernels compiled into the loop (where LLVM strips the unused fields); through the
+trampolines it runs as fast or faster (0.90-0.92x in interleaved runs), with the same bits.
 
 Shipped code: a cache miss is looked up in the folders ``shipped`` names (the package's
 ``quadform/precompiled``, which a wheel built by ``setup.py`` holds, or ``$QUADFORM_PRECOMPILED``)
