@@ -113,8 +113,6 @@ from .result import SignalInfo
 from .sampled import SampledBlock
 from .schedule import Call, Schedule
 
-#: a scalar input of a kernel call (a float in S): passed through the table (quadform.schedule)
-_S_INDEX = re.compile(r"S\[(\d+)\]$")
 #: simulation time run per call of the compiled function (sinks get rows between calls). The
 #: results and the log's bytes do not depend on it; 2 s (Section IV-A: ~16 ms of computing, 200
 #: logged rows) leaves the delivery thread a chunk long enough to hide a chunk's rows behind,
@@ -294,6 +292,8 @@ class Plan:
         views: dict[tuple[str, int, int], str] = {}
         self.view_lines: list[str] = []
         self.view_of: dict[str, tuple[str, int, int]] = {}  # view name -> (buffer, start, stop)
+        #: a scalar input's expression -> its index in S (a call by address reads it through the table)
+        self.scalar_of: dict[str, int] = {}
 
         def view(buf: str, sl: slice) -> str:
             key = (buf, sl.start, sl.stop)
@@ -315,7 +315,11 @@ class Plan:
             for q in s.block.inputs:
                 src = sim.diagram.drivers[f"{s.path}.{q.name}"]
                 sl = offsets[src]
-                slot.ins.append(f"S[{sl.start}]" if q.shape == () else view("S", sl))
+                if q.shape == ():
+                    slot.ins.append(f"S[{sl.start}]")
+                    self.scalar_of[slot.ins[-1]] = sl.start
+                else:
+                    slot.ins.append(view("S", sl))
                 slot.in_kinds += "f" if q.shape == () else "a"
                 if k.fused and order[src.rsplit(".", 1)[0]] >= i:
                     slot.fused_in_eval = False  # an input changes after this block's call
@@ -376,9 +380,9 @@ class Plan:
             # call's entries in the table (each array argument: a view of a buffer) and P
             layout, floats, first = "", [], len(self.table)
             for a, c in zip(args, kinds):
-                if c == "f" and (m := _S_INDEX.match(a)):  # a scalar input, read through the table (s)
+                if c == "f" and a in self.scalar_of:  # a scalar input, read through the table (s)
                     layout += "s"
-                    self.table.append(("S", int(m.group(1)), 1))
+                    self.table.append(("S", self.scalar_of[a], 1))
                 elif c == "f":  # the time (or a step's length)
                     layout += "f"
                     floats.append(a)

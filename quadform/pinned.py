@@ -12,9 +12,10 @@ from Python, in numba's own in-memory representation, into a buffer the run keep
 derives from numba's data model the steps that write a value of the type;
 ``quadform.paramtypes.pack`` follows them, and ``quadform.paramtypes`` keeps them so that a later
 process writes the parameters without numba (``quadform.runimage``). The loop passes the
-buffer's address, an ``int64``, and the trampoline reads the value back (``params_at``). The arrays in it are *borrowed* as in ``quadform.borrow``: their
-meminfo is null (nothing reference-counted), their data pointer that of the frozen parameter
-array the run holds for as long as the buffer.
+buffer's address, an ``int64``, and the trampoline reads the value back (``params_at``). The
+arrays in it are *borrowed* as in ``quadform.borrow``: their meminfo is null (nothing
+reference-counted), their data pointer that of the frozen parameter array the run holds for as
+long as the buffer.
 
 The layout is numba's data type of the parameters (``DataModel.get_data_type``), laid out by
 the platform's C rules (``_size_align``: natural alignment, what LLVM's default data layout
